@@ -1,0 +1,65 @@
+"""The ``mcstn`` command line. Each sub-command lives in its own module ``mcstn.cli.<name>_cmd``
+with a ``register(subparsers)`` function that adds its parser and sets ``func``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+
+from mcstn.errors import MCSTNError
+
+COMMANDS = (
+    "data",
+    "synth",
+    "model",
+    "train",
+    "eval",
+    "track",
+    "viz",
+    "demo",
+    "export",
+    "ablate",
+    "report",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mcstn", description="MCSTN 3D single-object tracking in LiDAR point clouds"
+    )
+    parser.add_argument("--version", action="version", version=_version())
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        module_name = f"mcstn.cli.{name}_cmd"
+        if importlib.util.find_spec(module_name) is None:
+            continue
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def _version() -> str:
+    from mcstn import __version__
+
+    return f"mcstn {__version__}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except MCSTNError as exc:
+        print(f"mcstn {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"mcstn {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,173 @@
+"""The typed configuration of every part of the project (one system, loaded from YAML).
+
+``ExperimentConfig`` is what a file in ``configs/`` describes. Units are stated per field.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from mcstn.errors import ConfigError
+
+
+@dataclass
+class LossConfig:
+    """Loss of SPEC §4: focal heatmap + λ1·L1(offset, yaw) + λ2·L1(z), deep supervision α."""
+
+    deep_supervision_weight: float = 0.1  # α: weight of every stage before the last
+    offset_weight: float = 1.0  # λ1
+    z_weight: float = 2.0  # λ2
+    focal_alpha: float = 2.0
+    focal_beta: float = 4.0
+    yaw_unit: Literal["degrees", "radians"] = "degrees"  # unit of the yaw target (release: degrees)
+    offset_radius: int = 2  # offset/yaw targets on the (2r+1)^2 cells around the centre cell
+
+    def validate(self) -> None:
+        if self.deep_supervision_weight < 0:
+            raise ConfigError("deep_supervision_weight must be >= 0")
+        if self.offset_radius < 0:
+            raise ConfigError("offset_radius must be >= 0")
+
+
+@dataclass
+class ModelConfig:
+    """Network of SPEC §2 and its ablation switches (SPEC §5)."""
+
+    name: str = "mcstn"
+    search_points: int = 1024  # points sampled from the search region
+    template_points: int = 512  # points sampled from the template
+    cell_size: float = 0.3  # metres, pillar edge
+    grid_size: int = 32  # cells per side: grid_size * cell_size = 2 * cube[0]
+    cube: tuple[float, float, float] = (4.8, 4.8, 2.4)  # metres, half-extents of the input cube
+    point_channels: tuple[int, int] = (64, 128)  # point encoder widths
+    bn_eps: float = 1e-3
+    bn_momentum: float = 0.01
+    num_heads: int = 8
+    num_stages: int = 2  # 1..4
+    fusion: Literal["one_way", "two_way"] = "one_way"
+    correlation: Literal["multi", "single"] = "multi"
+    dense: Literal["none", "stages", "stages_localization"] = "stages_localization"
+    template_update: Literal["reread", "updated"] = "reread"
+    bev_dilations: tuple[int, ...] = (1, 1, 2)
+    head_channels: int = 64
+    heatmap_bias: float = -2.19
+    legacy_clamp: bool = False  # the release's random replacement of large offsets (off)
+    loss: LossConfig = field(default_factory=LossConfig)
+
+    @property
+    def feature_dim(self) -> int:
+        return self.point_channels[-1]
+
+    def validate(self) -> None:
+        if self.cell_size <= 0:
+            raise ConfigError(f"cell_size must be positive, got {self.cell_size}")
+        if self.grid_size <= 0 or self.grid_size % 4:
+            raise ConfigError(f"grid_size must be a positive multiple of 4, got {self.grid_size}")
+        if abs(self.grid_size * self.cell_size - 2 * self.cube[0]) > 1e-6 or abs(
+            self.grid_size * self.cell_size - 2 * self.cube[1]
+        ) > 1e-6:
+            raise ConfigError(
+                f"grid_size * cell_size ({self.grid_size} * {self.cell_size}) must equal the "
+                f"cube's x/y extent 2 * {self.cube[0]} m"
+            )
+        if any(c <= 0 for c in self.cube):
+            raise ConfigError("cube half-extents must be positive")
+        if not 1 <= self.num_stages <= 4:
+            raise ConfigError(f"num_stages must be 1..4, got {self.num_stages}")
+        if self.feature_dim % self.num_heads:
+            raise ConfigError(
+                f"feature dim {self.feature_dim} is not divisible by num_heads {self.num_heads}"
+            )
+        if self.search_points < 1 or self.template_points < 1:
+            raise ConfigError("search_points and template_points must be >= 1")
+
+
+@dataclass
+class DataConfig:
+    """Where the data is and which part of it to use."""
+
+    dataset: Literal["kitti", "nuscenes", "waymo"] = "kitti"
+    root: str = "data/kitti/training"  # folder with velodyne/, label_02/, calib/
+    category: str = "Car"
+    train_split: str = "train"
+    val_split: str = "val"
+    test_split: str = "test"
+    legacy_calibration: bool = False  # leave R_rect out of the label chain (older code)
+    cache_dir: str | None = None  # per-tracklet crop cache (default: <out_dir>/cache)
+    scan_cache_size: int = 8  # scans kept in memory by the reader
+    # nuScenes / Waymo class -> KITTI-trained model class (printed with every table)
+    class_mapping: dict[str, str] = field(
+        default_factory=lambda: {
+            "car": "Car",
+            "pedestrian": "Pedestrian",
+            "truck": "Van",
+            "bicycle": "Cyclist",
+            "vehicle": "Car",
+            "cyclist": "Cyclist",
+        }
+    )
+    split_file: str | None = None  # nuScenes scene lists when the devkit is absent
+    key_frames_only: bool = False  # nuScenes: track key frames only
+    max_tracklets: int | None = None  # limit (debug / quick runs)
+
+
+@dataclass
+class SampleConfig:
+    """Training samples of SPEC §4 (metres, degrees)."""
+
+    candidates_per_frame: int = 4
+    first_sigma: tuple[float, float, float, float] = (0.32, 0.32, 0.22, 0.71)  # x y z (m), yaw (°)
+    other_sigma: tuple[float, float, float, float] = (1.0, 1.0, 0.71, 2.24)
+    previous_shift: tuple[float, float] = (0.3, 1.5)  # U(±m) in x, y, z and U(±°) yaw
+    min_points: int = 20  # samples with <= this many template or search points are redrawn
+    max_redraws: int = 10
+
+
+@dataclass
+class TrainConfig:
+    epochs: int = 40
+    batch_size: int = 32
+    lr: float = 1e-3
+    lr_step_epochs: int = 6  # lr × lr_decay every this many epochs (nuScenes: 2)
+    lr_decay: float = 0.2
+    weight_decay: float = 0.0
+    grad_clip: float | None = None  # max gradient norm
+    amp: bool = True  # mixed precision (CUDA only)
+    seed: int = 0
+    workers: int = 0  # data-loading worker processes
+    out_dir: str = "runs/default"
+    val_tracklets: int | None = 50  # tracklets of the val split tracked each epoch (None = all)
+    val_every: int = 1
+    max_steps_per_epoch: int | None = None  # cap (quick runs)
+    tensorboard: bool = False
+    threads: int | None = None  # torch intra-op threads (None = torch default)
+
+
+@dataclass
+class TrackerConfig:
+    """Test-time behaviour (SPEC §1, §3)."""
+
+    crop_scale: float = 1.25
+    search_margin_xy: float = 2.0  # metres per side
+    search_margin_z: float = 1.0
+    min_points: int = 3  # a search region with fewer points is flagged "no points"
+    on_no_points: Literal["network", "keep", "constant_velocity"] = "network"
+    seed: int = 0
+
+
+@dataclass
+class EvalConfig:
+    iou_mode: Literal["exact", "legacy"] = "exact"
+    batch_size: int = 64  # tracklets advanced in lockstep per forward pass
+    workers: int = 0
+
+
+@dataclass
+class ExperimentConfig:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    samples: SampleConfig = field(default_factory=SampleConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
