@@ -27,7 +27,8 @@ def as_boxes(boxes: np.ndarray | list | tuple) -> np.ndarray:
 
 def normalize_angle(angle: np.ndarray | float) -> np.ndarray:
     """Wrap angles (radians) to [-pi, pi)."""
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+    out = (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+    return out - 2.0 * np.pi * (out >= np.pi)  # rounding can give exactly pi for x ≈ -pi
 
 
 def rotation_z(yaw: np.ndarray | float) -> np.ndarray:

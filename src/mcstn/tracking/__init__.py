@@ -1,1 +1,6 @@
-"""tracking"""
+"""Tracking: the step-by-step MCSTN tracker, non-learned baselines and model loading."""
+
+from mcstn.tracking.baselines import KalmanTracker, PreviousBoxTracker
+from mcstn.tracking.tracker import Tracker, TrackResult, predict_boxes
+
+__all__ = ["KalmanTracker", "PreviousBoxTracker", "TrackResult", "Tracker", "predict_boxes"]

@@ -1,0 +1,108 @@
+"""``mcstn demo`` (what ``make demo`` runs): a fresh synthetic world, the shipped weights,
+two non-learned baselines, one comparison table, curves and a BEV animation. Offline."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from mcstn.cli.common import add_device_arg
+
+DEMO_SEED = 20261213  # never used for training worlds (see MODEL_CARD.md)
+DEMO_MODELS = {"Car": "synthetic-car", "Pedestrian": "synthetic-pedestrian"}
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("demo", help="offline demo on a fresh synthetic world")
+    p.add_argument("--out", default="demo_out", help="output folder")
+    p.add_argument("--scenes", type=int, default=4, help="synthetic scenes to generate")
+    p.add_argument("--frames", type=int, default=100, help="frames per scene (10 Hz)")
+    p.add_argument("--seed", type=int, default=DEMO_SEED, help="world seed")
+    p.add_argument("--no-gif", action="store_true", help="skip the BEV animation")
+    add_device_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mcstn.data.kitti import KittiTracking
+    from mcstn.data.synthetic import generate_world
+    from mcstn.evaluation.results import EvaluationResult, format_comparison_table
+    from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
+    from mcstn.tracking import KalmanTracker, PreviousBoxTracker
+    from mcstn.tracking.weights import load_network
+    from mcstn.viz.curves import plot_curves
+
+    out = Path(args.out)
+    world = out / "world"
+    t0 = time.perf_counter()
+    print(f"[1/4] generating a synthetic test world (seed {args.seed}) in {world}")
+    generate_world(world, scenes=args.scenes, frames=args.frames, seed=args.seed,
+                   classes=tuple(DEMO_MODELS))
+    print(f"      done in {time.perf_counter() - t0:.0f} s")
+
+    methods = {"MCSTN": [], "Kalman (CV)": [], "Previous box": []}
+    fps: dict[str, list[float]] = {name: [] for name in methods}
+    datasets = {}
+    for category, model_name in DEMO_MODELS.items():
+        dataset = KittiTracking(world, split="all", category=category)
+        datasets[category] = dataset
+        if not dataset.tracklets:
+            print(f"      no {category} tracklets in this world; skipped")
+            continue
+        model, cfg = load_network(model_name, args.device)
+        print(f"[2/4] {category}: {len(dataset.tracklets)} tracklets, {dataset.num_frames} frames "
+              f"— MCSTN ({model_name})")
+        result = evaluate_tracking(model, dataset, cfg, args.device)
+        methods["MCSTN"].append(result)
+        print(f"[3/4] {category}: baselines")
+        for name, make in (("Kalman (CV)", KalmanTracker), ("Previous box", PreviousBoxTracker)):
+            methods[name].append(
+                evaluate_baseline(make, name, dataset, cfg, dataset.tracklets, progress=False)
+            )
+    results = {name: EvaluationResult.merged(parts) for name, parts in methods.items() if parts}
+    for name, parts in methods.items():
+        frames = sum(p.num_frames() for p in parts)
+        seconds = sum(p.num_frames() / max(p.meta.get("fps", 0), 1e-9) for p in parts)
+        fps[name] = frames / seconds if seconds else 0.0
+
+    table = format_comparison_table(results, title="Synthetic world (seed %d)" % args.seed)
+    print()
+    print(table)
+    print("frames/s: " + ", ".join(f"{name} {value:.0f}" for name, value in fps.items()))
+    beats = {
+        cat: all(
+            results["MCSTN"].success(cat) > results[b].success(cat)
+            and results["MCSTN"].precision(cat) > results[b].precision(cat)
+            for b in results if b != "MCSTN"
+        )
+        for cat in results["MCSTN"].categories
+    }
+    print("MCSTN beats both baselines on Success and Precision: "
+          + ", ".join(f"{c} {'yes' if ok else 'NO'}" for c, ok in beats.items()))
+
+    print("[4/4] writing results")
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "seed": args.seed,
+        "device": args.device,
+        "methods": {name: r.summary() for name, r in results.items()},
+        "fps": fps,
+        "mcstn_beats_baselines": beats,
+        "table": table,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out / "table.txt").write_text(table + "\n")
+    plot_curves(results, out / "curves.png")
+    if not args.no_gif and results["MCSTN"].tracklets:
+        from mcstn.viz.animation import render_tracklet_gif
+
+        best = max(results["MCSTN"].tracklets, key=len)
+        dataset = datasets[best.category]
+        tracklet = next(t for t in dataset.tracklets if t.id == best.tracklet_id)
+        render_tracklet_gif(dataset, tracklet, best.pred_boxes, out / "tracklet.gif",
+                            max_frames=80)
+    print(f"wrote {out}/summary.json, table.txt, curves.png, tracklet.gif "
+          f"(total {time.perf_counter() - t0:.0f} s)")
+    return 0

@@ -1,0 +1,105 @@
+"""``mcstn eval``: one-pass evaluation of a checkpoint on a dataset split (SPEC §7)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_from_args
+from mcstn.errors import ConfigError
+
+KITTI_CATEGORIES = ("Car", "Pedestrian", "Van", "Cyclist")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("eval", help="evaluate a checkpoint (Success / Precision)")
+    add_config_args(p, required=True)
+    add_device_arg(p)
+    p.add_argument(
+        "--checkpoint",
+        action="append",
+        required=True,
+        metavar="[CATEGORY=]CKPT",
+        help="checkpoint, weights file or shipped model name; repeat as Car=a.pt "
+        "Pedestrian=b.pt to use one model per category",
+    )
+    p.add_argument("--split", default="test", help="train / val / test / all")
+    p.add_argument("--category", default=None, help="Car, Pedestrian, Van, Cyclist or all")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--max-tracklets", type=int, default=None)
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=run)
+
+
+def parse_checkpoints(values: list[str]) -> dict[str | None, str]:
+    """``["a.pt"]`` -> {None: "a.pt"}; ``["Car=a.pt", ...]`` -> {"Car": "a.pt", ...}."""
+    out: dict[str | None, str] = {}
+    for value in values:
+        category, sep, path = value.partition("=")
+        key = category if sep else None
+        out[key] = path if sep else value
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from mcstn.data.registry import build_dataset
+    from mcstn.evaluation.report import write_evaluation
+    from mcstn.evaluation.runner import evaluate_tracking
+    from mcstn.evaluation.results import EvaluationResult
+    from mcstn.tracking.weights import load_network
+
+    cfg = load_experiment_from_args(args)
+    checkpoints = parse_checkpoints(args.checkpoint)
+    category = args.category or cfg.data.category
+    categories = list(KITTI_CATEGORIES) if category == "all" else [category]
+    results = []
+    for cat in categories:
+        source = checkpoints.get(cat, checkpoints.get(None))
+        if source is None:
+            raise ConfigError(f"no checkpoint given for category {cat}")
+        model, ckpt_cfg = load_network(source, args.device)
+        cfg.model = ckpt_cfg.model  # the network is the checkpoint's
+        model_category = cfg.data.class_mapping.get(cat, cat)
+        dataset = build_dataset(cfg.data, args.split, cat)
+        print(
+            f"{cat}: {len(dataset.tracklets)} tracklets, "
+            f"{sum(len(t) for t in dataset.tracklets)} frames ({args.split}), model {source}"
+        )
+        result = evaluate_tracking(
+            model,
+            dataset,
+            cfg,
+            args.device,
+            max_tracklets=args.max_tracklets,
+            progress=not args.quiet,
+            meta={"checkpoint": str(source), "model_category": model_category},
+        )
+        if cfg.data.dataset != "kitti":
+            result.notes.append(f"class mapping: {cat} -> KITTI-trained {model_category} model")
+        results.append(result)
+        if result.meta.get("interrupted"):
+            break
+    merged = EvaluationResult.merged(results)
+    merged.meta.update(
+        {
+            "dataset": cfg.data.dataset,
+            "root": cfg.data.root,
+            "split": args.split,
+            "checkpoints": {str(k or "*"): v for k, v in checkpoints.items()},
+            "fps": [r.meta.get("fps") for r in results],
+            "interrupted": any(r.meta.get("interrupted") for r in results),
+        }
+    )
+    out = write_evaluation(merged, Path(args.out), cfg)
+    if cfg.data.dataset == "kitti":
+        from mcstn.data.kitti_results import write_kitti_results
+
+        write_kitti_results(merged, dataset, out / "kitti_results")
+    print(merged.table(title=f"{cfg.data.dataset} {args.split}", method_name="MCSTN"))
+    print(merged.table(mode="legacy" if cfg.eval.iou_mode == "exact" else "exact"))
+    print(f"frames/s: {', '.join(f'{f:.1f}' for f in merged.meta['fps'])}")
+    print(f"wrote {out}")
+    if merged.meta["interrupted"]:
+        print("evaluation was interrupted: the files hold the tracklets finished before it")
+        return 130
+    return 0

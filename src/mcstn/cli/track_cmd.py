@@ -1,0 +1,77 @@
+"""``mcstn track``: follow one object through your own scans (one file per frame)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mcstn.cli.common import add_device_arg
+from mcstn.errors import ConfigError
+from mcstn.geometry import BOX_FIELDS
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("track", help="track one object through a folder of scans")
+    p.add_argument("--scans", required=True, help="folder of .bin / .npy / .pcd scans, by name")
+    p.add_argument("--box", required=True, help='first-frame box "x,y,z,w,l,h,yaw" (m, rad)')
+    p.add_argument("--checkpoint", required=True, help="checkpoint, weights or shipped name")
+    p.add_argument("--out", required=True, help="output JSON (a CSV is written next to it)")
+    p.add_argument(
+        "--on-no-points",
+        choices=("network", "keep", "constant_velocity"),
+        default=None,
+        help="what to do when the search region is empty (default: the checkpoint's config)",
+    )
+    add_device_arg(p)
+    p.set_defaults(func=run)
+
+
+def parse_box(text: str) -> np.ndarray:
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",")]
+    except ValueError:
+        raise ConfigError(f"--box {text!r}: expected 7 comma-separated numbers") from None
+    if len(values) != 7:
+        raise ConfigError(f"--box {text!r}: expected 7 numbers (x,y,z,w,l,h,yaw), got {len(values)}")
+    return np.array(values)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mcstn.data.scans import list_scans, read_scan
+    from mcstn.tracking import Tracker
+
+    box = parse_box(args.box)
+    paths = list_scans(args.scans)
+    if not paths:
+        raise ConfigError(f"{args.scans}: no .bin, .npy or .pcd scans found")
+    tracker = Tracker.from_checkpoint(args.checkpoint, device=args.device)
+    if args.on_no_points:
+        tracker.tracker_config.on_no_points = args.on_no_points
+    tracker.init(read_scan(paths[0]), box)
+    rows = [{"frame": 0, "file": paths[0].name, "box": box.tolist(), "score": 1.0, "lost": False}]
+    for index, path in enumerate(paths[1:], 1):
+        result = tracker.track(read_scan(path))
+        rows.append(
+            {
+                "frame": index,
+                "file": path.name,
+                "box": result.box.tolist(),
+                "score": result.score,
+                "search_points": result.search_points,
+                "lost": result.lost,
+            }
+        )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"box_fields": list(BOX_FIELDS), "frames": rows}, indent=2))
+    with out.with_suffix(".csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["frame", "file", *BOX_FIELDS, "score", "lost"])
+        for row in rows:
+            writer.writerow([row["frame"], row["file"], *row["box"], row["score"], row["lost"]])
+    print(f"tracked {len(rows)} frames -> {out} and {out.with_suffix('.csv')}")
+    return 0

@@ -1,0 +1,47 @@
+"""The dataset-independent tracklet type and the protocol every tracking dataset follows."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass
+class Tracklet:
+    """One object of one scene: ``boxes`` (T, 7) in each frame's velodyne/sensor frame, at the
+    scene's frame indices ``frames`` (increasing; gaps possible where the object is unlabelled)."""
+
+    dataset: str
+    scene: int | str
+    track_id: int | str
+    category: str
+    frames: list[int]
+    boxes: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.frames = [int(f) for f in self.frames]
+        self.boxes = np.asarray(self.boxes, dtype=np.float64).reshape(-1, 7)
+        if len(self.frames) != len(self.boxes):
+            raise ValueError(f"{len(self.frames)} frames but {len(self.boxes)} boxes")
+
+    @property
+    def id(self) -> str:
+        return f"{self.scene}-{self.track_id}"
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+
+@runtime_checkable
+class TrackingDataset(Protocol):
+    """What trackers, trainers and evaluators need from a dataset."""
+
+    name: str
+    tracklets: list[Tracklet]
+
+    def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
+        """Points (N, >=3) float32 of frame ``tracklet.frames[index]``, in its sensor frame (m)."""
+        ...

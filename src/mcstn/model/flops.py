@@ -1,0 +1,51 @@
+"""FLOP counting of one forward pass (torch.utils.flop_counter; 1 multiply-add = 2 FLOPs).
+
+Counts matmul/conv/einsum FLOPs only (element-wise ops, scatters and norms are not counted).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+from torch.utils.flop_counter import FlopCounterMode
+
+
+def example_inputs(
+    cfg, batch_size: int = 1, device: str | torch.device = "cpu", seed: int = 0
+) -> tuple[Tensor, Tensor]:
+    """Random template (B, Nt, 3) and search (B, Ns, 3) points: a car-sized blob in the cube."""
+    g = torch.Generator().manual_seed(seed)
+    extent = torch.tensor([2.0, 1.0, 0.8])
+
+    def blob(n: int, scale: float) -> Tensor:
+        return (torch.rand(batch_size, n, 3, generator=g) * 2 - 1) * extent * scale
+
+    t = blob(cfg.template_points, 1.0)
+    s = blob(cfg.search_points, 2.0)
+    return t.to(device), s.to(device)
+
+
+@torch.no_grad()
+def count_flops(
+    model: nn.Module, inputs: tuple[Tensor, ...] | None = None, batch_size: int = 1
+) -> tuple[int, dict[str, int]]:
+    """FLOPs of one eval-mode forward → (total, per-module totals keyed by dotted name)."""
+    was_training = model.training
+    model.eval()
+    if inputs is None:
+        dev = next(model.parameters()).device
+        inputs = example_inputs(model.cfg, batch_size, dev)
+    try:
+        counter = FlopCounterMode(display=False, depth=None)
+        with counter:
+            model(*inputs)
+    finally:
+        model.train(was_training)
+    per_module: dict[str, int] = {}
+    root = type(model).__name__
+    for name, ops in counter.get_flop_counts().items():
+        if name == "Global":
+            continue
+        key = name[len(root) + 1 :] if name.startswith(root + ".") else ("" if name == root else name)
+        per_module[key] = int(sum(ops.values()))
+    return int(counter.get_total_flops()), per_module

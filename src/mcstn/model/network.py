@@ -1,0 +1,55 @@
+"""The MCSTN network (SPEC §2): pillars → Siamese transformer stages → BEV → V2B head."""
+
+from __future__ import annotations
+
+import copy
+
+from torch import Tensor, nn
+
+from mcstn.config.schema import ModelConfig
+from mcstn.model.backbone import Backbone
+from mcstn.model.bev import BEVEncoder
+from mcstn.model.head import V2BHead
+from mcstn.model.pillars import PillarEncoder
+
+
+class MCSTN(nn.Module):
+    """Multi-correlation Siamese transformer tracker.
+
+    forward(template (B, Nt, 3), search (B, Ns, 3), masks (B, N) bool | None) with points in the
+    reference box's canonical frame (metres) → list of {"heatmap" (B,1,G,G) logits,
+    "offset" (B,3,G,G) (Δx, Δy cells, Δyaw), "z" (B,1,G,G) metres}. Training: one dict per
+    supervised stage (multi-correlation with α > 0: every stage), last stage last; eval: [last].
+    """
+
+    def __init__(self, cfg: ModelConfig | None = None):
+        super().__init__()
+        cfg = copy.deepcopy(cfg) if cfg is not None else ModelConfig()
+        cfg.validate()
+        self.cfg = cfg
+        self.encoder = PillarEncoder(cfg)  # shared by both branches
+        self.backbone = Backbone(cfg)
+        self.bev = BEVEncoder(cfg)  # shared by all stages
+        self.head = V2BHead(cfg)  # shared by all stages
+
+    @property
+    def deep_supervision(self) -> bool:
+        """Whether training returns every stage (multi-correlation and α > 0)."""
+        cfg = self.cfg
+        return (
+            cfg.correlation == "multi"
+            and cfg.num_stages > 1
+            and cfg.loss.deep_supervision_weight > 0
+        )
+
+    def forward(
+        self,
+        template: Tensor,
+        search: Tensor,
+        template_mask: Tensor | None = None,
+        search_mask: Tensor | None = None,
+    ) -> list[dict[str, Tensor]]:
+        t = self.encoder(template, template_mask)  # Pillars (B, Mt, C)
+        s = self.encoder(search, search_mask)  # Pillars (B, Ms, C)
+        feats = self.backbone(s, t, all_stages=self.training and self.deep_supervision)
+        return [self.head(self.bev(f, s.cells)) for f in feats]

@@ -1,0 +1,127 @@
+"""Dynamic pillarization (SPEC §2): points → non-empty pillars of a 32 × 32 BEV grid, batched.
+
+Points are in the reference box's canonical frame (metres). Cell (ix, iy) covers
+x ∈ [−cube_x + ix·cell, −cube_x + (ix+1)·cell), likewise y; flat cell id = iy·G + ix.
+Pillars of one sample are kept in raster (iy, ix) order, so the result does not depend on the
+order or padding of the points. Tokens are padded to the batch's max pillar count with a mask.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from mcstn.config.schema import ModelConfig
+
+
+@dataclass
+class Pillars:
+    """Padded non-empty pillars of a batch.
+
+    features: (B, M, C) (zero on padded slots); coords: (B, M, 3) float grid indices
+    (ix, iy, 0); mask: (B, M) bool, True = real pillar; cells: (B, M) long flat canvas index
+    b·G·G + iy·G + ix for real pillars and B·G·G (a spare row) for padded ones.
+    """
+
+    features: Tensor
+    coords: Tensor
+    mask: Tensor
+    cells: Tensor
+
+    def with_features(self, features: Tensor) -> Pillars:
+        return Pillars(features, self.coords, self.mask, self.cells)
+
+
+@dataclass
+class PointAssignment:
+    """Valid points of the batch, flattened: points (P, 3) metres, slot (P,) index into B·M."""
+
+    points: Tensor
+    slot: Tensor
+    num_slots: int
+
+
+def voxelize(
+    points: Tensor, mask: Tensor | None, cfg: ModelConfig
+) -> tuple[PointAssignment, Tensor, Tensor, Tensor]:
+    """Assign points (B, N, 3) to pillar slots; no per-pillar cap, no Python loop over samples.
+
+    Returns (assignment, coords (B, M, 3), pillar mask (B, M), cells (B, M)).
+    """
+    B, N, _ = points.shape
+    G = cfg.grid_size
+    GG = G * G
+    dev = points.device
+    origin = points.new_tensor([-cfg.cube[0], -cfg.cube[1]])
+    ij = torch.floor((points[..., :2] - origin) / cfg.cell_size).long().clamp_(0, G - 1)  # (B,N,2)
+    cell = ij[..., 1] * G + ij[..., 0]  # (B, N) iy*G + ix
+    flat = (cell + torch.arange(B, device=dev)[:, None] * GG).reshape(-1)  # (B*N,)
+    pts = points.reshape(-1, 3)
+    if mask is not None:
+        keep = mask.reshape(-1)
+        flat = flat[keep]
+        pts = pts[keep]
+    occ = torch.zeros(B * GG, dtype=torch.bool, device=dev)
+    occ[flat] = True
+    occ2 = occ.view(B, GG)
+    counts = occ2.sum(1)  # (B,) non-empty pillars per sample
+    M = max(int(counts.max()), 1)
+    rank = occ2.cumsum(1) - 1  # (B, GG) rank of an occupied cell within its sample
+    slot_of_cell = (rank + torch.arange(B, device=dev)[:, None] * M).view(-1)  # (B*GG,)
+    point_slot = slot_of_cell[flat]  # (P,)
+    occ_idx = occ.nonzero().squeeze(1)  # (K,) occupied flat cells, raster order
+    pillar_slot = slot_of_cell[occ_idx]  # (K,)
+    cells = torch.full((B * M,), B * GG, dtype=torch.long, device=dev)
+    cells[pillar_slot] = occ_idx
+    cells = cells.view(B, M)
+    pmask = torch.arange(M, device=dev)[None, :] < counts[:, None]  # (B, M)
+    local = cells % GG
+    coords = torch.stack(
+        [(local % G).to(points.dtype), (local // G).to(points.dtype), torch.zeros_like(local, dtype=points.dtype)],
+        dim=-1,
+    ) * pmask[..., None]  # (B, M, 3)
+    return PointAssignment(pts, point_slot, B * M), coords, pmask, cells
+
+
+class PillarEncoder(nn.Module):
+    """9-feature point encoder + max pooling per pillar (simplified PointNet), SPEC §2."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        c1, c2 = cfg.point_channels
+        self.linear1 = nn.Linear(9, c1, bias=False)
+        self.norm1 = nn.BatchNorm1d(c1, eps=cfg.bn_eps, momentum=cfg.bn_momentum)
+        self.linear2 = nn.Linear(2 * c1, c2, bias=False)
+        self.norm2 = nn.BatchNorm1d(c2, eps=cfg.bn_eps, momentum=cfg.bn_momentum)
+
+    def decorate(self, a: PointAssignment) -> Tensor:
+        """Per-point features (P, 9): x, y, z; offset to pillar mean; offset to cell centre (z 0)."""
+        cfg = self.cfg
+        pts, slot = a.points, a.slot
+        sums = pts.new_zeros(a.num_slots, 3).index_add_(0, slot, pts)
+        cnt = pts.new_zeros(a.num_slots).index_add_(0, slot, pts.new_ones(slot.shape[0]))
+        mean = sums / cnt.clamp_min(1.0)[:, None]  # (B*M, 3)
+        origin = pts.new_tensor([-cfg.cube[0], -cfg.cube[1]])
+        ij = torch.floor((pts[:, :2] - origin) / cfg.cell_size).clamp_(0, cfg.grid_size - 1)
+        centre = origin + (ij + 0.5) * cfg.cell_size  # (P, 2)
+        return torch.cat([pts, pts - mean[slot], pts[:, :2] - centre, pts[:, 2:3]], dim=1)
+
+    @staticmethod
+    def _pool(x: Tensor, slot: Tensor, num_slots: int) -> Tensor:
+        out = x.new_zeros(num_slots, x.shape[1])
+        return out.scatter_reduce_(0, slot[:, None].expand_as(x), x, "amax", include_self=False)
+
+    def forward(self, points: Tensor, mask: Tensor | None = None) -> Pillars:
+        """points (B, N, 3) metres, mask (B, N) bool → Pillars with (B, M, C) features."""
+        B = points.shape[0]
+        a, coords, pmask, cells = voxelize(points, mask, self.cfg)
+        x = self.decorate(a)  # (P, 9)
+        h = torch.relu(self.norm1(self.linear1(x)))  # (P, c1)
+        pooled = self._pool(h, a.slot, a.num_slots)  # (B*M, c1)
+        h = torch.cat([h, pooled[a.slot]], dim=1)  # (P, 2*c1)
+        h = torch.relu(self.norm2(self.linear2(h)))  # (P, c2)
+        feats = self._pool(h, a.slot, a.num_slots).view(B, -1, h.shape[1])  # (B, M, c2)
+        return Pillars(feats, coords, pmask, cells)

@@ -1,0 +1,177 @@
+"""Many tracklets tracked in lockstep: one batched forward pass per step for all active
+tracklets, refilling free slots as tracklets end. Results equal one-at-a-time tracking
+because each tracklet has its own random generator and the network treats samples
+independently in eval mode."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from mcstn.config import ExperimentConfig
+from mcstn.progress import Progress
+from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
+from mcstn.tracking.tracker import finish_step, predict_boxes
+
+
+def tracklet_seed(seed: int, tracklet_id: str) -> np.random.Generator:
+    """The generator of one tracklet: a function of the seed and the tracklet's id only."""
+    return np.random.default_rng([seed, zlib.crc32(str(tracklet_id).encode())])
+
+
+@dataclass
+class TrackletRun:
+    """Predictions for one tracklet (frame 0 = the given first box)."""
+
+    tracklet: object  # mcstn.data.tracklets.Tracklet
+    boxes: list[np.ndarray] = field(default_factory=list)  # (7,) each, sensor frame
+    scores: list[float] = field(default_factory=list)
+    search_points: list[int] = field(default_factory=list)
+    no_points: list[bool] = field(default_factory=list)
+    missing_scan: list[bool] = field(default_factory=list)
+
+    def add(self, box, score, search_points, no_points, missing) -> None:
+        self.boxes.append(np.asarray(box, dtype=np.float64))
+        self.scores.append(float(score))
+        self.search_points.append(int(search_points))
+        self.no_points.append(bool(no_points))
+        self.missing_scan.append(bool(missing))
+
+    @property
+    def complete(self) -> bool:
+        return len(self.boxes) == len(self.tracklet.frames)
+
+
+@dataclass
+class LockstepOutcome:
+    runs: list[TrackletRun]  # complete runs only
+    interrupted: bool = False
+    frames: int = 0
+    seconds: float = 0.0
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else 0.0
+
+
+def _load(dataset, tracklet, index: int) -> tuple[np.ndarray, bool]:
+    points = dataset.load_points(tracklet, index)
+    points = check_points(points) if len(points) else np.zeros((0, 3), np.float32)
+    return points, len(points) == 0
+
+
+def track_lockstep(
+    model: torch.nn.Module,
+    cfg: ExperimentConfig,
+    dataset,
+    tracklets: Sequence,
+    device: str | torch.device = "cpu",
+    batch_size: int | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> LockstepOutcome:
+    """Track every tracklet from its first GT box; ``batch_size`` tracklets per forward pass."""
+    import time
+
+    device = torch.device(device)
+    model = model.to(device).eval()
+    batch_size = batch_size or cfg.eval.batch_size
+    workers = cfg.eval.workers if workers is None else workers
+    settings = crop_settings(cfg.tracker, cfg.model)
+    queue = list(tracklets)[::-1]  # pop() from the end keeps the given order
+    active: list[tuple[TrackletRun, TrackState]] = []
+    done: list[TrackletRun] = []
+    total = sum(len(t.frames) for t in tracklets)
+    bar = Progress(total, "tracking", unit="frames", enabled=progress)
+    pool = ThreadPoolExecutor(workers) if workers and workers > 0 else None
+    start, interrupted = time.perf_counter(), False
+
+    def load_many(items: Iterable[tuple]) -> list[tuple[np.ndarray, bool]]:
+        jobs = [(dataset, t, i) for t, i in items]
+        if pool is None:
+            return [_load(*job) for job in jobs]
+        return list(pool.map(lambda job: _load(*job), jobs))
+
+    try:
+        while queue or active:
+            while queue and len(active) < batch_size:
+                tracklet = queue.pop()
+                run = TrackletRun(tracklet)
+                points, missing = _load(dataset, tracklet, 0)
+                rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
+                state = start_state(points, tracklet.boxes[0], settings, rng)
+                run.add(tracklet.boxes[0], 1.0, 0, False, missing)  # frame 0: the given box
+                bar.update(1)
+                if run.complete:
+                    done.append(run)
+                else:
+                    active.append((run, state))
+            if not active:
+                continue
+            loaded = load_many((run.tracklet, len(run.boxes)) for run, _ in active)
+            inputs = [
+                step_inputs(state, points, settings, cfg.model, cfg.tracker.min_points)
+                for (run, state), (points, _) in zip(active, loaded)
+            ]
+            boxes, scores = predict_boxes(model, cfg.model, inputs, device)
+            still_active = []
+            for k, ((run, state), (points, missing)) in enumerate(zip(active, loaded)):
+                result = finish_step(
+                    state, points, inputs[k], boxes[k], float(scores[k]), cfg.tracker, settings
+                )
+                run.add(result.box, result.score, result.search_points, result.lost, missing)
+                if run.complete:
+                    done.append(run)
+                else:
+                    still_active.append((run, state))
+            bar.update(len(active))
+            active = still_active
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+        bar.close()
+    seconds = time.perf_counter() - start
+    return LockstepOutcome(done, interrupted, sum(len(r.boxes) for r in done), seconds)
+
+
+def track_sequential(
+    make_tracker: Callable[[], object],
+    cfg: ExperimentConfig,
+    dataset,
+    tracklets: Sequence,
+    progress: bool = True,
+    description: str = "tracking",
+) -> LockstepOutcome:
+    """Track each tracklet on its own with any object that has ``init(points, box, seed)`` and
+    ``track(points) -> TrackResult`` (the MCSTN :class:`Tracker` or a baseline)."""
+    import time
+
+    total = sum(len(t.frames) for t in tracklets)
+    bar = Progress(total, description, unit="frames", enabled=progress)
+    done, interrupted, start = [], False, time.perf_counter()
+    try:
+        for tracklet in tracklets:
+            tracker = make_tracker()
+            run = TrackletRun(tracklet)
+            points, missing = _load(dataset, tracklet, 0)
+            tracker.init(points, tracklet.boxes[0], seed=tracklet_seed(cfg.tracker.seed, tracklet.id))
+            run.add(tracklet.boxes[0], 1.0, 0, False, missing)
+            for index in range(1, len(tracklet.frames)):
+                points, missing = _load(dataset, tracklet, index)
+                result = tracker.track(points)
+                run.add(result.box, result.score, result.search_points, result.lost, missing)
+            done.append(run)
+            bar.update(len(tracklet.frames))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - start
+    return LockstepOutcome(done, interrupted, sum(len(r.boxes) for r in done), seconds)

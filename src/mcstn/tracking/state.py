@@ -1,0 +1,139 @@
+"""Per-tracklet tracking state and the network inputs built from it (SPEC §1).
+
+Everything here is numpy and model-agnostic: the network only ever sees points in the
+canonical frame of a reference box (metres; x forward, y left, z up).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mcstn.config import ModelConfig, TrackerConfig
+from mcstn.errors import TrackerInputError
+from mcstn.geometry import CropSettings, as_boxes, crop_search_region, crop_template, sample_points
+
+
+def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSettings:
+    """The crop numbers of SPEC §1 as configured."""
+    return CropSettings(
+        scale=tracker_cfg.crop_scale,
+        search_margin_xy=tracker_cfg.search_margin_xy,
+        search_margin_z=tracker_cfg.search_margin_z,
+        cube=tuple(model_cfg.cube),
+    )
+
+
+def check_points(points: np.ndarray) -> np.ndarray:
+    """Validate a scan given to a tracker: (N, >=3) numeric; non-finite rows are dropped."""
+    if not isinstance(points, np.ndarray):
+        try:
+            points = np.asarray(points)
+        except Exception as exc:  # noqa: BLE001 - anything unconvertible is bad input
+            raise TrackerInputError(f"points must be an (N, >=3) array: {exc}") from None
+    if points.ndim != 2 or points.shape[1] < 3:
+        raise TrackerInputError(f"points must have shape (N, >=3), got {points.shape}")
+    if not np.issubdtype(points.dtype, np.number) or np.issubdtype(points.dtype, np.complexfloating):
+        raise TrackerInputError(f"points must be real numbers, got dtype {points.dtype}")
+    xyz = points[:, :3]
+    finite = np.isfinite(xyz).all(axis=1)
+    if not finite.all():
+        xyz = xyz[finite]
+    return np.asarray(xyz, dtype=np.float32)
+
+
+def check_box(box: np.ndarray) -> np.ndarray:
+    """Validate an initial box (7,) = x, y, z, w, l, h, yaw: finite, positive size."""
+    try:
+        box = as_boxes(box)
+    except (ValueError, TypeError) as exc:
+        raise TrackerInputError(str(exc)) from None
+    if box.shape != (7,):
+        raise TrackerInputError(f"box must have shape (7,), got {box.shape}")
+    if not np.isfinite(box).all():
+        raise TrackerInputError(f"box has non-finite values: {box.tolist()}")
+    if (box[3:6] <= 0).any():
+        raise TrackerInputError(f"box size (w, l, h) must be positive, got {box[3:6].tolist()}")
+    return box
+
+
+@dataclass
+class TrackState:
+    """What a tracker remembers about one object between frames (sensor frame, metres)."""
+
+    first_box: np.ndarray  # (7,) the given first box; its size is kept for every prediction
+    first_template: np.ndarray  # (M, 3) canonical points of the first box ×scale
+    previous_box: np.ndarray  # (7,) last prediction
+    previous_template: np.ndarray  # (K, 3) canonical points of the last prediction ×scale
+    rng: np.random.Generator
+    history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Per-frame motion (x, y, z, yaw) of the last two boxes (zeros with one box)."""
+        if len(self.history) < 2:
+            return np.zeros(4)
+        a, b = self.history[-2], self.history[-1]
+        return np.array([b[0] - a[0], b[1] - a[1], b[2] - a[2], b[6] - a[6]])
+
+
+def start_state(
+    points: np.ndarray, box: np.ndarray, settings: CropSettings, rng: np.random.Generator
+) -> TrackState:
+    """State after the first frame: the first box is both the first and the previous box."""
+    points, box = check_points(points), check_box(box)
+    template = crop_template(points, box, settings)
+    return TrackState(
+        first_box=box.copy(),
+        first_template=template,
+        previous_box=box.copy(),
+        previous_template=template,
+        rng=rng,
+        history=[box.copy()],
+    )
+
+
+@dataclass
+class StepInputs:
+    """Network inputs of one tracking step (canonical frame of ``reference_box``)."""
+
+    template: np.ndarray  # (Nt, 3) float32
+    search: np.ndarray  # (Ns, 3) float32
+    reference_box: np.ndarray  # (7,)
+    search_count: int  # points in the search region before sampling
+    template_count: int
+    no_points: bool  # search region had too few points (network saw all-zero points)
+
+
+def step_inputs(
+    state: TrackState,
+    points: np.ndarray,
+    settings: CropSettings,
+    model_cfg: ModelConfig,
+    min_points: int = 3,
+) -> StepInputs:
+    """Crop and sample the search region around the previous prediction and the template
+    (first-box crop + previous-prediction crop), per SPEC §1."""
+    reference = state.previous_box
+    region = crop_search_region(points, reference, settings)
+    template_points = np.concatenate([state.first_template, state.previous_template], 0)
+    search, empty = sample_points(region, model_cfg.search_points, state.rng, min_points)
+    template, _ = sample_points(template_points, model_cfg.template_points, state.rng, 3)
+    return StepInputs(
+        template=template,
+        search=search,
+        reference_box=reference,
+        search_count=len(region),
+        template_count=len(template_points),
+        no_points=empty,
+    )
+
+
+def advance(state: TrackState, points: np.ndarray, new_box: np.ndarray, settings) -> None:
+    """Record a prediction: it becomes the previous box and its crop the previous template."""
+    new_box = np.asarray(new_box, dtype=np.float64).copy()
+    new_box[3:6] = state.first_box[3:6]  # size fixed to the first box
+    state.previous_box = new_box
+    state.previous_template = crop_template(points, new_box, settings)
+    state.history.append(new_box)

@@ -1,0 +1,139 @@
+"""The MCSTN tracker: one object followed frame by frame, or many in lockstep (one forward
+pass per step for all of them). Boxes are (x, y, z, w, l, h, yaw) in the sensor frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from mcstn.config import ExperimentConfig, ModelConfig, TrackerConfig
+from mcstn.errors import TrackerInputError
+from mcstn.geometry import apply_offset
+from mcstn.tracking.state import (
+    StepInputs,
+    TrackState,
+    advance,
+    check_points,
+    crop_settings,
+    start_state,
+    step_inputs,
+)
+
+
+@dataclass
+class TrackResult:
+    """One tracking step's output."""
+
+    box: np.ndarray  # (7,) sensor frame; size = the first box's
+    score: float  # heatmap peak (sigmoid), 0..1; 0 for non-learned trackers
+    search_points: int  # points in the search region before sampling
+    lost: bool  # True when the search region had too few points ("no points" frame)
+
+
+def predict_boxes(
+    model: torch.nn.Module,
+    model_cfg: ModelConfig,
+    inputs: list[StepInputs],
+    device: torch.device,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs."""
+    from mcstn.model import decode_predictions
+
+    template = torch.from_numpy(np.stack([s.template for s in inputs])).to(device)
+    search = torch.from_numpy(np.stack([s.search for s in inputs])).to(device)
+    with torch.inference_mode():
+        predictions = model(template, search)
+        offsets, scores = decode_predictions(predictions[-1], model_cfg)
+    offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
+    references = np.stack([s.reference_box for s in inputs])
+    return apply_offset(references, offsets), scores.float().cpu().numpy()
+
+
+def fallback_box(state: TrackState, policy: str) -> np.ndarray | None:
+    """Box used instead of the network's when the search region is empty (None: trust it)."""
+    if policy == "keep":
+        return state.previous_box.copy()
+    if policy == "constant_velocity":
+        box = state.previous_box.copy()
+        box[[0, 1, 2, 6]] += state.velocity
+        return box
+    return None
+
+
+def finish_step(
+    state: TrackState,
+    points: np.ndarray,
+    inputs: StepInputs,
+    box: np.ndarray,
+    score: float,
+    tracker_cfg: TrackerConfig,
+    settings,
+) -> TrackResult:
+    """Apply the no-points policy, record the prediction in ``state`` and report it."""
+    if inputs.no_points:
+        fallback = fallback_box(state, tracker_cfg.on_no_points)
+        if fallback is not None:
+            box, score = fallback, 0.0
+    advance(state, points, box, settings)
+    return TrackResult(state.previous_box.copy(), score, inputs.search_count, inputs.no_points)
+
+
+class Tracker:
+    """Single-object tracker around a trained MCSTN network.
+
+    >>> tracker = Tracker.from_pretrained("synthetic-car")
+    >>> tracker.init(points, box)        # points (N, >=3) sensor frame; box (7,)
+    >>> result = tracker.track(points)   # result.box, result.score, result.search_points
+    """
+
+    def __init__(
+        self,
+        model: torch.nn.Module,
+        config: ExperimentConfig,
+        device: str | torch.device = "cpu",
+        tracker_config: TrackerConfig | None = None,
+    ) -> None:
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.config = config
+        self.tracker_config = tracker_config or config.tracker
+        self.settings = crop_settings(self.tracker_config, config.model)
+        self.state: TrackState | None = None
+
+    @classmethod
+    def from_checkpoint(
+        cls, source, device="cpu", tracker_config: TrackerConfig | None = None
+    ) -> Tracker:
+        """From a training checkpoint, an exported weights file, or a shipped model name."""
+        from mcstn.tracking.weights import load_network
+
+        model, cfg = load_network(source, device)
+        return cls(model, cfg, device, tracker_config)
+
+    @classmethod
+    def from_pretrained(cls, name: str, device="cpu", tracker_config=None) -> Tracker:
+        """A model shipped inside the package, e.g. ``"synthetic-car"``."""
+        from mcstn.tracking.weights import pretrained_path
+
+        return cls.from_checkpoint(pretrained_path(name), device, tracker_config)
+
+    def init(self, points: np.ndarray, box: np.ndarray, seed=None) -> None:
+        """Start tracking ``box`` (7,) in the first scan ``points`` (N, >=3). ``seed`` (an int,
+        a ``numpy.random.Generator`` or anything ``default_rng`` takes) drives point sampling."""
+        seed = self.tracker_config.seed if seed is None else seed
+        self.state = start_state(points, box, self.settings, np.random.default_rng(seed))
+
+    def track(self, points: np.ndarray) -> TrackResult:
+        """Predict the object's box in the next scan."""
+        if self.state is None:
+            raise TrackerInputError("call init(points, box) before track(points)")
+        points = check_points(points)
+        inputs = step_inputs(
+            self.state, points, self.settings, self.config.model, self.tracker_config.min_points
+        )
+        boxes, scores = predict_boxes(self.model, self.config.model, [inputs], self.device)
+        return finish_step(
+            self.state, points, inputs, boxes[0], float(scores[0]), self.tracker_config, self.settings
+        )

@@ -1,0 +1,131 @@
+import numpy as np
+import pytest
+import torch
+
+from mcstn.errors import TrackerInputError
+from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
+from mcstn.model import MCSTN
+from mcstn.tracking import KalmanTracker, PreviousBoxTracker, Tracker, TrackResult
+from mcstn.tracking.lockstep import track_lockstep, track_sequential
+
+
+def _model(cfg):
+    torch.manual_seed(0)
+    return MCSTN(cfg.model).eval()
+
+
+def test_untrained_tracker_gives_valid_boxes(toy_dataset, tiny_config):
+    tracker = Tracker(_model(tiny_config), tiny_config)
+    tracklet = toy_dataset.tracklets[0]
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    for i in range(1, len(tracklet)):
+        result = tracker.track(toy_dataset.load_points(tracklet, i))
+        assert isinstance(result, TrackResult)
+        assert result.box.shape == (7,) and np.isfinite(result.box).all()
+        np.testing.assert_allclose(result.box[3:6], tracklet.boxes[0][3:6])  # size kept
+        assert 0.0 <= result.score <= 1.0
+        assert result.search_points > 0 and not result.lost
+        # the prediction stays inside the previous search region (the grid covers ±4.8 m)
+        assert np.abs(result.box[:2] - tracker.state.history[-2][:2]).max() < 4.8 * 1.5
+
+
+def test_batched_equals_sequential(toy_dataset, tiny_config):
+    model = _model(tiny_config)
+    tracklets = toy_dataset.tracklets
+    batched = track_lockstep(model, tiny_config, toy_dataset, tracklets, batch_size=3, progress=False)
+    one_by_one = track_sequential(
+        lambda: Tracker(model, tiny_config), tiny_config, toy_dataset, tracklets, progress=False
+    )
+    by_id = {r.tracklet.id: r for r in batched.runs}
+    assert len(by_id) == len(tracklets)
+    for run in one_by_one.runs:
+        other = by_id[run.tracklet.id]
+        np.testing.assert_allclose(np.stack(run.boxes), np.stack(other.boxes), atol=1e-4)
+        assert run.search_points == other.search_points
+
+
+class OracleTracker:
+    """Returns the ground truth: scores must be (100, 100)."""
+
+    def __init__(self, tracklet):
+        self.boxes = iter(tracklet.boxes[1:])
+
+    def init(self, points, box, seed=None):
+        pass
+
+    def track(self, points):
+        return TrackResult(next(self.boxes), 1.0, 0, False)
+
+
+def test_ground_truth_tracker_scores_100(toy_dataset, tiny_config):
+    for tracklet in toy_dataset.tracklets:
+        result = evaluate_baseline(
+            lambda t=tracklet: OracleTracker(t), "oracle", toy_dataset, tiny_config, [tracklet],
+            progress=False,
+        )
+        assert result.success() == pytest.approx(100.0)
+        assert result.precision() == pytest.approx(100.0)
+
+
+def test_evaluate_tracking_pools_first_frames(toy_dataset, tiny_config):
+    result = evaluate_tracking(_model(tiny_config), toy_dataset, tiny_config, progress=False)
+    assert result.num_frames() == sum(len(t) for t in toy_dataset.tracklets)
+    assert 0 <= result.success() <= 100 and 0 <= result.precision() <= 100
+    for t in result.tracklets:  # first frame = GT
+        assert t.iou_exact[0] == pytest.approx(1.0) and t.distances[0] == pytest.approx(0.0)
+
+
+def test_baselines_follow_a_moving_object(toy_dataset, tiny_config):
+    tracklets = toy_dataset.tracklets
+    kalman = evaluate_baseline(KalmanTracker, "kalman", toy_dataset, tiny_config, tracklets, False)
+    still = evaluate_baseline(PreviousBoxTracker, "prev", toy_dataset, tiny_config, tracklets, False)
+    assert kalman.precision() > still.precision()
+    for t in still.tracklets:
+        np.testing.assert_allclose(t.pred_boxes, np.repeat(t.gt_boxes[:1], len(t), 0))
+
+
+def test_no_points_policies(toy_dataset, tiny_config):
+    tracklet = toy_dataset.tracklets[0]
+    points = toy_dataset.load_points(tracklet, 0)
+    far_away = np.array([[500.0, 500.0, 0.0, 0.0]] * 10, dtype=np.float32)
+    for policy in ("network", "keep", "constant_velocity"):
+        tiny_config.tracker.on_no_points = policy
+        tracker = Tracker(_model(tiny_config), tiny_config)
+        tracker.init(points, tracklet.boxes[0])
+        tracker.track(toy_dataset.load_points(tracklet, 1))
+        before = tracker.state.previous_box.copy()
+        velocity = tracker.state.velocity
+        result = tracker.track(far_away)
+        assert result.lost and result.search_points == 0
+        if policy == "keep":
+            np.testing.assert_allclose(result.box, before)
+        elif policy == "constant_velocity":
+            np.testing.assert_allclose(result.box[[0, 1, 2, 6]], before[[0, 1, 2, 6]] + velocity)
+
+
+@pytest.mark.parametrize(
+    "points, box",
+    [
+        (np.zeros((10, 2)), np.ones(7)),  # too few columns
+        (np.zeros(10), np.ones(7)),  # not 2-D
+        (np.array([["a", "b", "c"]]), np.ones(7)),  # not numeric
+        (np.zeros((10, 3)), np.array([0, 0, 0, 1, 1, 1, np.nan])),  # NaN box
+        (np.zeros((10, 3)), np.array([0, 0, 0, 1, -1, 1, 0])),  # negative size
+        (np.zeros((10, 3)), np.ones(6)),  # wrong box shape
+    ],
+)
+def test_bad_tracker_input_is_a_clear_error(tiny_config, points, box):
+    tracker = Tracker(_model(tiny_config), tiny_config)
+    with pytest.raises(TrackerInputError):
+        tracker.init(points, box)
+
+
+def test_track_before_init_and_nan_points(toy_dataset, tiny_config):
+    tracker = Tracker(_model(tiny_config), tiny_config)
+    with pytest.raises(TrackerInputError):
+        tracker.track(np.zeros((5, 3)))
+    tracklet = toy_dataset.tracklets[0]
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    points = toy_dataset.load_points(tracklet, 1)
+    points[::7, 0] = np.nan  # NaN rows are dropped, not propagated
+    assert np.isfinite(tracker.track(points).box).all()
