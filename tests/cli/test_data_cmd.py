@@ -8,8 +8,20 @@ from mcstn.cli.main import main
 
 
 def test_stats_prints_test_counts(kitti_shared_root, capsys):
-    rc = main(["data", "stats", "--dataset", "kitti", "--root", str(kitti_shared_root),
-               "--split", "test", "--category", "all"])  # fmt: skip
+    rc = main(
+        [
+            "data",
+            "stats",
+            "--dataset",
+            "kitti",
+            "--root",
+            str(kitti_shared_root),
+            "--split",
+            "test",
+            "--category",
+            "all",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     rows = {line.split()[0]: line.split()[1:] for line in out.splitlines()[2:]}
@@ -18,12 +30,25 @@ def test_stats_prints_test_counts(kitti_shared_root, capsys):
 
 
 def test_stats_json_one_class(kitti_shared_root, capsys):
-    rc = main(["data", "stats", "--root", str(kitti_shared_root), "--split", "test",
-               "--category", "Car", "--json", "--legacy-calibration"])  # fmt: skip
+    rc = main(
+        [
+            "data",
+            "stats",
+            "--root",
+            str(kitti_shared_root),
+            "--split",
+            "test",
+            "--category",
+            "Car",
+            "--json",
+            "--legacy-calibration",
+        ]
+    )
     payload = json.loads(capsys.readouterr().out)
     assert rc == 0
-    assert payload["classes"] == {"Car": {"tracklets": payload["classes"]["Car"]["tracklets"],
-                                          "frames": 6424}}  # fmt: skip
+    assert payload["classes"] == {
+        "Car": {"tracklets": payload["classes"]["Car"]["tracklets"], "frames": 6424}
+    }
     assert payload["scenes"] == [19, 20]
 
 

@@ -46,9 +46,11 @@ def test_one_category_and_tracklet_ids(kitti_shared_root):
 )
 def test_in_box_point_counts_frame0_seq0(kitti_shared_root, legacy, expected):
     ds = KittiTracking(
-        kitti_shared_root, split=[0], category=["Van", "Cyclist", "Pedestrian"],
+        kitti_shared_root,
+        split=[0],
+        category=["Van", "Cyclist", "Pedestrian"],
         legacy_calibration=legacy,
-    )  # fmt: skip
+    )
     by_track = {t.track_id: t for t in ds.tracklets}
     assert (by_track[0].category, by_track[1].category, by_track[2].category) == (
         "Van",
@@ -67,8 +69,9 @@ def test_in_box_point_counts_frame0_seq0(kitti_shared_root, legacy, expected):
 def test_pedestrian_count_tells_conventions_apart(kitti_shared_root):
     counts = []
     for legacy in (False, True):
-        ds = KittiTracking(kitti_shared_root, split=[0], category="Pedestrian",
-                           legacy_calibration=legacy)  # fmt: skip
+        ds = KittiTracking(
+            kitti_shared_root, split=[0], category="Pedestrian", legacy_calibration=legacy
+        )
         t = next(t for t in ds.tracklets if t.track_id == 2)
         counts.append(int(points_in_box(ds.load_points(t, 0), t.boxes[0]).sum()))
     assert counts[0] > 290 and counts[1] < 275
@@ -131,6 +134,12 @@ def test_written_tree_boxes_cache_and_truncation(tmp_path):
         "Van": {"tracklets": 0, "frames": 0},
         "Cyclist": {"tracklets": 0, "frames": 0},
     }
+
+
+def test_all_split_uses_scenes_present(tmp_path, kitti_shared_root):
+    _write_tree(tmp_path, scenes=(0, 3))
+    assert KittiTracking(tmp_path, split="all", category="all").scenes == [0, 3]
+    assert KittiTracking(kitti_shared_root, split="all").scenes == list(range(21))
 
 
 def test_from_config(tmp_path):

@@ -142,6 +142,10 @@ class TrainConfig:
     max_steps_per_epoch: int | None = None  # cap (quick runs)
     tensorboard: bool = False
     threads: int | None = None  # torch intra-op threads (None = torch default)
+    checkpoint_every_steps: int | None = None  # also write last.pt every N batches (mid-epoch)
+    val_samples: int | None = 2048  # val-split samples for the val loss (None = all), fixed set
+    sync_bn: bool = True  # SyncBatchNorm under multi-GPU DDP (CUDA only)
+    log_every_s: float = 10.0  # seconds between progress lines (stderr)
 
 
 @dataclass

@@ -85,6 +85,9 @@ def resolve_categories(category: str | Iterable[str]) -> tuple[str, ...]:
 class KittiTracking:
     """Tracklets (one per scene and track id of the chosen classes) of a KITTI tracking tree.
 
+    ``split``: "train" (scenes 0-16), "val" (17-18), "test" (19-20) or a list / string of
+    scene indices, each of which must have a label file; "all" = every scene in ``label_02/``.
+
     ``missing="error"`` raises :class:`ScanError` for a missing/truncated scan; ``"flag"``
     returns an empty (0, 4) array and records ``(scene, frame)`` in ``missing_frames``.
     """
@@ -105,7 +108,15 @@ class KittiTracking:
             raise DataError(f"missing must be 'error' or 'flag', got {missing!r}")
         self.root = Path(root)
         self.split = split
-        self.scenes = resolve_split(split)
+        if not (self.root / "label_02").is_dir():
+            raise DataError(f"{self.root}: not a KITTI tracking tree (no label_02/ folder)")
+        if isinstance(split, str) and split.strip().lower() == "all":
+            # every scene with a label file (a full KITTI tree: 0-20; a synthetic one: any)
+            self.scenes = sorted(
+                int(p.stem) for p in (self.root / "label_02").glob("*.txt") if p.stem.isdigit()
+            )
+        else:
+            self.scenes = resolve_split(split)
         self.categories = resolve_categories(category)
         self.legacy_calibration = bool(legacy_calibration)
         self.scan_cache_size = max(0, int(scan_cache_size))
@@ -113,8 +124,6 @@ class KittiTracking:
         self.missing_frames: set[tuple[int, int]] = set()
         self.calibrations: dict[int, KittiCalibration] = {}
         self._cache: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
-        if not (self.root / "label_02").is_dir():
-            raise DataError(f"{self.root}: not a KITTI tracking tree (no label_02/ folder)")
         self.tracklets: list[Tracklet] = []
         for scene in self.scenes:
             self.tracklets.extend(self._scene_tracklets(scene))

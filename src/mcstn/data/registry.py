@@ -23,7 +23,9 @@ def build_dataset(data_cfg: DataConfig, split: str, category: str | None = None)
         try:
             from mcstn.data import registry_ext  # nuScenes / Waymo readers, when installed
         except ImportError:
-            raise ConfigError(f"dataset {data_cfg.dataset!r} has no reader in this version") from None
+            raise ConfigError(
+                f"dataset {data_cfg.dataset!r} has no reader in this version"
+            ) from None
         dataset = registry_ext.build(data_cfg, split, category)
     if data_cfg.max_tracklets is not None:
         dataset.tracklets = dataset.tracklets[: data_cfg.max_tracklets]

@@ -274,7 +274,9 @@ class CropCache:
     never read.
     """
 
-    def __init__(self, directory: str | Path, settings: SampleSettings, namespace: str = "") -> None:
+    def __init__(
+        self, directory: str | Path, settings: SampleSettings, namespace: str = ""
+    ) -> None:
         self.directory = Path(directory)
         self.settings = settings
         self.namespace = namespace
@@ -367,7 +369,9 @@ class CropCache:
             return cached
         points_path, index_path = self.paths(tracklet)
         if not (points_path.is_file() and index_path.is_file()):
-            raise DataError(f"crop cache has no entry for tracklet {tracklet.id} in {self.directory}")
+            raise DataError(
+                f"crop cache has no entry for tracklet {tracklet.id} in {self.directory}"
+            )
         try:
             with np.load(index_path) as index:
                 offsets = index["offsets"].astype(np.int64)
@@ -394,7 +398,10 @@ class CropCache:
 def sample_index(tracklets: Sequence[Any], candidates: int) -> np.ndarray:
     """(N, 3) int64 rows (tracklet k, frame position i >= 1, candidate c) in a fixed order."""
     rows = [
-        (k, i, c) for k, t in enumerate(tracklets) for i in range(1, len(t.frames)) for c in range(candidates)
+        (k, i, c)
+        for k, t in enumerate(tracklets)
+        for i in range(1, len(t.frames))
+        for c in range(candidates)
     ]
     return np.asarray(rows, dtype=np.int64).reshape(-1, 3)
 

@@ -596,7 +596,8 @@ def format_comparison_table(
     lines.append(f"IoU: {', '.join(modes)}")
     if mismatched:
         detail = "; ".join(
-            f"{c}: " + ", ".join(f"{n}={results[n].num_frames(c)}" for n in names) for c in mismatched
+            f"{c}: " + ", ".join(f"{n}={results[n].num_frames(c)}" for n in names)
+            for c in mismatched
         )
         lines.append(f"* frame counts differ between methods ({detail})")
     notes: list[str] = []

@@ -61,7 +61,12 @@ def _intersection_area(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     poly = bev_corners(local)  # (B, 4, 2), counter-clockwise
     count = np.full(len(a), 4, dtype=np.int64)
     half_l, half_w = b[:, L, None] / 2.0, b[:, W, None] / 2.0
-    for axis, sign, half in ((0, 1.0, half_l), (0, -1.0, half_l), (1, 1.0, half_w), (1, -1.0, half_w)):
+    for axis, sign, half in (
+        (0, 1.0, half_l),
+        (0, -1.0, half_l),
+        (1, 1.0, half_w),
+        (1, -1.0, half_w),
+    ):
         dist = half - sign * poly[..., axis]
         poly, count = _clip(poly, count, dist)
     return _polygon_area(poly, count)

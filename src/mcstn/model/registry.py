@@ -90,6 +90,7 @@ def _two_way() -> ModelConfig:
 
 @register_model("mcstn_no_dense")
 def _no_dense() -> ModelConfig:
+    """No dense connection in the stages nor the BEV convs."""
     return ModelConfig(dense="none")
 
 

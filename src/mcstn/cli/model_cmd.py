@@ -1,0 +1,60 @@
+"""``mcstn model``: inspect the network (layer table, parameter count, FLOPs, named configs)."""
+
+from __future__ import annotations
+
+import argparse
+
+from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_from_args
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("model", help="inspect the network")
+    sub = parser.add_subparsers(dest="model_command", metavar="ACTION")
+
+    p = sub.add_parser("summary", help="layer table with parameter counts and FLOPs")
+    add_config_args(p)
+    add_device_arg(p)
+    p.add_argument("--name", help="a registered model name instead of the config's model section")
+    p.add_argument("--depth", type=int, default=3, help="module nesting shown (default 3)")
+    p.add_argument("--batch-size", type=int, default=1, help="batch of the counted forward")
+    p.add_argument("--no-flops", action="store_true", help="skip the FLOP count")
+    p.set_defaults(func=_summary)
+
+    p = sub.add_parser("list", help="registered model names")
+    p.set_defaults(func=_list)
+
+    parser.set_defaults(func=lambda args: _help(parser))
+
+
+def _help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def _summary(args: argparse.Namespace) -> int:
+    import torch
+
+    from mcstn.model import create_model, summary
+
+    if args.name:
+        model = create_model(args.name)
+    else:
+        model = create_model(load_experiment_from_args(args).model)
+    model = model.to(torch.device(args.device))
+    cfg = model.cfg
+    print(
+        f"model {cfg.name}: {cfg.num_stages} stage(s), {cfg.correlation} correlation, "
+        f"{cfg.fusion} fusion, dense={cfg.dense}, template={cfg.template_update}"
+    )
+    print(summary(model, depth=args.depth, flops=not args.no_flops, batch_size=args.batch_size))
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    from mcstn.model import list_models
+    from mcstn.model.registry import _REGISTRY
+
+    for name in list_models():
+        doc = (_REGISTRY[name].__doc__ or "").strip().splitlines()
+        print(f"{name:<24} {doc[0] if doc else ''}")
+    return 0

@@ -1,0 +1,79 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from mcstn.cli.main import main
+from mcstn.config import ExperimentConfig, ModelConfig, to_dict
+from mcstn.data.scans import write_bin, write_npy, write_pcd
+from mcstn.model import MCSTN
+
+
+def _checkpoint(path):
+    cfg = ExperimentConfig()
+    cfg.model = ModelConfig(point_channels=(16, 32), num_heads=4, search_points=64, template_points=32)
+    torch.manual_seed(0)
+    torch.save({"config": to_dict(cfg), "model": MCSTN(cfg.model).state_dict()}, path)
+    return path
+
+
+def _scans(rng, frames=4):
+    box = np.array([10.0, 0.0, -0.9, 1.7, 4.0, 1.5, 0.1])
+    scans = []
+    for i in range(frames):
+        centre = box[:3] + [0.5 * i, 0.05 * i, 0]
+        obj = centre + rng.uniform(-0.5, 0.5, (300, 3)) * [4.0, 1.7, 1.5]
+        ground = np.column_stack([rng.uniform(0, 30, 2000), rng.uniform(-10, 10, 2000),
+                                  np.full(2000, -1.7)])
+        pts = np.concatenate([obj, ground])
+        scans.append(np.column_stack([pts, rng.uniform(0, 1, len(pts))]).astype(np.float32))
+    return box, scans
+
+
+@pytest.mark.parametrize("fmt", ["bin", "npy", "pcd-binary", "pcd-ascii"])
+def test_track_reads_every_scan_format(tmp_path, rng, fmt, capsys):
+    box, scans = _scans(rng)
+    folder = tmp_path / "scans"
+    folder.mkdir()
+    for i, points in enumerate(scans):
+        if fmt == "bin":
+            write_bin(folder / f"{i:06d}.bin", points)
+        elif fmt == "npy":
+            write_npy(folder / f"{i:06d}.npy", points)
+        else:
+            write_pcd(folder / f"{i:06d}.pcd", points, binary=fmt == "pcd-binary")
+    ckpt = _checkpoint(tmp_path / "model.pt")
+    out = tmp_path / "boxes.json"
+    code = main(["track", "--scans", str(folder), "--box", ",".join(map(str, box)),
+                 "--checkpoint", str(ckpt), "--out", str(out)])
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert [f["frame"] for f in data["frames"]] == list(range(len(scans)))
+    np.testing.assert_allclose(data["frames"][0]["box"], box)
+    for frame in data["frames"]:
+        assert len(frame["box"]) == 7 and np.isfinite(frame["box"]).all()
+    csv_lines = out.with_suffix(".csv").read_text().strip().splitlines()
+    assert csv_lines[0].startswith("frame,file,x,y,z,w,l,h,yaw") and len(csv_lines) == 5
+
+
+def test_track_bad_box_is_a_clear_error(tmp_path, capsys):
+    ckpt = _checkpoint(tmp_path / "model.pt")
+    (tmp_path / "scans").mkdir()
+    code = main(["track", "--scans", str(tmp_path / "scans"), "--box", "1,2,3",
+                 "--checkpoint", str(ckpt), "--out", str(tmp_path / "o.json")])
+    assert code == 1
+    assert "expected 7 numbers" in capsys.readouterr().err
+
+
+def test_track_truncated_checkpoint_is_a_clear_error(tmp_path, rng, capsys):
+    box, scans = _scans(rng, 2)
+    (tmp_path / "scans").mkdir()
+    for i, points in enumerate(scans):
+        write_bin(tmp_path / "scans" / f"{i:06d}.bin", points)
+    ckpt = _checkpoint(tmp_path / "model.pt")
+    ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
+    code = main(["track", "--scans", str(tmp_path / "scans"), "--box", ",".join(map(str, box)),
+                 "--checkpoint", str(ckpt), "--out", str(tmp_path / "o.json")])
+    assert code == 1
+    assert "truncated or corrupted" in capsys.readouterr().err

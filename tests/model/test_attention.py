@@ -1,0 +1,69 @@
+"""Linear attention vs a naive reference with explicit sums; the attention module with masks."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from mcstn.model.attention import AttentionModule, linear_attention
+
+
+def naive_linear_attention(q, k, v, kv_mask, eps=1e-6):
+    """Explicit loops/sums of out_i = Σ_j φ(q_i)·φ(k_j) v_j / (Σ_j φ(q_i)·φ(k_j) + eps)."""
+    B, L, H, D = q.shape
+    S = k.shape[1]
+    out = torch.zeros(B, L, H, v.shape[-1], dtype=torch.float64)
+    phi = lambda x: F.elu(x.double()) + 1  # noqa: E731
+    for b in range(B):
+        for h in range(H):
+            for i in range(L):
+                num = torch.zeros(v.shape[-1], dtype=torch.float64)
+                den = 0.0
+                for j in range(S):
+                    if kv_mask is not None and not kv_mask[b, j]:
+                        continue
+                    sim = float((phi(q[b, i, h]) * phi(k[b, j, h])).sum())
+                    num += sim * v[b, j, h].double()
+                    den += sim
+                out[b, i, h] = num / (den + eps)
+    return out
+
+
+def test_linear_attention_matches_naive_with_masks():
+    torch.manual_seed(0)
+    B, L, S, H, D = 2, 5, 7, 2, 4
+    q, k, v = torch.randn(B, L, H, D), torch.randn(B, S, H, D), torch.randn(B, S, H, D)
+    mask = torch.ones(B, S, dtype=torch.bool)
+    mask[0, 4:] = False
+    mask[1, :2] = False
+    out = linear_attention(q, k, v, mask)
+    ref = naive_linear_attention(q, k, v, mask)
+    assert torch.allclose(out.double(), ref, atol=1e-5)
+    ref_nomask = naive_linear_attention(q, k, v, None)
+    assert torch.allclose(linear_attention(q, k, v).double(), ref_nomask, atol=1e-5)
+    # masked keys are ignored: changing them changes nothing
+    k2, v2 = k.clone(), v.clone()
+    k2[0, 4:] = 100.0
+    v2[1, :2] = -50.0
+    assert torch.allclose(linear_attention(q, k2, v2, mask), out, atol=1e-6)
+
+
+def test_attention_module_padding_invariant():
+    torch.manual_seed(0)
+    m = AttentionModule(32, 4).eval()
+    x, src = torch.randn(1, 6, 32), torch.randn(1, 9, 32)
+    cx = torch.rand(1, 6, 3) * 30
+    one = torch.ones(1, 6, dtype=torch.bool)
+    ref_self = m(x, cx, one)
+    ref_cross = m(x, cx, one, source=src, source_mask=torch.ones(1, 9, dtype=torch.bool))
+    # pad queries with 3 and keys with 4 junk tokens
+    xp = torch.cat([x, torch.randn(1, 3, 32) * 10], 1)
+    cxp = torch.cat([cx, torch.rand(1, 3, 3) * 30], 1)
+    mp = torch.cat([one, torch.zeros(1, 3, dtype=torch.bool)], 1)
+    srcp = torch.cat([src, torch.randn(1, 4, 32) * 10], 1)
+    smp = torch.cat([torch.ones(1, 9, dtype=torch.bool), torch.zeros(1, 4, dtype=torch.bool)], 1)
+    out_self = m(xp, cxp, mp)
+    out_cross = m(xp, cxp, mp, source=srcp, source_mask=smp)
+    assert torch.allclose(out_self[:, :6], ref_self, atol=1e-5)
+    assert torch.allclose(out_cross[:, :6], ref_cross, atol=1e-5)
+    assert out_self[:, 6:].abs().max() == 0 and out_cross[:, 6:].abs().max() == 0
