@@ -7,7 +7,7 @@ import time
 
 
 class Progress:
-    """``Progress(total, "eval", unit="frames")``; call ``update(n, **metrics)``, then ``close()``."""
+    """``Progress(total, "eval", unit="frames")``; ``update(n, **metrics)``, then ``close()``."""
 
     def __init__(
         self,

@@ -12,7 +12,9 @@ from mcstn.model import MCSTN
 
 def _checkpoint(path):
     cfg = ExperimentConfig()
-    cfg.model = ModelConfig(point_channels=(16, 32), num_heads=4, search_points=64, template_points=32)
+    cfg.model = ModelConfig(
+        point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
+    )
     torch.manual_seed(0)
     torch.save({"config": to_dict(cfg), "model": MCSTN(cfg.model).state_dict()}, path)
     return path
@@ -24,8 +26,9 @@ def _scans(rng, frames=4):
     for i in range(frames):
         centre = box[:3] + [0.5 * i, 0.05 * i, 0]
         obj = centre + rng.uniform(-0.5, 0.5, (300, 3)) * [4.0, 1.7, 1.5]
-        ground = np.column_stack([rng.uniform(0, 30, 2000), rng.uniform(-10, 10, 2000),
-                                  np.full(2000, -1.7)])
+        ground = np.column_stack(
+            [rng.uniform(0, 30, 2000), rng.uniform(-10, 10, 2000), np.full(2000, -1.7)]
+        )
         pts = np.concatenate([obj, ground])
         scans.append(np.column_stack([pts, rng.uniform(0, 1, len(pts))]).astype(np.float32))
     return box, scans
@@ -45,8 +48,19 @@ def test_track_reads_every_scan_format(tmp_path, rng, fmt, capsys):
             write_pcd(folder / f"{i:06d}.pcd", points, binary=fmt == "pcd-binary")
     ckpt = _checkpoint(tmp_path / "model.pt")
     out = tmp_path / "boxes.json"
-    code = main(["track", "--scans", str(folder), "--box", ",".join(map(str, box)),
-                 "--checkpoint", str(ckpt), "--out", str(out)])
+    code = main(
+        [
+            "track",
+            "--scans",
+            str(folder),
+            "--box",
+            ",".join(map(str, box)),
+            "--checkpoint",
+            str(ckpt),
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     data = json.loads(out.read_text())
     assert [f["frame"] for f in data["frames"]] == list(range(len(scans)))
@@ -60,8 +74,19 @@ def test_track_reads_every_scan_format(tmp_path, rng, fmt, capsys):
 def test_track_bad_box_is_a_clear_error(tmp_path, capsys):
     ckpt = _checkpoint(tmp_path / "model.pt")
     (tmp_path / "scans").mkdir()
-    code = main(["track", "--scans", str(tmp_path / "scans"), "--box", "1,2,3",
-                 "--checkpoint", str(ckpt), "--out", str(tmp_path / "o.json")])
+    code = main(
+        [
+            "track",
+            "--scans",
+            str(tmp_path / "scans"),
+            "--box",
+            "1,2,3",
+            "--checkpoint",
+            str(ckpt),
+            "--out",
+            str(tmp_path / "o.json"),
+        ]
+    )
     assert code == 1
     assert "expected 7 numbers" in capsys.readouterr().err
 
@@ -73,7 +98,18 @@ def test_track_truncated_checkpoint_is_a_clear_error(tmp_path, rng, capsys):
         write_bin(tmp_path / "scans" / f"{i:06d}.bin", points)
     ckpt = _checkpoint(tmp_path / "model.pt")
     ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
-    code = main(["track", "--scans", str(tmp_path / "scans"), "--box", ",".join(map(str, box)),
-                 "--checkpoint", str(ckpt), "--out", str(tmp_path / "o.json")])
+    code = main(
+        [
+            "track",
+            "--scans",
+            str(tmp_path / "scans"),
+            "--box",
+            ",".join(map(str, box)),
+            "--checkpoint",
+            str(ckpt),
+            "--out",
+            str(tmp_path / "o.json"),
+        ]
+    )
     assert code == 1
     assert "truncated or corrupted" in capsys.readouterr().err

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import torch
 
 from mcstn.model.bev import scatter_to_bev
@@ -45,7 +43,6 @@ def test_voxelize_matches_reference(tiny_cfg):
         centre = torch.tensor([(cid % G + 0.5) * cell - 4.8, (cid // G + 0.5) * cell - 4.8])
         ref = torch.cat([p, p - members.mean(0), p[:2] - centre, p[2:]])
         assert torch.allclose(feats9[i], ref, atol=1e-5)
-    assert math.isclose(float(feats9[0, 6:8].abs().max()), float(feats9[0, 6:8].abs().max()))
 
 
 def test_scatter_to_bev_layout(tiny_cfg):

@@ -36,13 +36,17 @@ class ToyDataset:
     def _scan(box: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         local = rng.uniform(-0.5, 0.5, size=(400, 3)) * np.array([box[4], box[3], box[5]])
         face = rng.integers(0, 3, size=400)
-        local[np.arange(400), face] = np.sign(local[np.arange(400), face]) * 0.5 * np.array(
-            [box[4], box[3], box[5]]
-        )[face]
+        local[np.arange(400), face] = (
+            np.sign(local[np.arange(400), face]) * 0.5 * np.array([box[4], box[3], box[5]])[face]
+        )
         c, s = np.cos(box[6]), np.sin(box[6])
-        xyz = np.stack(
-            [c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]], 1
-        ) + box[:3]
+        xyz = (
+            np.stack(
+                [c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]],
+                1,
+            )
+            + box[:3]
+        )
         ground = np.column_stack(
             [rng.uniform(-10, 40, 3000), rng.uniform(-15, 15, 3000), rng.normal(-1.73, 0.02, 3000)]
         )

@@ -32,7 +32,9 @@ def test_untrained_tracker_gives_valid_boxes(toy_dataset, tiny_config):
 def test_batched_equals_sequential(toy_dataset, tiny_config):
     model = _model(tiny_config)
     tracklets = toy_dataset.tracklets
-    batched = track_lockstep(model, tiny_config, toy_dataset, tracklets, batch_size=3, progress=False)
+    batched = track_lockstep(
+        model, tiny_config, toy_dataset, tracklets, batch_size=3, progress=False
+    )
     one_by_one = track_sequential(
         lambda: Tracker(model, tiny_config), tiny_config, toy_dataset, tracklets, progress=False
     )
@@ -60,7 +62,11 @@ class OracleTracker:
 def test_ground_truth_tracker_scores_100(toy_dataset, tiny_config):
     for tracklet in toy_dataset.tracklets:
         result = evaluate_baseline(
-            lambda t=tracklet: OracleTracker(t), "oracle", toy_dataset, tiny_config, [tracklet],
+            lambda t=tracklet: OracleTracker(t),
+            "oracle",
+            toy_dataset,
+            tiny_config,
+            [tracklet],
             progress=False,
         )
         assert result.success() == pytest.approx(100.0)
@@ -78,7 +84,9 @@ def test_evaluate_tracking_pools_first_frames(toy_dataset, tiny_config):
 def test_baselines_follow_a_moving_object(toy_dataset, tiny_config):
     tracklets = toy_dataset.tracklets
     kalman = evaluate_baseline(KalmanTracker, "kalman", toy_dataset, tiny_config, tracklets, False)
-    still = evaluate_baseline(PreviousBoxTracker, "prev", toy_dataset, tiny_config, tracklets, False)
+    still = evaluate_baseline(
+        PreviousBoxTracker, "prev", toy_dataset, tiny_config, tracklets, False
+    )
     assert kalman.precision() > still.precision()
     for t in still.tracklets:
         np.testing.assert_allclose(t.pred_boxes, np.repeat(t.gt_boxes[:1], len(t), 0))

@@ -38,8 +38,9 @@ def run(args: argparse.Namespace) -> int:
     world = out / "world"
     t0 = time.perf_counter()
     print(f"[1/4] generating a synthetic test world (seed {args.seed}) in {world}")
-    generate_world(world, scenes=args.scenes, frames=args.frames, seed=args.seed,
-                   classes=tuple(DEMO_MODELS))
+    generate_world(
+        world, scenes=args.scenes, frames=args.frames, seed=args.seed, classes=tuple(DEMO_MODELS)
+    )
     print(f"      done in {time.perf_counter() - t0:.0f} s")
 
     methods = {"MCSTN": [], "Kalman (CV)": [], "Previous box": []}
@@ -52,8 +53,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"      no {category} tracklets in this world; skipped")
             continue
         model, cfg = load_network(model_name, args.device)
-        print(f"[2/4] {category}: {len(dataset.tracklets)} tracklets, {dataset.num_frames} frames "
-              f"— MCSTN ({model_name})")
+        print(
+            f"[2/4] {category}: {len(dataset.tracklets)} tracklets, {dataset.num_frames} frames "
+            f"— MCSTN ({model_name})"
+        )
         result = evaluate_tracking(model, dataset, cfg, args.device)
         methods["MCSTN"].append(result)
         print(f"[3/4] {category}: baselines")
@@ -67,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         seconds = sum(p.num_frames() / max(p.meta.get("fps", 0), 1e-9) for p in parts)
         fps[name] = frames / seconds if seconds else 0.0
 
-    table = format_comparison_table(results, title="Synthetic world (seed %d)" % args.seed)
+    table = format_comparison_table(results, title=f"Synthetic world (seed {args.seed})")
     print()
     print(table)
     print("frames/s: " + ", ".join(f"{name} {value:.0f}" for name, value in fps.items()))
@@ -75,12 +78,15 @@ def run(args: argparse.Namespace) -> int:
         cat: all(
             results["MCSTN"].success(cat) > results[b].success(cat)
             and results["MCSTN"].precision(cat) > results[b].precision(cat)
-            for b in results if b != "MCSTN"
+            for b in results
+            if b != "MCSTN"
         )
         for cat in results["MCSTN"].categories
     }
-    print("MCSTN beats both baselines on Success and Precision: "
-          + ", ".join(f"{c} {'yes' if ok else 'NO'}" for c, ok in beats.items()))
+    print(
+        "MCSTN beats both baselines on Success and Precision: "
+        + ", ".join(f"{c} {'yes' if ok else 'NO'}" for c, ok in beats.items())
+    )
 
     print("[4/4] writing results")
     out.mkdir(parents=True, exist_ok=True)
@@ -101,8 +107,9 @@ def run(args: argparse.Namespace) -> int:
         best = max(results["MCSTN"].tracklets, key=len)
         dataset = datasets[best.category]
         tracklet = next(t for t in dataset.tracklets if t.id == best.tracklet_id)
-        render_tracklet_gif(dataset, tracklet, best.pred_boxes, out / "tracklet.gif",
-                            max_frames=80)
-    print(f"wrote {out}/summary.json, table.txt, curves.png, tracklet.gif "
-          f"(total {time.perf_counter() - t0:.0f} s)")
+        render_tracklet_gif(dataset, tracklet, best.pred_boxes, out / "tracklet.gif", max_frames=80)
+    print(
+        f"wrote {out}/summary.json, table.txt, curves.png, tracklet.gif "
+        f"(total {time.perf_counter() - t0:.0f} s)"
+    )
     return 0

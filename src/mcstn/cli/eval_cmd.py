@@ -44,8 +44,8 @@ def parse_checkpoints(values: list[str]) -> dict[str | None, str]:
 def run(args: argparse.Namespace) -> int:
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.report import write_evaluation
-    from mcstn.evaluation.runner import evaluate_tracking
     from mcstn.evaluation.results import EvaluationResult
+    from mcstn.evaluation.runner import evaluate_tracking
     from mcstn.tracking.weights import load_network
 
     cfg = load_experiment_from_args(args)

@@ -36,7 +36,9 @@ def parse_box(text: str) -> np.ndarray:
     except ValueError:
         raise ConfigError(f"--box {text!r}: expected 7 comma-separated numbers") from None
     if len(values) != 7:
-        raise ConfigError(f"--box {text!r}: expected 7 numbers (x,y,z,w,l,h,yaw), got {len(values)}")
+        raise ConfigError(
+            f"--box {text!r}: expected 7 numbers (x,y,z,w,l,h,yaw), got {len(values)}"
+        )
     return np.array(values)
 
 

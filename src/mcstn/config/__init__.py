@@ -1,4 +1,4 @@
-"""One configuration system: typed dataclasses loaded strictly from YAML plus ``--set`` overrides."""
+"""One configuration system: typed dataclasses loaded strictly from YAML, plus overrides."""
 
 from mcstn.config.base import (
     from_dict,

@@ -64,9 +64,10 @@ class ModelConfig:
             raise ConfigError(f"cell_size must be positive, got {self.cell_size}")
         if self.grid_size <= 0 or self.grid_size % 4:
             raise ConfigError(f"grid_size must be a positive multiple of 4, got {self.grid_size}")
-        if abs(self.grid_size * self.cell_size - 2 * self.cube[0]) > 1e-6 or abs(
-            self.grid_size * self.cell_size - 2 * self.cube[1]
-        ) > 1e-6:
+        if (
+            abs(self.grid_size * self.cell_size - 2 * self.cube[0]) > 1e-6
+            or abs(self.grid_size * self.cell_size - 2 * self.cube[1]) > 1e-6
+        ):
             raise ConfigError(
                 f"grid_size * cell_size ({self.grid_size} * {self.cell_size}) must equal the "
                 f"cube's x/y extent 2 * {self.cube[0]} m"

@@ -24,8 +24,8 @@ def write_kitti_results(result, dataset, out_dir: str | Path) -> list[Path]:
         )
         # observation angle alpha = rotation_y - atan2(x, z) of the camera-frame centre
         alpha = normalize_angle(rotation_y - np.arctan2(locations[:, 0], locations[:, 2]))
-        scores = getattr(tracklet, "scores", None)
-        if scores is None:
+        scores = tracklet.scores
+        if scores is None:  # results of a tracker that reports no confidence
             scores = np.ones(len(tracklet.frame_indices))
         for i, frame in enumerate(tracklet.frame_indices):
             by_scene.setdefault(scene, []).append(

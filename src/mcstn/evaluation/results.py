@@ -124,6 +124,7 @@ class TrackletResult:
     search_points: np.ndarray
     no_points: np.ndarray
     missing_scan: np.ndarray
+    scores: np.ndarray | None = None  # (N,) tracker confidence per frame, when known
 
     @classmethod
     def from_boxes(
@@ -138,6 +139,7 @@ class TrackletResult:
         search_points: Iterable[int] | None = None,
         no_points: Iterable[bool] | None = None,
         missing_scan: Iterable[bool] | None = None,
+        scores: Iterable[float] | None = None,
     ) -> TrackletResult:
         """Build from predicted and GT boxes (N, 7); IoUs and distances are computed here."""
         pred = as_boxes(pred_boxes).reshape(-1, 7).copy()
@@ -160,6 +162,7 @@ class TrackletResult:
             search_points=_column(search_points, n, np.int64, 0),
             no_points=_column(no_points, n, bool, False),
             missing_scan=_column(missing_scan, n, bool, False),
+            scores=None if scores is None else _column(scores, n, np.float64, 0.0),
         )
 
     @classmethod
@@ -263,6 +266,7 @@ class TrackletResult:
             "search_points": self.search_points.tolist(),
             "no_points": self.no_points.tolist(),
             "missing_scan": self.missing_scan.tolist(),
+            "scores": None if self.scores is None else self.scores.tolist(),
         }
 
     @classmethod
@@ -282,6 +286,9 @@ class TrackletResult:
             search_points=np.asarray(data["search_points"], dtype=np.int64),
             no_points=np.asarray(data["no_points"], dtype=bool),
             missing_scan=np.asarray(data["missing_scan"], dtype=bool),
+            scores=None
+            if data.get("scores") is None
+            else np.asarray(data["scores"], dtype=np.float64),
         )
 
 

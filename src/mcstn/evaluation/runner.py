@@ -26,6 +26,7 @@ def run_to_result(run: TrackletRun) -> TrackletResult:
         search_points=run.search_points,
         no_points=run.no_points,
         missing_scan=run.missing_scan,
+        scores=run.scores,
     )
 
 
@@ -71,7 +72,9 @@ def evaluate_tracking(
     meta: dict | None = None,
 ) -> EvaluationResult:
     """Track every (or a subset of) tracklet(s) with MCSTN in lockstep batches and score them."""
-    tracklets = list(tracklets) if tracklets is not None else select_tracklets(dataset, max_tracklets)
+    tracklets = (
+        list(tracklets) if tracklets is not None else select_tracklets(dataset, max_tracklets)
+    )
     outcome = track_lockstep(model, cfg, dataset, tracklets, device, progress=progress)
     return outcome_to_result(outcome, cfg, "MCSTN", meta)
 

@@ -127,7 +127,9 @@ def apply_offset(boxes: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     boxes = as_boxes(boxes)
     offsets = np.asarray(offsets, dtype=np.float64)
     if offsets.shape[-1:] != (4,):
-        raise ValueError(f"offsets must have shape (..., 4) (dx, dy, dz, dyaw), got {offsets.shape}")
+        raise ValueError(
+            f"offsets must have shape (..., 4) (dx, dy, dz, dyaw), got {offsets.shape}"
+        )
     local = np.zeros(np.broadcast_shapes(boxes.shape[:-1], offsets.shape[:-1]) + (7,))
     local[..., X : Z + 1] = offsets[..., :3]
     local[..., W : H + 1] = boxes[..., W : H + 1]
@@ -152,7 +154,11 @@ def points_in_box(
     local = points_to_box_frame(points, box)
     box = as_boxes(box)
     half = np.array(
-        [box[L] * scale / 2 + margin[0], box[W] * scale / 2 + margin[1], box[H] * scale / 2 + margin[2]]
+        [
+            box[L] * scale / 2 + margin[0],
+            box[W] * scale / 2 + margin[1],
+            box[H] * scale / 2 + margin[2],
+        ]
     )
     return np.all(np.abs(local) < half, axis=1)
 

@@ -161,7 +161,9 @@ def track_sequential(
             tracker = make_tracker()
             run = TrackletRun(tracklet)
             points, missing = _load(dataset, tracklet, 0)
-            tracker.init(points, tracklet.boxes[0], seed=tracklet_seed(cfg.tracker.seed, tracklet.id))
+            tracker.init(
+                points, tracklet.boxes[0], seed=tracklet_seed(cfg.tracker.seed, tracklet.id)
+            )
             run.add(tracklet.boxes[0], 1.0, 0, False, missing)
             for index in range(1, len(tracklet.frames)):
                 points, missing = _load(dataset, tracklet, index)

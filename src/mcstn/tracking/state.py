@@ -34,7 +34,9 @@ def check_points(points: np.ndarray) -> np.ndarray:
             raise TrackerInputError(f"points must be an (N, >=3) array: {exc}") from None
     if points.ndim != 2 or points.shape[1] < 3:
         raise TrackerInputError(f"points must have shape (N, >=3), got {points.shape}")
-    if not np.issubdtype(points.dtype, np.number) or np.issubdtype(points.dtype, np.complexfloating):
+    if not np.issubdtype(points.dtype, np.number) or np.issubdtype(
+        points.dtype, np.complexfloating
+    ):
         raise TrackerInputError(f"points must be real numbers, got dtype {points.dtype}")
     xyz = points[:, :3]
     finite = np.isfinite(xyz).all(axis=1)

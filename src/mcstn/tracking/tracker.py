@@ -135,5 +135,11 @@ class Tracker:
         )
         boxes, scores = predict_boxes(self.model, self.config.model, [inputs], self.device)
         return finish_step(
-            self.state, points, inputs, boxes[0], float(scores[0]), self.tracker_config, self.settings
+            self.state,
+            points,
+            inputs,
+            boxes[0],
+            float(scores[0]),
+            self.tracker_config,
+            self.settings,
         )

@@ -39,7 +39,7 @@ def pretrained_path(name: str) -> Path:
 
 
 def read_checkpoint(path: str | Path, map_location="cpu") -> dict:
-    """Read a checkpoint or weights file safely; a truncated or foreign file is a CheckpointError."""
+    """Read a checkpoint or weights file safely (truncated or foreign file: CheckpointError)."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
@@ -75,5 +75,7 @@ def load_network(source: str | Path, device: str | torch.device = "cpu"):
     try:
         model.load_state_dict(state)
     except RuntimeError as exc:
-        raise CheckpointError(f"{path}: weights do not fit the stored model config: {exc}") from None
+        raise CheckpointError(
+            f"{path}: weights do not fit the stored model config: {exc}"
+        ) from None
     return model.to(device).eval(), cfg

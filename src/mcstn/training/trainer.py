@@ -203,14 +203,14 @@ class Trainer:
         running = metrics.get("running")
         if running and self.start_step > 0 and self.dist.is_main:
             self.running = running  # other ranks start from zero; sums are reduced at epoch end
-        old = ckpt.get("config", {})
+        old = ckpt.get("config", {}) or {}
         now = to_dict(self.cfg)
-        for section in ("samples", "train"):
-            for key in ("seed", "batch_size", "candidates_per_frame", "lr"):
-                a = (old.get(section) or {}).get(key)
-                b = now[section].get(key)
-                if key in now[section] and a is not None and a != b:
-                    self.log(f"warning: resume with {section}.{key}={b} (checkpoint: {a})")
+        for section, key in (("train", "seed"), ("train", "batch_size"), ("samples", None)):
+            a = (old.get(section) or {}) if key is None else (old.get(section) or {}).get(key)
+            b = now[section] if key is None else now[section][key]
+            if a != b:
+                self.log(f"warning: {section}{'.' + key if key else ''} differs from the "
+                         "checkpoint's; the resumed run will not repeat the original exactly")
         self.log(
             f"resumed from {path}: epoch {self.start_epoch + 1}, "
             f"step {self.start_step} (global {self.global_step})"
@@ -519,7 +519,6 @@ class Trainer:
                     self._save("best.pt", epoch + 1, 0)
                     self.log(f"new best {self.best_key} {self.best:.4f} -> {self.out_dir / 'best.pt'}")
                 D.barrier(self.dist)
-            self.start_step = 0
         finally:
             if steps_fh is not None:
                 steps_fh.close()
@@ -532,16 +531,13 @@ class Trainer:
         if "val_success" in row:
             if self.best_key != "val_success":
                 self.best_key, self.best = "val_success", None
-            value = row["val_success"]
-            better = self.best is None or value > self.best
-        elif "val_loss" in row and self.best_key != "val_success" or (
-            "val_loss" in row and self.best is None
-        ):
+            value, higher = row["val_success"], True
+        elif "val_loss" in row and not (self.best_key == "val_success" and self.best is not None):
             self.best_key = "val_loss"
-            value = row["val_loss"]
-            better = self.best is None or value < self.best
+            value, higher = row["val_loss"], False
         else:
             return False
+        better = self.best is None or (value > self.best if higher else value < self.best)
         if better:
             self.best = float(value)
         return better

@@ -170,12 +170,12 @@ def object_parts(cls: str, size, phase: float = 0.0, style: dict | None = None) 
             ang = float(np.arctan2(vec[0], -vec[2]))
             parts.add_limb((hip[0], sy, hip[2]), length, 0.13, 0.14, -ang, rider)
         lean = 0.45
-        torso_len = 0.3 * h
+        head = 0.2
+        torso_len = (h / 2 - head - 0.02 - hip[2]) / np.cos(lean)
         top = hip + rot_y(lean) @ np.array([0.0, 0.0, torso_len])
         torso_c = 0.5 * (hip + top)
         parts.add(torso_c, (0.22, min(0.38, w - 0.1), torso_len), style.get("jacket", 0.3), rot=rot_y(lean))
-        head = 0.2
-        parts.add((top[0] + 0.05, 0.0, min(top[2] + head / 2 + 0.02, h / 2 - head / 2)), (head, head * 0.85, head), 0.3)
+        parts.add((top[0] + 0.05, 0.0, h / 2 - head / 2), (head, head * 0.85, head), 0.3)
         for sy in (0.17, -0.17):
             shoulder = top + np.array([0.0, sy, -0.04])
             bar = np.array([0.75 * x_wheel, sy * 0.9, z0 + 0.58 * h])

@@ -1,0 +1,135 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from mcstn.cli.main import main
+from mcstn.config import ExperimentConfig, ModelConfig, save_config, to_dict
+from mcstn.data.calibration import KittiCalibration
+from mcstn.data.kitti import KittiTracking
+from mcstn.data.labels import label_from_box, read_labels, write_labels
+from mcstn.data.scans import write_bin
+from mcstn.model import MCSTN
+
+
+def _write_tree(root, rng, scenes=(19, 20), frames=6):
+    """A small KITTI tracking tree: two moving cars and a pedestrian per scene."""
+    calib = KittiCalibration.default()
+    for scene in scenes:
+        calib.write(root / "calib" / f"{scene:04d}.txt")
+        objects = [
+            (0, "Car", np.array([8.0, 1.0, -0.9, 1.6, 3.9, 1.5, 0.1]), np.array([0.4, 0.05, 0])),
+            (1, "Car", np.array([15.0, -3.0, -0.9, 1.7, 4.2, 1.5, -0.2]), np.array([-0.3, 0, 0])),
+            (
+                2,
+                "Pedestrian",
+                np.array([6.0, 4.0, -0.85, 0.6, 0.8, 1.75, 1.5]),
+                np.array([0, 0.1, 0]),
+            ),
+        ]
+        labels = []
+        for frame in range(frames):
+            points = [
+                np.column_stack(
+                    [rng.uniform(0, 30, 3000), rng.uniform(-12, 12, 3000), np.full(3000, -1.73)]
+                )
+            ]
+            for track_id, category, box, velocity in objects:
+                current = box.copy()
+                current[:3] += frame * velocity
+                labels.append(label_from_box(current, calib, frame, track_id, category))
+                local = rng.uniform(-0.5, 0.5, (300, 3)) * current[[4, 3, 5]]
+                c, s = np.cos(current[6]), np.sin(current[6])
+                points.append(
+                    np.column_stack(
+                        [
+                            c * local[:, 0] - s * local[:, 1] + current[0],
+                            s * local[:, 0] + c * local[:, 1] + current[1],
+                            local[:, 2] + current[2],
+                        ]
+                    )
+                )
+            xyz = np.concatenate(points)
+            scan = np.column_stack([xyz, np.zeros(len(xyz))]).astype(np.float32)
+            write_bin(root / "velodyne" / f"{scene:04d}" / f"{frame:06d}.bin", scan)
+        write_labels(root / "label_02" / f"{scene:04d}.txt", labels)
+    return root
+
+
+@pytest.fixture
+def tiny_setup(tmp_path, rng):
+    root = _write_tree(tmp_path / "kitti", rng)
+    cfg = ExperimentConfig()
+    cfg.model = ModelConfig(
+        point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
+    )
+    cfg.data.root = str(root)
+    config_path = tmp_path / "config.yaml"
+    save_config(cfg, config_path)
+    torch.manual_seed(0)
+    ckpt = tmp_path / "model.pt"
+    torch.save({"config": to_dict(cfg), "model": MCSTN(cfg.model).state_dict()}, ckpt)
+    return root, config_path, ckpt
+
+
+def test_eval_writes_every_output(tiny_setup, tmp_path, capsys):
+    root, config_path, ckpt = tiny_setup
+    out = tmp_path / "eval"
+    code = main(
+        [
+            "eval",
+            "--config",
+            str(config_path),
+            "--checkpoint",
+            str(ckpt),
+            "--split",
+            "test",
+            "--category",
+            "all",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "Mean" in printed and "Car" in printed and "Pedestrian" in printed
+    summary = json.loads((out / "summary.json").read_text())["summary"]["categories"]
+    assert summary["Car"]["frames"] == 2 * 2 * 6 and summary["Pedestrian"]["frames"] == 2 * 6
+    assert summary["Mean"]["frames"] == 36
+    for name in ("table.txt", "tracklets.csv", "frames.csv", "config.yaml"):
+        assert (out / name).is_file()
+    assert len((out / "frames.csv").read_text().strip().splitlines()) == 36 + 1
+    # the KITTI result files parse back with the KITTI reader, first frame = GT
+    dataset = KittiTracking(root, split="test", category="all")
+    for scene in (19, 20):
+        labels = read_labels(out / "kitti_results" / f"{scene:04d}.txt")
+        assert len(labels) == 18 and all(lb.score is not None for lb in labels)
+        calib = dataset.calibrations[scene]
+        first = [lb for lb in labels if lb.frame == 0 and lb.track_id == 0][0]
+        gt = next(t for t in dataset.tracklets if t.scene == scene and t.track_id == 0)
+        np.testing.assert_allclose(first.to_box(calib), gt.boxes[0], atol=1e-6)
+
+
+def test_eval_same_seed_is_deterministic(tiny_setup, tmp_path):
+    root, config_path, ckpt = tiny_setup
+    outputs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        main(
+            [
+                "eval",
+                "--config",
+                str(config_path),
+                "--checkpoint",
+                str(ckpt),
+                "--out",
+                str(out),
+                "--quiet",
+                "--category",
+                "Car",
+            ]
+        )
+        outputs.append((out / "frames.csv").read_text())
+    assert outputs[0] == outputs[1]
