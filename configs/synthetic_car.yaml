@@ -15,4 +15,5 @@ train:
   val_tracklets: 8
   val_samples: 256
   checkpoint_every_steps: 50
+  max_steps_per_epoch: 100   # at most 3200 samples per epoch (~5 min at 10 samples/s)
   log_every_s: 15.0

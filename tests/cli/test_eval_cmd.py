@@ -133,3 +133,45 @@ def test_eval_same_seed_is_deterministic(tiny_setup, tmp_path):
         )
         outputs.append((out / "frames.csv").read_text())
     assert outputs[0] == outputs[1]
+
+
+def test_viz_renders_tracklet_gif_and_curves(tiny_setup, tmp_path):
+    from PIL import Image
+
+    root, config_path, ckpt = tiny_setup
+    out = tmp_path / "eval"
+    main(
+        [
+            "eval",
+            "--config",
+            str(config_path),
+            "--checkpoint",
+            str(ckpt),
+            "--out",
+            str(out),
+            "--quiet",
+            "--category",
+            "Car",
+        ]
+    )
+    viz = tmp_path / "viz"
+    code = main(
+        [
+            "viz",
+            "tracklet",
+            "--config",
+            str(config_path),
+            "--eval-dir",
+            str(out),
+            "--tracklet",
+            "19-0",
+            "--out",
+            str(viz),
+        ]
+    )
+    assert code == 0
+    gif = Image.open(viz / "19-0.gif")
+    assert gif.n_frames == 6
+    assert len(list((viz / "19-0").glob("*.png"))) == 6
+    code = main(["viz", "curves", f"mcstn={out}", "--out", str(tmp_path / "curves.png")])
+    assert code == 0 and Image.open(tmp_path / "curves.png").size[0] > 100

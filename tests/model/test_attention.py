@@ -67,3 +67,14 @@ def test_attention_module_padding_invariant():
     assert torch.allclose(out_self[:, :6], ref_self, atol=1e-5)
     assert torch.allclose(out_cross[:, :6], ref_cross, atol=1e-5)
     assert out_self[:, 6:].abs().max() == 0 and out_cross[:, 6:].abs().max() == 0
+
+
+def test_siamese_self_attention_equals_separate_calls():
+    torch.manual_seed(0)
+    m = AttentionModule(32, 4).eval()
+    s, t = torch.randn(2, 7, 32), torch.randn(2, 4, 32)
+    cs, ct = torch.rand(2, 7, 3) * 30, torch.rand(2, 4, 3) * 30
+    ms, mt = torch.rand(2, 7) > 0.3, torch.rand(2, 4) > 0.3
+    a, b = m.forward_siamese(s, cs, ms, t, ct, mt)
+    assert torch.allclose(a, m(s, cs, ms), atol=1e-6)
+    assert torch.allclose(b, m(t, ct, mt), atol=1e-6)

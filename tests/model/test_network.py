@@ -49,6 +49,7 @@ def test_padding_and_order_invariance(tiny_cfg):
 
 def _stage_hooks(model):
     rec = {"stage_in": [], "stage_out": [], "t_out": [], "enc": [], "bev_in": []}
+
     def on_stage(m, a, o):
         rec["stage_in"].append(a[0])
         rec["stage_out"].append(o[0])
@@ -165,7 +166,9 @@ def test_gradients_reach_every_parameter(tiny_cfg):
         tg = encode_targets(gt, torch.tensor([[1.8, 4.0, 1.5]] * 2), cfg)
         loss, _ = MCSTNLoss(cfg)(model(t, s), tg)
         loss.backward()
-        missing = [n for n, p in model.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+        missing = [
+            n for n, p in model.named_parameters() if p.grad is None or p.grad.abs().sum() == 0
+        ]
         assert not missing, missing
 
 

@@ -39,6 +39,7 @@ def test_overfit_one_pair(tiny_cfg):
             if err < 0.1 and step >= 50:
                 break
     elapsed = time.perf_counter() - start
+    print(f"overfit: {step + 1} steps, {elapsed:.1f} s, centre error {err:.3f} m")
     assert err < 0.1, f"centre error {err:.3f} m after {step + 1} steps"
     assert elapsed < 60
     # yaw is learned too (degrees target by default)

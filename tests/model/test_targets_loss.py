@@ -72,9 +72,7 @@ def test_focal_loss_hand_computed():
     target = torch.tensor([[[[1.0, 0.5], [0.0, 0.8]]]])
     p = torch.sigmoid(logits).flatten().tolist()
     pos = -((1 - p[0]) ** 2) * math.log(p[0])
-    neg = -sum(
-        (1 - y) ** 4 * pi**2 * math.log(1 - pi) for pi, y in zip(p[1:], (0.5, 0.0, 0.8))
-    )
+    neg = -sum((1 - y) ** 4 * pi**2 * math.log(1 - pi) for pi, y in zip(p[1:], (0.5, 0.0, 0.8)))
     assert math.isclose(float(focal_loss(logits, target)), pos + neg, rel_tol=1e-5)
     # two positives → normalised by 2
     target2 = torch.tensor([[[[1.0, 1.0], [0.0, 0.8]]]])
@@ -105,7 +103,7 @@ def test_l1_terms_and_total_hand_computed():
     logits = torch.full((1, 1, 4, 4), -3.0)
     pred = {"heatmap": logits, "offset": pred_off, "z": torch.full((1, 1, 4, 4), 0.2)}
     p = 1 / (1 + math.exp(3.0))
-    focal = -(1 - p) ** 2 * math.log(p) - 15 * p**2 * math.log(1 - p)
+    focal = -((1 - p) ** 2) * math.log(p) - 15 * p**2 * math.log(1 - p)
     total, parts = MCSTNLoss(cfg)([pred, pred], targets)
     last = focal + 1.0 * expect + 2.0 * 0.5
     assert math.isclose(parts["focal"], focal, rel_tol=1e-5)

@@ -35,6 +35,12 @@ def run(args: argparse.Namespace) -> int:
     history = train(cfg, device=args.device, resume=args.resume)
     if history:
         last = history[-1]
-        shown = {k: last[k] for k in ("epoch", "train_loss", "val_loss", "val_success") if k in last}
-        print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in shown.items()))
+        shown = {
+            k: last[k] for k in ("epoch", "train_loss", "val_loss", "val_success") if k in last
+        }
+        print(
+            " ".join(
+                f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in shown.items()
+            )
+        )
     return 0

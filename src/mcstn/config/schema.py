@@ -110,6 +110,7 @@ class DataConfig:
     )
     split_file: str | None = None  # nuScenes scene lists when the devkit is absent
     key_frames_only: bool = False  # nuScenes: track key frames only
+    version: str | None = None  # nuScenes table folder (None: v1.0-trainval, v1.0-mini, ...)
     max_tracklets: int | None = None  # limit (debug / quick runs)
 
 

@@ -256,6 +256,7 @@ def _safe(name: str) -> str:
 def _atomic_save(path: Path, write: Callable[[Any], None]) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o644)  # mkstemp makes 0600 files
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
@@ -487,7 +488,7 @@ def build_cache_for(
 
     def progress(done: int, total: int) -> None:
         now = time.monotonic()
-        if log_fn is not None and (now - last[0] > 10 or done == total):
+        if log_fn is not None and now - last[0] > 10:
             last[0] = now
             log_fn(f"crop cache: {done}/{total} tracklets ({now - start:.0f} s)")
 

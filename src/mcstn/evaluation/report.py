@@ -19,5 +19,6 @@ def write_evaluation(result: EvaluationResult, out_dir: Path, cfg: ExperimentCon
     (out_dir / "table.txt").write_text("\n".join(tables) + "\n")
     result.write_tracklets_csv(out_dir / "tracklets.csv")
     result.write_frames_csv(out_dir / "frames.csv")
+    result.to_json(out_dir / "result.json")  # everything, for mcstn viz / report
     save_config(cfg, out_dir / "config.yaml")
     return out_dir

@@ -59,6 +59,19 @@ class AttentionModule(nn.Module):
         )
         self.norm2 = nn.LayerNorm(dim)
 
+    def _heads(self, x: Tensor) -> Tensor:
+        B, L, C = x.shape
+        return x.reshape(B, L, self.num_heads, C // self.num_heads)
+
+    def _qkv(self, p: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        w = torch.cat([self.q_proj.weight, self.k_proj.weight, self.v_proj.weight])  # (3C, C)
+        return F.linear(p, w).chunk(3, dim=-1)  # one matmul instead of three
+
+    def _finish(self, x: Tensor, attn: Tensor, mask: Tensor) -> Tensor:
+        msg = self.norm1(self.merge(attn))
+        msg = self.norm2(self.mlp(torch.cat([x, msg], dim=-1)))
+        return (x + msg) * mask[..., None].to(x.dtype)
+
     def forward(
         self,
         x: Tensor,
@@ -69,16 +82,32 @@ class AttentionModule(nn.Module):
     ) -> Tensor:
         """x (B, L, C), coords (B, L, 3), mask (B, L); source (B, S, C) for cross-attention."""
         B, L, C = x.shape
-        H = self.num_heads
         p = x + self.pos(coords)  # (B, L, C)
         if source is None:
-            src, src_mask = p, mask
+            q, k, v = self._qkv(p)
+            kv_mask = mask
         else:
-            src, src_mask = source, source_mask
-        q = self.q_proj(p).view(B, L, H, C // H)
-        k = self.k_proj(src).view(B, src.shape[1], H, C // H)
-        v = self.v_proj(src).view(B, src.shape[1], H, C // H)
-        msg = linear_attention(q, k, v, src_mask).reshape(B, L, C)
-        msg = self.norm1(self.merge(msg))
-        msg = self.norm2(self.mlp(torch.cat([x, msg], dim=-1)))
-        return (x + msg) * mask[..., None].to(x.dtype)
+            q = self.q_proj(p)
+            w = torch.cat([self.k_proj.weight, self.v_proj.weight])  # (2C, C)
+            k, v = F.linear(source, w).chunk(2, dim=-1)
+            kv_mask = source_mask
+        attn = linear_attention(self._heads(q), self._heads(k), self._heads(v), kv_mask)
+        return self._finish(x, attn.reshape(B, L, C), mask)
+
+    def forward_siamese(
+        self, x1: Tensor, c1: Tensor, m1: Tensor, x2: Tensor, c2: Tensor, m2: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """Self-attention of two token sets (search, template) with the same weights.
+
+        Token-wise layers run once on the concatenated tokens; attention stays per set, so the
+        result equals two separate calls. x1 (B, L1, C), x2 (B, L2, C) → same shapes.
+        """
+        B, L1, C = x1.shape
+        x = torch.cat([x1, x2], dim=1)  # (B, L1+L2, C)
+        mask = torch.cat([m1, m2], dim=1)
+        p = x + self.pos(torch.cat([c1, c2], dim=1))
+        q, k, v = (self._heads(t) for t in self._qkv(p))
+        a1 = linear_attention(q[:, :L1], k[:, :L1], v[:, :L1], m1)
+        a2 = linear_attention(q[:, L1:], k[:, L1:], v[:, L1:], m2)
+        out = self._finish(x, torch.cat([a1, a2], dim=1).reshape(B, x.shape[1], C), mask)
+        return out[:, :L1], out[:, L1:]

@@ -31,11 +31,19 @@ class Stage(nn.Module):
         return self.cross_attn is not None
 
     def forward(
-        self, s: Tensor, s_pos: Tensor, s_mask: Tensor, t: Tensor | None, t_pos: Tensor, t_mask: Tensor
+        self,
+        s: Tensor,
+        s_pos: Tensor,
+        s_mask: Tensor,
+        t: Tensor | None,
+        t_pos: Tensor,
+        t_mask: Tensor,
     ) -> tuple[Tensor, Tensor | None]:
         """s (B, Ms, C), t (B, Mt, C) or None (template not needed) → (S̃, T̂)."""
-        s_hat = self.self_attn(s, s_pos, s_mask)
-        t_hat = self.self_attn(t, t_pos, t_mask) if t is not None else None
+        if t is None:
+            s_hat, t_hat = self.self_attn(s, s_pos, s_mask), None
+        else:
+            s_hat, t_hat = self.self_attn.forward_siamese(s, s_pos, s_mask, t, t_pos, t_mask)
         if self.cross_attn is None:
             return s_hat, t_hat
         if self.template_cross_attn is not None:

@@ -20,7 +20,9 @@ def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:
     return canvas[: B * GG].view(B, grid_size, grid_size, C).permute(0, 3, 1, 2)
 
 
-def conv_bn_relu(cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+def conv_bn_relu(
+    cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1
+) -> nn.Sequential:
     pad = dilation * (k // 2)
     return nn.Sequential(
         nn.Conv2d(cin, cout, k, stride=stride, padding=pad, dilation=dilation, bias=False),

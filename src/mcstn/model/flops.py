@@ -46,6 +46,8 @@ def count_flops(
     for name, ops in counter.get_flop_counts().items():
         if name == "Global":
             continue
-        key = name[len(root) + 1 :] if name.startswith(root + ".") else ("" if name == root else name)
+        key = (
+            name[len(root) + 1 :] if name.startswith(root + ".") else ("" if name == root else name)
+        )
         per_module[key] = int(sum(ops.values()))
     return int(counter.get_total_flops()), per_module

@@ -49,6 +49,8 @@ class MCSTN(nn.Module):
         template_mask: Tensor | None = None,
         search_mask: Tensor | None = None,
     ) -> list[dict[str, Tensor]]:
+        dtype = self.encoder.linear1.weight.dtype  # accept float64 / numpy-born points
+        template, search = template.to(dtype), search.to(dtype)
         t = self.encoder(template, template_mask)  # Pillars (B, Mt, C)
         s = self.encoder(search, search_mask)  # Pillars (B, Ms, C)
         feats = self.backbone(s, t, all_stages=self.training and self.deep_supervision)

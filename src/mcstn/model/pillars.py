@@ -78,10 +78,17 @@ def voxelize(
     cells = cells.view(B, M)
     pmask = torch.arange(M, device=dev)[None, :] < counts[:, None]  # (B, M)
     local = cells % GG
-    coords = torch.stack(
-        [(local % G).to(points.dtype), (local // G).to(points.dtype), torch.zeros_like(local, dtype=points.dtype)],
-        dim=-1,
-    ) * pmask[..., None]  # (B, M, 3)
+    coords = (
+        torch.stack(
+            [
+                (local % G).to(points.dtype),
+                (local // G).to(points.dtype),
+                torch.zeros_like(local, dtype=points.dtype),
+            ],
+            dim=-1,
+        )
+        * pmask[..., None]
+    )  # (B, M, 3)
     return PointAssignment(pts, point_slot, B * M), coords, pmask, cells
 
 
@@ -98,7 +105,7 @@ class PillarEncoder(nn.Module):
         self.norm2 = nn.BatchNorm1d(c2, eps=cfg.bn_eps, momentum=cfg.bn_momentum)
 
     def decorate(self, a: PointAssignment) -> Tensor:
-        """Per-point features (P, 9): x, y, z; offset to pillar mean; offset to cell centre (z 0)."""
+        """Per-point features (P, 9): xyz; offset to pillar mean; offset to cell centre (z 0)."""
         cfg = self.cfg
         pts, slot = a.points, a.slot
         sums = pts.new_zeros(a.num_slots, 3).index_add_(0, slot, pts)

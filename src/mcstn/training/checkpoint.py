@@ -46,8 +46,11 @@ def atomic_torch_save(obj: Any, path: str | Path) -> None:
                 stale.unlink()
         except OSError:
             pass
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent
+    )
     try:
+        os.fchmod(fd, 0o644)  # mkstemp makes 0600 files
         with os.fdopen(fd, "wb") as fh:
             torch.save(obj, fh)
             fh.flush()
@@ -89,7 +92,7 @@ def _pid_alive(tmp: Path) -> bool:
 def capture_rng_states() -> dict[str, Any]:
     """torch (CPU and CUDA), numpy (legacy global) and python ``random`` states, as tensors
     and plain types (loadable with ``weights_only=True``)."""
-    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    kind, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002 (saved for reproducibility)
     py_version, py_state, py_gauss = random.getstate()
     states: dict[str, Any] = {
         "torch": torch.get_rng_state(),
@@ -114,7 +117,8 @@ def restore_rng_states(states: dict[str, Any]) -> None:
     n = states.get("numpy")
     if n:
         keys = n["keys"].numpy().astype(np.uint32)
-        np.random.set_state((n["kind"], keys, n["pos"], n["has_gauss"], n["cached_gaussian"]))
+        legacy = (n["kind"], keys, n["pos"], n["has_gauss"], n["cached_gaussian"])
+        np.random.set_state(legacy)  # noqa: NPY002
     p = states.get("python")
     if p:
         random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
@@ -178,7 +182,10 @@ def load_checkpoint(path: str | Path, map_location: Any = "cpu") -> dict[str, An
         raise CheckpointError(
             f"{path}: truncated or corrupted checkpoint ({type(exc).__name__}: {exc})"
         ) from None
-    if not isinstance(state, dict) or state.get("format") not in (CHECKPOINT_FORMAT, WEIGHTS_FORMAT):
+    if not isinstance(state, dict) or state.get("format") not in (
+        CHECKPOINT_FORMAT,
+        WEIGHTS_FORMAT,
+    ):
         raise CheckpointError(f"{path}: not an mcstn checkpoint (no 'format' key of this project)")
     if state.get("version", 0) > VERSION:
         raise CheckpointError(
@@ -234,9 +241,7 @@ def load_model_weights(
         ckpt = load_checkpoint(ckpt)
     diffs = config_mismatches(ckpt, cfg)
     if diffs:
-        raise CheckpointError(
-            "checkpoint was made with another model config: " + "; ".join(diffs)
-        )
+        raise CheckpointError("checkpoint was made with another model config: " + "; ".join(diffs))
     state = ckpt["model"] if ckpt.get("format") == CHECKPOINT_FORMAT else ckpt["state_dict"]
     target = _unwrap(model)
     own = target.state_dict()
@@ -269,7 +274,9 @@ def export_weights(
         "format": WEIGHTS_FORMAT,
         "version": VERSION,
         "config": {"model": ckpt["config"]["model"]},
-        "state_dict": {k: v.detach().cpu().clone() if torch.is_tensor(v) else v for k, v in state.items()},
+        "state_dict": {
+            k: v.detach().cpu().clone() if torch.is_tensor(v) else v for k, v in state.items()
+        },
         "meta": {
             "epoch": int(ckpt.get("epoch", 0)),
             "best": metrics.get("best"),

@@ -82,6 +82,15 @@ def all_reduce_sum(values: list[float], info: DistInfo, device: torch.device) ->
     return t.cpu().tolist()
 
 
+def broadcast_buffers(module: torch.nn.Module, info: DistInfo) -> None:
+    """Copy rank 0's buffers (BatchNorm running statistics) to every process. DDP does this
+    at the start of each forward, so after the last training step ranks differ until now."""
+    if not info.enabled:
+        return
+    for buf in module.buffers():
+        dist.broadcast(buf, src=0)
+
+
 def broadcast_object(obj, info: DistInfo):
     """``obj`` of rank 0 on every process."""
     if not info.enabled:

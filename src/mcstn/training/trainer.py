@@ -117,7 +117,9 @@ class Trainer:
             model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(model)
         self.model = model
         self.criterion = MCSTNLoss(cfg.model)
-        self.optimizer = torch.optim.Adam(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+        self.optimizer = torch.optim.Adam(
+            model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay
+        )
         self.scheduler = torch.optim.lr_scheduler.StepLR(
             self.optimizer, step_size=tc.lr_step_epochs, gamma=tc.lr_decay
         )
@@ -209,8 +211,10 @@ class Trainer:
             a = (old.get(section) or {}) if key is None else (old.get(section) or {}).get(key)
             b = now[section] if key is None else now[section][key]
             if a != b:
-                self.log(f"warning: {section}{'.' + key if key else ''} differs from the "
-                         "checkpoint's; the resumed run will not repeat the original exactly")
+                self.log(
+                    f"warning: {section}{'.' + key if key else ''} differs from the "
+                    "checkpoint's; the resumed run will not repeat the original exactly"
+                )
         self.log(
             f"resumed from {path}: epoch {self.start_epoch + 1}, "
             f"step {self.start_step} (global {self.global_step})"
@@ -221,7 +225,9 @@ class Trainer:
         dev = self.device
         template = batch["template"].to(dev, non_blocking=True)
         search = batch["search"].to(dev, non_blocking=True)
-        targets = self._encode_targets(batch["gt"].to(dev), batch["box_size"].to(dev), self.cfg.model)
+        targets = self._encode_targets(
+            batch["gt"].to(dev), batch["box_size"].to(dev), self.cfg.model
+        )
         with torch.autocast(device_type="cuda", dtype=torch.float16, enabled=self.amp):
             preds = self.ddp(template, search)
         preds = [{k: v.float() for k, v in p.items()} for p in preds]
@@ -269,7 +275,9 @@ class Trainer:
         if self.val_samples is None or len(self.val_indices) == 0:
             return {}
         self.model.eval()
-        mine = self.val_indices[D.shard_indices(len(self.val_indices), self.dist.rank, self.dist.world_size)]
+        mine = self.val_indices[
+            D.shard_indices(len(self.val_indices), self.dist.rank, self.dist.world_size)
+        ]
         bs = self.cfg.train.batch_size
         batches = [[(0, int(i)) for i in mine[s : s + bs]] for s in range(0, len(mine), bs)]
         sums: dict[str, float] = {}
@@ -278,7 +286,9 @@ class Trainer:
             if batch["size"] == 0:
                 continue
             dev = self.device
-            targets = self._encode_targets(batch["gt"].to(dev), batch["box_size"].to(dev), self.cfg.model)
+            targets = self._encode_targets(
+                batch["gt"].to(dev), batch["box_size"].to(dev), self.cfg.model
+            )
             with torch.autocast(device_type="cuda", dtype=torch.float16, enabled=self.amp):
                 preds = self.model(batch["template"].to(dev), batch["search"].to(dev))
             preds = [{k: v.float() for k, v in p.items()} for p in preds]
@@ -288,7 +298,9 @@ class Trainer:
                 sums[k] = sums.get(k, 0.0) + parts[k] * n
             count += n
         keys = ("loss", "focal", "offset", "z")
-        totals = D.all_reduce_sum([sums.get(k, 0.0) for k in keys] + [count], self.dist, self._reduce_device)
+        totals = D.all_reduce_sum(
+            [sums.get(k, 0.0) for k in keys] + [count], self.dist, self._reduce_device
+        )
         count = totals[-1]
         if count == 0:
             return {}
@@ -314,7 +326,9 @@ class Trainer:
             max_tracklets=self.cfg.train.val_tracklets,
             progress=False,
         )
-        mean = result.summary()["Mean"]
+        summary = result.summary()
+        rows = summary.get("categories", summary)  # {"categories": {..., "Mean": {...}}}
+        mean = rows["Mean"]
         return {"val_success": float(mean["success"]), "val_precision": float(mean["precision"])}
 
     # ------------------------------------------------------------------ logging
@@ -396,7 +410,9 @@ class Trainer:
         steps_fh = self._open_steps_log() if self.dist.is_main else None
         n_train = len(self.train_samples)
         if n_train == 0:
-            raise ConfigError("no training samples: the training split has no tracklet with >= 2 frames")
+            raise ConfigError(
+                "no training samples: the training split has no tracklet with >= 2 frames"
+            )
         world = self.dist.world_size
         part_keys = ("loss", "focal", "offset", "z")
         try:
@@ -438,7 +454,9 @@ class Trainer:
                     if tb is not None and math.isfinite(loss):
                         tb.add_scalar("train/loss_step", loss, self.global_step)
                     now = time.monotonic()
-                    if self.dist.is_main and (now - last_print >= tc.log_every_s or step + 1 == len(batches)):
+                    if self.dist.is_main and (
+                        now - last_print >= tc.log_every_s or step + 1 == len(batches)
+                    ):
                         last_print = now
                         rate = done_samples * world / max(now - epoch_start, 1e-9)
                         left = len(batches) - step - 1
@@ -458,7 +476,9 @@ class Trainer:
                     if every and self.global_step % every == 0 and step + 1 < len(batches):
                         keys = sorted(sums)
                         red = D.all_reduce_sum(
-                            [sums[k] for k in keys] + [count, skipped], self.dist, self._reduce_device
+                            [sums[k] for k in keys] + [count, skipped],
+                            self.dist,
+                            self._reduce_device,
                         )
                         running = {
                             "sums": dict(zip(keys, red[:-2])),
@@ -478,9 +498,12 @@ class Trainer:
                     if self.on_step is not None:
                         self.on_step(self.global_step, loss)
                 self.scheduler.step()
+                D.broadcast_buffers(self.model, self.dist)  # rank 0's BN statistics everywhere
                 keys = list(part_keys)
                 red = D.all_reduce_sum(
-                    [sums.get(k, 0.0) for k in keys] + [count, skipped], self.dist, self._reduce_device
+                    [sums.get(k, 0.0) for k in keys] + [count, skipped],
+                    self.dist,
+                    self._reduce_device,
                 )
                 train_time = elapsed_before + time.monotonic() - epoch_start
                 row: dict[str, Any] = {"epoch": epoch + 1, "lr": lr}
@@ -507,7 +530,7 @@ class Trainer:
                                 tb.add_scalar(f"epoch/{k}", v, epoch + 1)
                         tb.flush()
                     self.log(
-                        "epoch {} done: ".format(epoch + 1)
+                        f"epoch {epoch + 1} done: "
                         + ", ".join(
                             f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                             for k, v in row.items()
@@ -517,7 +540,9 @@ class Trainer:
                 self._save("last.pt", epoch + 1, 0)
                 if improved:
                     self._save("best.pt", epoch + 1, 0)
-                    self.log(f"new best {self.best_key} {self.best:.4f} -> {self.out_dir / 'best.pt'}")
+                    self.log(
+                        f"new best {self.best_key} {self.best:.4f} -> {self.out_dir / 'best.pt'}"
+                    )
                 D.barrier(self.dist)
         finally:
             if steps_fh is not None:

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mcstn.geometry.boxes import rotation_z
+
 GROUND_ID = -1  # ``hit`` value of a ground return
 NO_HIT = -2
 
@@ -251,14 +253,14 @@ class LidarSensor:
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = np.where(denom < -1e-6, (g0 - z0) / denom, 2 * self.max_range)
             t = np.clip(t, 0.0, 2 * self.max_range)
-            for _ in range(4):
+            for _ in range(3):
                 g, gx, gy = ground.height_grad(x0 + t * ex, y0 + t * ey)
                 f = z0 + t * ez - g
                 fp = ez - (gx * ex + gy * ey)
                 fp = np.where(fp < -1e-4, fp, -1e-4)
                 t = np.clip(t - f / fp, 0.0, 2 * self.max_range)
-            g, gx, gy = ground.height_grad(x0 + t * ex, y0 + t * ey)
-            ok = (np.abs(z0 + t * ez - g) < 0.02) & (t > self.min_range) & (t < self.max_range)
+            # the residual before the last step bounds the error after it (Newton)
+            ok = (np.abs(f) < 0.05) & (t > self.min_range) & (t < self.max_range)
             flat_t[sl] = np.where(ok, t, np.inf)
             norm = np.sqrt(gx * gx + gy * gy + 1.0)
             flat_cos[sl] = np.abs(-gx * ex - gy * ey + ez) / norm
@@ -277,6 +279,7 @@ class LidarSensor:
         ground reflectance. Returns a :class:`Scan`."""
         t_best, cos_g = self.ground_ranges(ground, pose)
         hit = np.where(np.isfinite(t_best), GROUND_ID, NO_HIT).astype(np.int64)
+        t_best = np.minimum(t_best, self.max_range)  # nothing beyond the maximum range
         dx, dy, dz = self.directions
         wins = self.windows(prims)
         for m, mwins in enumerate(wins):
@@ -287,18 +290,7 @@ class LidarSensor:
             por = float(prims.porosity[m])
             for b0, b1, c0, c1 in mwins:
                 ex, ey, ez = dx[b0:b1, c0:c1], dy[b0:b1, c0:c1], dz[b0:b1, c0:c1]
-                t_near = None
-                t_far = None
-                for k in range(3):
-                    dk = rot[0, k] * ex + rot[1, k] * ey + rot[2, k] * ez
-                    dk = np.where(np.abs(dk) < 1e-9, 1e-9, dk)
-                    inv = 1.0 / dk
-                    t1 = (-half[k] - o[k]) * inv
-                    t2 = (half[k] - o[k]) * inv
-                    lo = np.minimum(t1, t2)
-                    hi = np.maximum(t1, t2)
-                    t_near = lo if t_near is None else np.maximum(t_near, lo)
-                    t_far = hi if t_far is None else np.minimum(t_far, hi)
+                t_near, t_far = _slab(rot, o, half, ex, ey, ez)
                 tb = t_best[b0:b1, c0:c1]
                 ok = (t_near <= t_far) & (t_near > self.min_range) & (t_near < tb)
                 if por > 0.0:
@@ -310,6 +302,7 @@ class LidarSensor:
 
     def _finish(self, t_best, hit, cos_g, prims, pose, rng, ground_albedo) -> Scan:
         valid = hit != NO_HIT
+        t_best = np.where(valid, t_best, np.inf)
         idx = np.flatnonzero(valid)
         t = t_best.reshape(-1)[idx]
         h = hit.reshape(-1)[idx]
@@ -341,19 +334,63 @@ class LidarSensor:
         keep = rng.random(len(idx)) >= p_drop
         t_noisy = t + self.range_noise * rng.standard_normal(len(idx))
         pts = d * t_noisy[:, None]
-        owner = np.where(h >= 0, prims.owner[np.maximum(h, 0)] if len(prims) else -1, -1)
+        own = prims.owner if len(prims) else np.full(1, -1)
+        owner_grid = np.where(hit >= 0, own[np.maximum(hit, 0)], -1)
+        owner = owner_grid.reshape(-1)[idx]
         points = np.concatenate([pts, inten[:, None]], 1)[keep].astype(np.float32)
-        return Scan(points=points, owner=owner[keep], t_best=t_best, hit=hit)
+        return Scan(points=points, owner=owner[keep], t_best=t_best, owner_grid=owner_grid)
+
+    def box_visibility(self, box: np.ndarray, owner: int, scan: Scan) -> tuple[int, int]:
+        """(visible, occluded) ray counts of the label box (7,) (sensor frame) of object
+        ``owner``: rays whose first hit is the object, and rays entering the box that hit
+        something else at least 0.1 m in front of it."""
+        box = np.asarray(box, dtype=np.float64)
+        prim = Primitives(
+            box[None, :3].copy(),
+            box[None, [4, 3, 5]] / 2.0,
+            rotation_z(np.array([box[6]])),
+            np.zeros(1),
+            np.zeros(1),
+            np.zeros(1, dtype=np.int64),
+        )
+        dx, dy, dz = self.directions
+        rot, half = prim.rot[0], prim.half[0]
+        o = -(rot.T @ prim.centres[0])
+        vis = occ = 0
+        for b0, b1, c0, c1 in self.windows(prim)[0]:
+            ex, ey, ez = dx[b0:b1, c0:c1], dy[b0:b1, c0:c1], dz[b0:b1, c0:c1]
+            t_near, t_far = _slab(rot, o, half, ex, ey, ez)
+            enters = (t_near <= t_far) & (t_far > self.min_range) & (t_near < self.max_range)
+            vis += int(np.count_nonzero(scan.owner_grid[b0:b1, c0:c1] == owner))
+            occ += int(np.count_nonzero(enters & (scan.t_best[b0:b1, c0:c1] < t_near - 0.1)))
+        return vis, occ
+
+
+def _slab(rot, o, half, ex, ey, ez):
+    """Slab-method entry/exit ranges (m) of rays from the frame origin with directions (ex,
+    ey, ez) through a box (``rot`` box -> frame, ``o`` = frame origin in box coordinates)."""
+    t_near = t_far = None
+    for k in range(3):
+        dk = rot[0, k] * ex + rot[1, k] * ey + rot[2, k] * ez
+        dk = np.where(np.abs(dk) < 1e-9, 1e-9, dk)
+        inv = 1.0 / dk
+        t1 = (-half[k] - o[k]) * inv
+        t2 = (half[k] - o[k]) * inv
+        lo = np.minimum(t1, t2)
+        hi = np.maximum(t1, t2)
+        t_near = lo if t_near is None else np.maximum(t_near, lo)
+        t_far = hi if t_far is None else np.minimum(t_far, hi)
+    return t_near, t_far
 
 
 @dataclass
 class Scan:
     """One scan: ``points`` (N, 4) float32 x, y, z (sensor frame, m) and reflectance;
     ``owner`` (N,) object index of each point (-1 = ground/background); ``t_best`` (B, A)
-    first-hit range before noise/dropout (inf = none) and ``hit`` (B, A) primitive index
-    (-1 ground, -2 none), used for occlusion statistics."""
+    first-hit range before noise/dropout (inf = none) and ``owner_grid`` (B, A) object index
+    of each ray's first hit (-1 = none/ground/static), used for occlusion statistics."""
 
     points: np.ndarray
     owner: np.ndarray
     t_best: np.ndarray
-    hit: np.ndarray
+    owner_grid: np.ndarray

@@ -80,10 +80,13 @@ class PartList:
         )
 
 
-def object_parts(cls: str, size, phase: float = 0.0, style: dict | None = None) -> Primitives:
+def object_parts(
+    cls: str, size, phase: float = 0.0, style: dict | None = None, speed: float = 1.2
+) -> Primitives:
     """Parts of an object of class ``cls`` with label size ``size`` = (w, l, h) m, in its
     canonical frame. ``phase`` (radians) drives the gait of pedestrians and the pedalling of
-    cyclists; ``style`` holds colours (``paint`` albedo) and per-object shape ratios."""
+    cyclists (``speed`` m/s scales the stride: legs together when standing); ``style`` holds
+    colours (``paint`` albedo) and per-object shape ratios."""
     w, l, h = (float(v) for v in size)
     style = style or {}
     paint = style.get("paint", 0.35)
@@ -130,7 +133,7 @@ def object_parts(cls: str, size, phase: float = 0.0, style: dict | None = None) 
         skin, cloth, trousers = 0.3, style.get("paint", 0.25), style.get("trousers", 0.15)
         leg_len = 0.47 * h
         hip = np.array([0.0, 0.0, z0 + leg_len])
-        amp = style.get("stride", 0.45)  # radians at a normal walk
+        amp = style.get("stride", 0.45) * min(1.0, max(speed, 0.0) / 1.0)  # radians
         swing = amp * np.sin(phase)
         max_swing = np.arcsin(min(0.95, (l / 2 - 0.09) / leg_len))
         swing = float(np.clip(swing, -max_swing, max_swing))
@@ -185,7 +188,12 @@ def object_parts(cls: str, size, phase: float = 0.0, style: dict | None = None) 
             parts.add_limb(shoulder, length, 0.07, 0.07, -ang, 0.3)
     else:
         raise ValueError(f"no shape for class {cls!r}")
-    return clip_to_box(parts.build(), np.array([l, w, h]) / 2.0)
+    # a few cm of slack on the sides and top (like KITTI's boxes: range noise stays inside)
+    inset = np.array([0.04, 0.04, 0.03]) if cls in ("Car", "Van") else np.array([0.03, 0.03, 0.02])
+    half_box = np.array([l, w, h]) / 2.0 - inset
+    prims = clip_to_box(parts.build(), half_box)
+    prims.centres[:, 2] -= inset[2]  # keep the wheels / feet on the ground
+    return prims
 
 
 def clip_to_box(prims: Primitives, half_box: np.ndarray) -> Primitives:

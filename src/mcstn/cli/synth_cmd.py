@@ -1,0 +1,104 @@
+"""``mcstn synth``: write a synthetic LiDAR world as a KITTI tracking tree."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from mcstn.errors import DataError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "synth",
+        help="generate a synthetic LiDAR world in KITTI tracking format",
+        description="Simulate streets seen by a 64-beam LiDAR on a moving car and write "
+        "velodyne/, label_02/ and calib/ (KITTI tracking layout). Same seed, same files.",
+    )
+    p.add_argument("--out", required=True, help="output folder (the KITTI tracking root)")
+    p.add_argument("--scenes", type=int, default=1, help="number of scenes (default 1)")
+    p.add_argument(
+        "--frames", type=int, default=None, help="frames per scene at 10 Hz (default 100; "
+        "with --trajectories: all frames of the real sequence)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--classes", default="Car,Pedestrian,Van,Cyclist", help="comma-separated object classes"
+    )
+    p.add_argument(
+        "--trajectories", default=None, metavar="PATH/label_02",
+        help="replay the object boxes of real KITTI label files (calib from ../calib)",
+    )
+    p.add_argument("--format", default="kitti", choices=["kitti"], help="output layout")
+    p.add_argument("--first-scene", type=int, default=0, help="id of the first scene written")
+    p.add_argument("--azimuth-columns", type=int, default=2000, help="LiDAR columns per turn")
+    p.add_argument("--beams", type=int, default=64, help="LiDAR beams (default 64)")
+    p.add_argument("--preview", default=None, metavar="PNG", help="also render a BEV PNG")
+    p.add_argument("--preview-frame", type=int, default=0, help="frame shown by --preview")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mcstn.data.synthetic import LidarSensor, generate_world
+
+    if args.scenes < 1:
+        raise DataError("--scenes must be >= 1")
+    if args.azimuth_columns < 16 or args.beams < 1:
+        raise DataError("--azimuth-columns must be >= 16 and --beams >= 1")
+    sensor = LidarSensor(n_beams=args.beams, n_azimuth=args.azimuth_columns)
+    frames = args.frames if args.frames is not None or args.trajectories else 100
+    start = time.perf_counter()
+
+    def progress(scene: int, frame: int, total: int) -> None:
+        if not args.quiet and (frame + 1 == total or (frame + 1) % 50 == 0):
+            print(f"scene {scene:04d}: frame {frame + 1}/{total}", file=sys.stderr)
+
+    stats = generate_world(
+        args.out,
+        scenes=args.scenes,
+        frames=frames,
+        seed=args.seed,
+        classes=args.classes,
+        trajectories=args.trajectories,
+        sensor=sensor,
+        first_scene=args.first_scene,
+        progress=progress,
+    )
+    for s in stats:
+        tracks = ", ".join(f"{k} {v}" for k, v in s.tracks.items()) or "none"
+        print(
+            f"scene {s.scene:04d}: {s.frames} frames, {s.points_per_scan:.0f} points/scan, "
+            f"{s.labels} labels, tracklets: {tracks}, {s.frames_per_second:.1f} frames/s"
+        )
+    print(f"wrote {len(stats)} scene(s) to {args.out} in {time.perf_counter() - start:.1f} s")
+    if args.preview:
+        out = preview(Path(args.out), stats[0].scene, args.preview_frame, Path(args.preview))
+        print(f"preview: {out}")
+    return 0
+
+
+def preview(root: Path, scene: int, frame: int, out_path: Path) -> Path:
+    """BEV PNG of one written frame with its labelled boxes (read back like KITTI)."""
+    from mcstn.data.kitti import KittiTracking
+    from mcstn.data.scans import read_scan
+    from mcstn.viz.bev import render_bev
+
+    ds = KittiTracking(root, split=[scene], category="all")
+    points = read_scan(root / "velodyne" / f"{scene:04d}" / f"{frame:06d}.bin")
+    colors = {"Car": "lime", "Van": "cyan", "Pedestrian": "red", "Cyclist": "orange"}
+    sets = []
+    for cls, col in colors.items():
+        boxes = [t.boxes[t.frames.index(frame)] for t in ds.tracklets
+                 if t.category == cls and frame in t.frames]
+        if boxes:
+            sets.append({"boxes": boxes, "color": col, "label": f"{cls} ({len(boxes)})"})
+    return render_bev(
+        points,
+        box_sets=sets,
+        extent=(-30.0, 70.0, -40.0, 40.0),
+        title=f"synthetic scan: scene {scene:04d} frame {frame} ({len(points)} points)",
+        out_path=out_path,
+    )

@@ -1,0 +1,611 @@
+"""nuScenes tracking (SPEC §6), read straight from the dataset's JSON tables and LIDAR_TOP
+``.pcd.bin`` files (float32 x 5: x, y, z, intensity, ring); the devkit is optional.
+
+* A tracklet is one ``instance`` of a tracked class in one scene, on every LIDAR_TOP sweep from
+  its first to its last annotated key frame. Between key frames the box is interpolated in the
+  global frame by sweep timestamp: linear centre, shortest-arc slerp of the rotation, size of
+  the earlier key frame. ``meta["scored"]`` marks the frames with a real annotation (key
+  frames); the evaluator pools only those. ``key_frames_only`` keeps the key frames alone.
+* Boxes are converted to the project's box type in the LIDAR_TOP sensor frame of each sweep:
+  global -> ego (that sweep's ``ego_pose``) -> sensor (its ``calibrated_sensor``). nuScenes
+  size is (w, l, h); rotations are quaternions (w, x, y, z). Units: metres, radians, µs.
+* ``Tracklet.frames`` are indices into the scene's LIDAR_TOP sweep chain (first key frame = 0),
+  also in key-frames-only mode (then with gaps).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections import OrderedDict
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from mcstn.data.tracklets import Tracklet
+from mcstn.errors import DataError, ScanError
+
+log = logging.getLogger(__name__)
+
+LIDAR_CHANNEL = "LIDAR_TOP"
+TRACKED_CLASSES = ("car", "pedestrian", "truck", "bicycle")
+# devkit category -> tracking class (human.pedestrian.* -> pedestrian, handled by prefix)
+CATEGORY_MAP = {
+    "vehicle.car": "car",
+    "vehicle.truck": "truck",
+    "vehicle.bicycle": "bicycle",
+    "vehicle.bus.bendy": "bus",
+    "vehicle.bus.rigid": "bus",
+    "vehicle.motorcycle": "motorcycle",
+    "vehicle.trailer": "trailer",
+}
+KNOWN_CLASSES = (*TRACKED_CLASSES, "bus", "motorcycle", "trailer")
+TABLES = (
+    "scene",
+    "sample",
+    "sample_data",
+    "sample_annotation",
+    "instance",
+    "category",
+    "calibrated_sensor",
+    "ego_pose",
+    "sensor",
+)
+
+
+# ---------------------------------------------------------------------- quaternions (w, x, y, z)
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) given as (w, x, y, z)."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` of quaternions (..., 4) (w, x, y, z): rotate by b, then a."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Inverse rotation of unit quaternions (..., 4)."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_from_yaw(yaw: np.ndarray | float) -> np.ndarray:
+    """Quaternions (..., 4) of rotations by ``yaw`` radians about +z."""
+    half = np.asarray(yaw, dtype=np.float64) / 2.0
+    zero = np.zeros_like(half)
+    return np.stack([np.cos(half), zero, zero, np.sin(half)], -1)
+
+
+def quat_yaw(q: np.ndarray) -> np.ndarray:
+    """Yaw (radians, about +z from +x) of the rotated x axis of quaternions (..., 4)."""
+    heading = quat_to_matrix(q)[..., :, 0]
+    return np.arctan2(heading[..., 1], heading[..., 0])
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, alpha: float | np.ndarray) -> np.ndarray:
+    """Shortest-arc spherical interpolation between unit quaternions (..., 4); ``alpha`` in
+    [0, 1] (0 gives ``q0``)."""
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    q0 = q0 / np.linalg.norm(q0, axis=-1, keepdims=True)
+    q1 = q1 / np.linalg.norm(q1, axis=-1, keepdims=True)
+    alpha = np.asarray(alpha, dtype=np.float64)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)  # shortest arc
+    dot = np.clip(np.abs(dot), -1.0, 1.0)
+    theta = np.arccos(dot)
+    sin_theta = np.sin(theta)
+    small = sin_theta < 1e-9
+    safe = np.where(small, 1.0, sin_theta)
+    w0 = np.where(small, 1.0 - alpha, np.sin((1.0 - alpha) * theta) / safe)
+    w1 = np.where(small, alpha, np.sin(alpha * theta) / safe)
+    out = w0 * q0 + w1 * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def interpolate_pose(
+    center0: np.ndarray,
+    quat0: np.ndarray,
+    center1: np.ndarray,
+    quat1: np.ndarray,
+    alpha: float | np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, quaternion) at fraction ``alpha`` from pose 0 to pose 1: linear centre (m),
+    shortest-arc slerp rotation."""
+    c0, c1 = np.asarray(center0, dtype=np.float64), np.asarray(center1, dtype=np.float64)
+    a = np.asarray(alpha, dtype=np.float64)
+    return c0 + a[..., None] * (c1 - c0), slerp(quat0, quat1, a)
+
+
+def global_to_sensor(
+    centers: np.ndarray,
+    sizes: np.ndarray,
+    quats: np.ndarray,
+    ego_pose: Mapping,
+    calibrated_sensor: Mapping,
+) -> np.ndarray:
+    """Global nuScenes boxes (centres (N, 3) m, sizes (N, 3) = (w, l, h), rotations (N, 4)) ->
+    project boxes (N, 7) in the sensor frame given by one ``ego_pose`` and ``calibrated_sensor``
+    record (``translation`` m, ``rotation`` (w, x, y, z): ego -> global, sensor -> ego)."""
+    centers = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 3)
+    quats = np.asarray(quats, dtype=np.float64).reshape(-1, 4)
+    q_ego = np.asarray(ego_pose["rotation"], dtype=np.float64)
+    q_cs = np.asarray(calibrated_sensor["rotation"], dtype=np.float64)
+    r_ego, r_cs = quat_to_matrix(q_ego), quat_to_matrix(q_cs)
+    local = (centers - np.asarray(ego_pose["translation"], dtype=np.float64)) @ r_ego
+    local = (local - np.asarray(calibrated_sensor["translation"], dtype=np.float64)) @ r_cs
+    q_sensor = quat_multiply(quat_conjugate(q_cs), quat_multiply(quat_conjugate(q_ego), quats))
+    out = np.empty((len(centers), 7))
+    out[:, :3] = local
+    out[:, 3:6] = sizes  # (w, l, h): the project's order already
+    out[:, 6] = quat_yaw(q_sensor)
+    return out
+
+
+# ---------------------------------------------------------------------- tables and splits
+def tracking_class(category_name: str) -> str | None:
+    """Tracking class of a devkit category name (``vehicle.car`` -> ``car``,
+    ``human.pedestrian.*`` -> ``pedestrian``), or None when it is not tracked."""
+    if category_name.startswith("human.pedestrian."):
+        return "pedestrian"
+    return CATEGORY_MAP.get(category_name)
+
+
+def resolve_categories(category: str | Iterable[str]) -> tuple[str, ...]:
+    """nuScenes tracking classes: ``"all"`` = car, pedestrian, truck, bicycle; case-insensitive;
+    comma-separated string or list."""
+    if isinstance(category, str):
+        if category.strip().lower() == "all":
+            return TRACKED_CLASSES
+        names = [c.strip() for c in category.split(",") if c.strip()]
+    else:
+        names = [str(c) for c in category]
+    out: list[str] = []
+    for name in names:
+        low = name.lower()
+        if low not in KNOWN_CLASSES:
+            raise DataError(
+                f"unknown nuScenes class {name!r}: use one of {', '.join(TRACKED_CLASSES)} "
+                f"(or {', '.join(KNOWN_CLASSES[len(TRACKED_CLASSES) :])})"
+            )
+        if low not in out:
+            out.append(low)
+    if not out:
+        raise DataError(f"no class given in {category!r}")
+    return tuple(out)
+
+
+def read_split_file(path: str | Path) -> dict[str, list[str]]:
+    """Scene lists ``{split_name: [scene names]}`` from a YAML or JSON file."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise DataError(f"{path}: split file not found") from None
+    except (OSError, yaml.YAMLError) as exc:
+        raise DataError(f"{path}: cannot read split file ({exc})") from None
+    if not isinstance(data, dict) or not all(
+        isinstance(v, list) and all(isinstance(s, str) for s in v) for v in data.values()
+    ):
+        raise DataError(f"{path}: split file must map split names to lists of scene names")
+    return {str(k): list(v) for k, v in data.items()}
+
+
+def scene_splits(split_file: str | Path | None = None) -> dict[str, list[str]]:
+    """Scene lists by split name: from ``split_file`` when given, else from the devkit's
+    ``create_splits_scenes()`` (train, val, test, train_track, train_detect, mini_*)."""
+    if split_file is not None:
+        return read_split_file(split_file)
+    try:
+        from nuscenes.utils.splits import create_splits_scenes
+    except ImportError:
+        raise DataError(
+            "nuScenes split lists need the devkit (pip install nuscenes-devkit) or a split file "
+            "(data.split_file: YAML/JSON {split_name: [scene names]})"
+        ) from None
+    return {k: list(v) for k, v in create_splits_scenes(verbose=False).items()}
+
+
+def default_version(split: str) -> str:
+    """Table folder for a split name: mini_* -> v1.0-mini, test -> v1.0-test, else trainval."""
+    if split.startswith("mini"):
+        return "v1.0-mini"
+    if split == "test":
+        return "v1.0-test"
+    return "v1.0-trainval"
+
+
+def load_table(table_dir: Path, name: str) -> list[dict]:
+    """One JSON table (a list of records) of a nuScenes version folder."""
+    path = table_dir / f"{name}.json"
+    try:
+        with path.open() as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise DataError(f"{path}: nuScenes table not found") from None
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{path}: cannot read nuScenes table ({exc})") from None
+    if not isinstance(data, list):
+        raise DataError(f"{path}: a nuScenes table must be a JSON list of records")
+    return data
+
+
+# ---------------------------------------------------------------------- dataset
+class NuScenesTracking:
+    """Tracklets of one nuScenes split (scenes by name) and class(es), LIDAR_TOP sweeps.
+
+    ``root``: dataset root holding ``<version>/`` tables and ``samples/``, ``sweeps/``.
+    ``version``: table folder (None: by split, see :func:`default_version`, or the only
+    ``v1.0-*`` folder present). ``split``: a split name (from ``split_file`` or the devkit),
+    ``"all"`` (every scene of the tables), or scene names (list or comma-separated).
+    ``skip_empty_first``: drop tracklets whose first annotation has ``num_lidar_pts == 0``.
+    ``missing``: "error" raises :class:`ScanError` for a missing scan, "flag" returns (0, 4)
+    points and records the sample_data token in ``missing_frames``.
+    """
+
+    name = "nuscenes"
+
+    def __init__(
+        self,
+        root: str | Path,
+        version: str | None = None,
+        split: str | Sequence[str] = "val",
+        category: str | Sequence[str] = "car",
+        key_frames_only: bool = False,
+        split_file: str | Path | None = None,
+        skip_empty_first: bool = True,
+        scan_cache_size: int = 8,
+        missing: str = "error",
+        max_tracklets: int | None = None,
+    ) -> None:
+        if missing not in ("error", "flag"):
+            raise DataError(f"missing must be 'error' or 'flag', got {missing!r}")
+        self.root = Path(root)
+        self.split = split
+        self.categories = resolve_categories(category)
+        self.key_frames_only = bool(key_frames_only)
+        self.skip_empty_first = bool(skip_empty_first)
+        self.scan_cache_size = max(0, int(scan_cache_size))
+        self.missing = missing
+        self.missing_frames: set[str] = set()
+        self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
+        self.table_dir, self.data_root = self._locate(version, split)
+        self.version = self.table_dir.name
+        self.skipped_empty: list[str] = []  # ids of tracklets dropped by skip_empty_first
+
+        t = {name: load_table(self.table_dir, name) for name in TABLES}
+        try:
+            self._index(t)
+            self.scenes = self._select_scenes(t["scene"], split, split_file)
+            self.tracklets: list[Tracklet] = []
+            for scene in self.scenes:
+                self.tracklets.extend(self._scene_tracklets(scene))
+        except KeyError as exc:
+            raise DataError(
+                f"{self.table_dir}: a nuScenes record lacks the field or token {exc}"
+            ) from None
+        if max_tracklets is not None:
+            self.tracklets = self.tracklets[: int(max_tracklets)]
+
+    # ------------------------------------------------------------------ construction
+    def _locate(self, version: str | None, split) -> tuple[Path, Path]:
+        if (self.root / "scene.json").is_file():  # root is the version folder itself
+            return self.root, self.root.parent
+        if version is None:
+            version = default_version(split if isinstance(split, str) else "")
+            if not (self.root / version).is_dir():
+                present = sorted(p.name for p in self.root.glob("v1.0-*") if p.is_dir())
+                if len(present) == 1:
+                    version = present[0]
+        table_dir = self.root / version
+        if not (table_dir / "scene.json").is_file():
+            raise DataError(f"{table_dir}: no nuScenes tables (scene.json) found")
+        return table_dir, self.root
+
+    def _index(self, t: dict[str, list[dict]]) -> None:
+        lidar_sensors = {s["token"] for s in t["sensor"] if s.get("channel") == LIDAR_CHANNEL}
+        if not lidar_sensors:
+            raise DataError(f"{self.table_dir}: sensor.json has no {LIDAR_CHANNEL} sensor")
+        self.calibrated_sensor = {
+            c["token"]: c for c in t["calibrated_sensor"] if c["sensor_token"] in lidar_sensors
+        }
+        self.sample_data = {
+            d["token"]: d
+            for d in t["sample_data"]
+            if d["calibrated_sensor_token"] in self.calibrated_sensor
+        }
+        self.ego_pose = {e["token"]: e for e in t["ego_pose"]}
+        self.sample = {s["token"]: s for s in t["sample"]}
+        self.key_lidar = {  # sample token -> its LIDAR_TOP key-frame sample_data token
+            d["sample_token"]: d["token"] for d in self.sample_data.values() if d["is_key_frame"]
+        }
+        categories = {c["token"]: c["name"] for c in t["category"]}
+        self.instance_class = {
+            i["token"]: tracking_class(categories[i["category_token"]]) for i in t["instance"]
+        }
+        self.annotations_by_sample: dict[str, list[dict]] = {}
+        for a in t["sample_annotation"]:
+            self.annotations_by_sample.setdefault(a["sample_token"], []).append(a)
+
+    def _select_scenes(self, scenes: list[dict], split, split_file) -> list[dict]:
+        by_name = {s["name"]: s for s in scenes}
+        if isinstance(split, str) and split.strip().lower() == "all":
+            return sorted(scenes, key=lambda s: s["name"])
+        if isinstance(split, str) and not split.startswith("scene-"):
+            lists = scene_splits(split_file)
+            if split not in lists:
+                raise DataError(f"unknown nuScenes split {split!r}: use one of {sorted(lists)}")
+            names = lists[split]
+        elif isinstance(split, str):
+            names = [s.strip() for s in split.split(",") if s.strip()]
+        else:
+            names = [str(s) for s in split]
+        chosen = [by_name[n] for n in names if n in by_name]
+        if not chosen:
+            raise DataError(f"{self.table_dir}: none of the scenes of split {split!r} is present")
+        if len(chosen) < len(names):
+            log.info(
+                "nuScenes split %r: %d of %d scenes are in %s",
+                split,
+                len(chosen),
+                len(names),
+                self.version,
+            )
+        return sorted(chosen, key=lambda s: s["name"])
+
+    def _sweep_chain(self, scene: dict) -> tuple[list[str], dict[str, int]]:
+        """LIDAR_TOP sample_data tokens from the scene's first to its last key frame, and the
+        chain index of each sample token."""
+        first = self.key_lidar.get(scene["first_sample_token"])
+        last = self.key_lidar.get(scene["last_sample_token"])
+        if first is None or last is None:
+            raise DataError(f"scene {scene['name']}: a key frame has no {LIDAR_CHANNEL} data")
+        chain, token = [], first
+        while token and token in self.sample_data:
+            chain.append(token)
+            if token == last:
+                break
+            token = self.sample_data[token]["next"]
+        index = {
+            self.sample_data[tok]["sample_token"]: i
+            for i, tok in enumerate(chain)
+            if self.sample_data[tok]["is_key_frame"]
+        }
+        return chain, index
+
+    def _scene_tracklets(self, scene: dict) -> list[Tracklet]:
+        chain, key_index = self._sweep_chain(scene)
+        per_instance: dict[str, list[tuple[int, dict]]] = {}
+        for sample_token, i in key_index.items():
+            for ann in self.annotations_by_sample.get(sample_token, []):
+                if self.instance_class.get(ann["instance_token"]) in self.categories:
+                    per_instance.setdefault(ann["instance_token"], []).append((i, ann))
+        tracklets = []
+        order = sorted(per_instance.items(), key=lambda kv: (min(i for i, _ in kv[1]), kv[0]))
+        for instance, anns in order:
+            anns.sort(key=lambda ia: ia[0])
+            track = self._make_tracklet(scene["name"], instance, anns, chain)
+            if track is not None:
+                tracklets.append(track)
+        return tracklets
+
+    def _make_tracklet(
+        self, scene_name: str, instance: str, anns: list[tuple[int, dict]], chain: list[str]
+    ) -> Tracklet | None:
+        category = self.instance_class[instance]
+        if self.skip_empty_first and int(anns[0][1].get("num_lidar_pts", 1)) == 0:
+            self.skipped_empty.append(f"{scene_name}-{instance}")
+            return None
+        frames, centers, sizes, quats, scored, ann_tokens, npts = [], [], [], [], [], [], []
+
+        def add(i, c, s, q, ann):
+            frames.append(i)
+            centers.append(c)
+            sizes.append(s)
+            quats.append(q)
+            scored.append(ann is not None)
+            ann_tokens.append(None if ann is None else ann["token"])
+            npts.append(-1 if ann is None else int(ann.get("num_lidar_pts", -1)))
+
+        for k, (i0, a0) in enumerate(anns):
+            c0, s0, q0 = a0["translation"], a0["size"], a0["rotation"]
+            add(i0, c0, s0, q0, a0)
+            if self.key_frames_only or k + 1 == len(anns):
+                continue
+            i1, a1 = anns[k + 1]
+            t0 = self.sample_data[chain[i0]]["timestamp"]
+            t1 = self.sample_data[chain[i1]]["timestamp"]
+            for i in range(i0 + 1, i1):
+                ti = self.sample_data[chain[i]]["timestamp"]
+                alpha = (ti - t0) / (t1 - t0) if t1 != t0 else 0.0
+                c, q = interpolate_pose(c0, q0, a1["translation"], a1["rotation"], alpha)
+                add(i, c, s0, q, None)  # size of the earlier key frame
+        boxes = np.empty((len(frames), 7))
+        for j, i in enumerate(frames):
+            sd = self.sample_data[chain[i]]
+            boxes[j] = global_to_sensor(
+                centers[j],
+                sizes[j],
+                quats[j],
+                self.ego_pose[sd["ego_pose_token"]],
+                self.calibrated_sensor[sd["calibrated_sensor_token"]],
+            )[0]
+        tokens = [chain[i] for i in frames]
+        meta = {
+            "scored": scored,
+            "instance_token": instance,
+            "sample_data_tokens": tokens,
+            "timestamps": [int(self.sample_data[tok]["timestamp"]) for tok in tokens],
+            "annotation_tokens": ann_tokens,
+            "num_lidar_pts": npts,
+        }
+        return Tracklet("nuscenes", scene_name, instance, category, frames, boxes, meta)
+
+    # ------------------------------------------------------------------ scans
+    def scan_path(self, sample_data_token: str) -> Path:
+        """Path of the ``.pcd.bin`` of a LIDAR_TOP sample_data record."""
+        return self.data_root / self.sample_data[sample_data_token]["filename"]
+
+    def load_sweep(self, sample_data_token: str) -> np.ndarray:
+        """Points (N, 4) float32 (x, y, z, intensity) of one sweep in its sensor frame (m)."""
+        cached = self._cache.get(sample_data_token)
+        if cached is not None:
+            self._cache.move_to_end(sample_data_token)
+            return cached.copy()
+        try:
+            points = read_pcd_bin(self.scan_path(sample_data_token))
+        except ScanError:
+            if self.missing == "error":
+                raise
+            self.missing_frames.add(sample_data_token)
+            return np.zeros((0, 4), dtype=np.float32)
+        if self.scan_cache_size:
+            self._cache[sample_data_token] = points
+            while len(self._cache) > self.scan_cache_size:
+                self._cache.popitem(last=False)
+            return points.copy()
+        return points
+
+    def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
+        """Points (N, 4) float32 of frame ``tracklet.frames[index]`` in its LIDAR_TOP frame."""
+        return self.load_sweep(tracklet.meta["sample_data_tokens"][index])
+
+    # ------------------------------------------------------------------ summaries
+    @property
+    def num_frames(self) -> int:
+        return sum(len(t) for t in self.tracklets)
+
+    @property
+    def num_scored_frames(self) -> int:
+        return sum(int(np.sum(t.meta["scored"])) for t in self.tracklets)
+
+    def stats(self) -> dict[str, dict[str, int]]:
+        """``{category: {"tracklets", "frames", "scored_frames"}}``."""
+        out = {c: {"tracklets": 0, "frames": 0, "scored_frames": 0} for c in self.categories}
+        for t in self.tracklets:
+            out[t.category]["tracklets"] += 1
+            out[t.category]["frames"] += len(t)
+            out[t.category]["scored_frames"] += int(np.sum(t.meta["scored"]))
+        return out
+
+    def __len__(self) -> int:
+        return len(self.tracklets)
+
+    def __repr__(self) -> str:
+        return (
+            f"NuScenesTracking(root={str(self.root)!r}, version={self.version!r}, "
+            f"scenes={len(self.scenes)}, categories={self.categories}, "
+            f"tracklets={len(self.tracklets)}, key_frames_only={self.key_frames_only})"
+        )
+
+
+def read_pcd_bin(path: str | Path) -> np.ndarray:
+    """A nuScenes ``.pcd.bin`` (float32 x 5: x, y, z, intensity, ring) as (N, 4) float32
+    (x, y, z, intensity); rows with NaN/inf dropped. Raises :class:`ScanError`."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise ScanError(f"{path}: scan file not found") from None
+    except OSError as exc:
+        raise ScanError(f"{path}: cannot read scan ({exc})") from None
+    if size == 0 or size % 20:
+        raise ScanError(f"{path}: size {size} bytes is not a positive multiple of 20 (float32 x 5)")
+    try:
+        points = np.fromfile(path, dtype="<f4").reshape(-1, 5)[:, :4]
+    except (OSError, ValueError) as exc:
+        raise ScanError(f"{path}: cannot read scan ({exc})") from None
+    points = points[np.all(np.isfinite(points), axis=1)]
+    return np.ascontiguousarray(points, dtype=np.float32)
+
+
+def scored_mask(tracklet: Tracklet) -> np.ndarray:
+    """Boolean (T,) of the frames to score: ``meta["scored"]`` or all frames when absent."""
+    scored = tracklet.meta.get("scored")
+    if scored is None:
+        return np.ones(len(tracklet), dtype=bool)
+    return np.asarray(scored, dtype=bool).reshape(len(tracklet))
+
+
+def restrict_to_scored(result, scored: Mapping[str, Sequence[bool]]):
+    """A copy of an :class:`~mcstn.evaluation.EvaluationResult` holding only the scored frames
+    of each tracklet (``scored``: tracklet_id -> per-frame bools; tracklets not in it are kept
+    whole). Use with ``{t.id: t.meta["scored"] for t in dataset.tracklets}``."""
+    from dataclasses import fields, replace
+
+    from mcstn.evaluation.results import EvaluationResult, TrackletResult
+
+    per_frame = [
+        f.name
+        for f in fields(TrackletResult)
+        if f.name not in ("tracklet_id", "category", "scene", "track_id")
+    ]
+    out = []
+    for t in result.tracklets:
+        mask = scored.get(t.tracklet_id)
+        if mask is None:
+            out.append(t)
+            continue
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (len(t),):
+            raise ValueError(
+                f"tracklet {t.tracklet_id}: {mask.shape[0]} scored flags for {len(t)} frames"
+            )
+        columns = {
+            name: getattr(t, name)[mask]
+            for name in per_frame
+            if isinstance(getattr(t, name), np.ndarray) and len(getattr(t, name)) == len(mask)
+        }
+        out.append(replace(t, **columns))
+    merged = EvaluationResult(out, result.iou_mode, dict(result.meta))
+    merged.notes = list(result.notes)
+    return merged
+
+
+__all__ = [
+    "CATEGORY_MAP",
+    "LIDAR_CHANNEL",
+    "TRACKED_CLASSES",
+    "NuScenesTracking",
+    "default_version",
+    "global_to_sensor",
+    "interpolate_pose",
+    "quat_conjugate",
+    "quat_from_yaw",
+    "quat_multiply",
+    "quat_to_matrix",
+    "quat_yaw",
+    "read_pcd_bin",
+    "read_split_file",
+    "resolve_categories",
+    "restrict_to_scored",
+    "scene_splits",
+    "scored_mask",
+    "slerp",
+    "tracking_class",
+]

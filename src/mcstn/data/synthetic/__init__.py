@@ -1,0 +1,147 @@
+"""Synthetic LiDAR world written as a KITTI tracking tree (the embedded default data).
+
+``generate_world(out_dir, scenes, frames, seed)`` simulates streets with a moving ego vehicle
+carrying an HDL-64E-like LiDAR (see :mod:`.sensor`), traffic, pedestrians and cyclists (see
+:mod:`.world`, :mod:`.shapes`) and writes ``velodyne/``, ``label_02/`` and ``calib/`` so that
+:class:`mcstn.data.kitti.KittiTracking` reads it like real KITTI. Deterministic for a seed.
+With ``trajectories=PATH/label_02`` it replays real KITTI object motion instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from mcstn.data.calibration import KittiCalibration
+from mcstn.data.synthetic.sensor import Ground, LidarSensor, Primitives, Scan
+from mcstn.data.synthetic.shapes import CLASSES, object_parts, sample_size
+from mcstn.data.synthetic.world import (
+    DT,
+    Agent,
+    Scene,
+    WorldSettings,
+    generate_scene,
+    scene_from_boxes,
+    scene_from_labels,
+)
+from mcstn.data.synthetic.writer import SceneStats, frame_labels, write_scene
+from mcstn.errors import DataError
+
+__all__ = [
+    "CLASSES",
+    "DT",
+    "Agent",
+    "Ground",
+    "LidarSensor",
+    "Primitives",
+    "Scan",
+    "Scene",
+    "SceneStats",
+    "WorldSettings",
+    "frame_labels",
+    "generate_scene",
+    "generate_world",
+    "object_parts",
+    "render_scan",
+    "sample_size",
+    "scene_from_boxes",
+    "scene_from_labels",
+    "write_scene",
+]
+
+
+def render_scan(
+    scene: Scene, frame: int = 0, sensor: LidarSensor | None = None, seed: int = 0
+) -> Scan:
+    """Ray-cast one frame of ``scene``: a :class:`Scan` with ``points`` (N, 4) float32 in the
+    sensor frame (x, y, z m, reflectance) and the object index of every point."""
+    sensor = sensor or LidarSensor()
+    rng = np.random.default_rng([seed, frame, 11])
+    prims = scene.primitives_at(frame, sensor.max_range)
+    return sensor.cast(prims, scene.ground, scene.ego[frame], rng, scene.ground_albedo)
+
+
+def _resolve_classes(classes) -> tuple[str, ...]:
+    if isinstance(classes, str):
+        classes = [c for c in classes.split(",") if c.strip()]
+    by_lower = {c.lower(): c for c in CLASSES}
+    out = []
+    for c in classes:
+        name = by_lower.get(str(c).strip().lower())
+        if name is None:
+            raise DataError(f"unknown class {c!r} for the simulator: use {', '.join(CLASSES)}")
+        if name not in out:
+            out.append(name)
+    if not out:
+        raise DataError("no class requested")
+    return tuple(out)
+
+
+def generate_world(
+    out_dir: str | Path,
+    scenes: int = 1,
+    frames: int | None = 100,
+    seed: int = 0,
+    classes: Sequence[str] | str = CLASSES,
+    trajectories: str | Path | None = None,
+    sensor: LidarSensor | None = None,
+    settings: WorldSettings | None = None,
+    first_scene: int = 0,
+    progress: Callable[[int, int, int], None] | None = None,
+) -> list[SceneStats]:
+    """Write ``scenes`` synthetic scenes of ``frames`` 10 Hz frames to ``out_dir`` (a KITTI
+    tracking tree; scene ids from ``first_scene``) with objects of ``classes``. Same seed ->
+    byte-identical files. ``sensor`` changes the LiDAR (e.g. fewer azimuth columns for speed).
+
+    ``trajectories`` = a KITTI ``label_02`` folder (its ``../calib`` next to it): the first
+    ``scenes`` sequences there are replayed (real boxes, real calibration, static ego, at most
+    ``frames`` frames; ``frames=None`` keeps all) with simulated shapes and scans; their
+    scene ids are kept. Returns one :class:`SceneStats` per scene.
+    """
+    classes = _resolve_classes(classes)
+    sensor = sensor or LidarSensor()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stats = []
+    if trajectories is None:
+        if frames is None or int(frames) < 1:
+            raise DataError("frames must be a positive number of frames")
+        for k in range(int(scenes)):
+            scene_id = first_scene + k
+            rng = np.random.default_rng([seed, scene_id])
+            cfg = settings or WorldSettings(sensor_height=sensor.height)
+            scene = generate_scene(rng, int(frames), classes, cfg)
+            stats.append(write_scene(scene, out_dir, scene_id, sensor, seed, progress=progress))
+        return stats
+    from mcstn.data.labels import read_labels
+
+    label_dir = Path(trajectories)
+    if not label_dir.is_dir():
+        raise DataError(f"{label_dir}: --trajectories must be a KITTI label_02 folder")
+    files = sorted(label_dir.glob("*.txt"))
+    if not files:
+        raise DataError(f"{label_dir}: no label files (SSSS.txt)")
+    calib_dir = label_dir.parent / "calib"
+    for path in files[: int(scenes)]:
+        scene_id = int(path.stem)
+        calib_path = calib_dir / path.name
+        calib = KittiCalibration.read(calib_path)
+        labels = read_labels(path)
+        rng = np.random.default_rng([seed, scene_id])
+        scene, kept = scene_from_labels(labels, calib, frames, classes, rng, sensor.height)
+        stats.append(
+            write_scene(
+                scene,
+                out_dir,
+                scene_id,
+                sensor,
+                seed,
+                calib=calib,
+                calib_source=calib_path,
+                replay_labels=kept,
+                progress=progress,
+            )
+        )
+    return stats

@@ -1,0 +1,244 @@
+"""Waymo LiDAR-SOT reader (mcstn.data.waymo_sot) and the per-difficulty table."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mcstn.config.schema import DataConfig
+from mcstn.data.calibration import KittiCalibration
+from mcstn.data.convert import boxes_to_world, convert_world, ego_trajectory
+from mcstn.data.kitti import KittiTracking
+from mcstn.data.labels import label_from_box, write_labels
+from mcstn.data.registry import build_dataset
+from mcstn.data.tracklets import TrackingDataset
+from mcstn.data.waymo_sot import WaymoSOT, resolve_difficulty
+from mcstn.errors import DataError, ScanError
+from mcstn.evaluation.metrics import precision, success
+from mcstn.evaluation.results import EvaluationResult, TrackletResult
+from mcstn.evaluation.waymo_table import difficulty_summary, waymo_table
+from mcstn.geometry.boxes import normalize_angle, points_in_box
+
+ORIGIN = (30.0, -20.0, 0.0)  # world origin the Waymo writer uses
+# (track id, class, sensor-frame start box, velocity in the sensor frame (m/s), points per frame)
+TRACKS = [
+    (0, "Car", (8, 2, -0.9, 1.8, 4.2, 1.5, 0.2), (3, 0.5, 0), 80),
+    (1, "Car", (-9, 4, -0.9, 1.7, 4.0, 1.4, 2.0), (-1, 0, 0), 40),
+    (2, "Van", (14, -5, -0.7, 2.0, 5.0, 2.2, -1.0), (0, 1, 0), 10),
+    (3, "Car", (20, 9, -0.9, 1.8, 4.4, 1.5, 3.0), (1, 1, 0), 0),
+    (4, "Pedestrian", (5, -3, -0.8, 0.6, 0.8, 1.7, 1.0), (0, 1.2, 0), 25),
+    (5, "Pedestrian", (6, 6, -0.8, 0.6, 0.8, 1.7, -2.0), (1, 0, 0), 5),
+]
+FRAMES = 8
+
+
+def make_world(root, scenes=(0, 1), seed=0):
+    rng = np.random.default_rng(seed)
+    calib = KittiCalibration.default()
+    for scene in scenes:
+        labels = []
+        for f in range(FRAMES):
+            pts = [rng.uniform([-30, -30, -2], [30, 30, 2], size=(80, 3))]
+            for tid, cls, box0, v, n in TRACKS:
+                box = np.array(box0, dtype=np.float64)
+                box[:3] += np.asarray(v) * 0.1 * f
+                box[6] += 0.05 * f
+                labels.append(label_from_box(box, calib, f, tid, cls))
+                if n:
+                    half = 0.45 * box[[4, 3, 5]]
+                    local = rng.uniform(-half, half, size=(n, 3))
+                    c, s = np.cos(box[6]), np.sin(box[6])
+                    pts.append(local @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T + box[:3])
+            cloud = np.concatenate(pts)
+            cloud = np.c_[cloud, np.zeros(len(cloud))].astype(np.float32)
+            path = root / "velodyne" / f"{scene:04d}" / f"{f:06d}.bin"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            cloud.tofile(path)
+        write_labels(root / "label_02" / f"{scene:04d}.txt", labels)
+        calib.write(root / "calib" / f"{scene:04d}.txt")
+    return root
+
+
+@pytest.fixture(scope="module")
+def kitti(tmp_path_factory):
+    return KittiTracking(make_world(tmp_path_factory.mktemp("kitti")), split="all", category="all")
+
+
+@pytest.fixture(scope="module")
+def waymo(kitti, tmp_path_factory):
+    out = tmp_path_factory.mktemp("waymo")
+    convert_world(kitti.root, out, format="waymo-sot")
+    return out
+
+
+def _ref(kitti, t):
+    scene = int(t.scene.split("-")[2].split("_")[0])
+    (ref,) = [r for r in kitti.tracklets if r.scene == scene and str(r.track_id) == t.track_id]
+    return scene, ref
+
+
+def test_protocol_classes_and_ids(waymo):
+    ds = WaymoSOT(waymo, category="all")
+    assert isinstance(ds, TrackingDataset) and ds.name == "waymo"
+    assert ds.categories == ("vehicle", "pedestrian")
+    assert sorted((t.category, t.track_id) for t in ds.tracklets if "0000" in str(t.scene)) == [
+        ("pedestrian", "4"),
+        ("pedestrian", "5"),
+        ("vehicle", "0"),
+        ("vehicle", "1"),
+        ("vehicle", "2"),
+        ("vehicle", "3"),
+    ]
+    assert all(t.frames == list(range(FRAMES)) for t in ds.tracklets)
+    with pytest.raises(DataError, match="unknown Waymo class"):
+        WaymoSOT(waymo, category="Car")
+
+
+def test_round_trip_in_ego_frame(waymo, kitti):
+    ds = WaymoSOT(waymo, category="all", frame="ego")
+    for t in ds.tracklets:
+        scene, ref = _ref(kitti, t)
+        assert np.allclose(t.boxes[:, :6], ref.boxes[:, :6], atol=1e-6)
+        assert np.allclose(normalize_angle(t.boxes[:, 6] - ref.boxes[:, 6]), 0, atol=1e-6)
+        pts = ds.load_points(t, 3)
+        assert pts.dtype == np.float32 and pts.shape[1] == 3
+        assert np.allclose(pts, kitti.load_scan(scene, 3)[:, :3], atol=1e-3)
+
+
+def test_world_frame_is_consistent(waymo, kitti):
+    ds = WaymoSOT(waymo, category="vehicle")
+    for t in ds.tracklets:
+        scene, ref = _ref(kitti, t)
+        poses = ego_trajectory(range(FRAMES), scene, origin=ORIGIN)
+        world = np.stack([boxes_to_world(b, poses[f])[0] for f, b in zip(ref.frames, ref.boxes)])
+        assert np.allclose(t.boxes, world, atol=1e-6)
+        for i in (0, FRAMES - 1):
+            n_world = points_in_box(ds.load_points(t, i), t.boxes[i]).sum()
+            n_sensor = points_in_box(kitti.load_scan(scene, t.frames[i]), ref.boxes[i]).sum()
+            assert n_world == n_sensor
+
+
+def test_difficulty_lists(waymo, kitti):
+    ds = WaymoSOT(waymo, category="all")
+    first_points = {}
+    for t in ds.tracklets:
+        scene, ref = _ref(kitti, t)
+        first_points[t.id] = int(points_in_box(kitti.load_scan(scene, 0), ref.boxes[0]).sum())
+    for cat, sizes in (("vehicle", (3, 3, 2)), ("pedestrian", (2, 1, 1))):
+        levels = {}
+        for diff, size in zip(("easy", "medium", "hard"), sizes):
+            sub = WaymoSOT(waymo, category=cat, difficulty=diff)
+            assert len(sub) == size and all(t.meta["difficulty"] == diff for t in sub.tracklets)
+            levels[diff] = [first_points[t.id] for t in sub.tracklets]
+        assert min(levels["easy"]) >= max(levels["medium"]) >= max(levels["hard"])
+        assert min(levels["medium"]) >= max(levels["hard"])
+    assert set(ds.difficulties().values()) == {"easy", "medium", "hard"}
+    assert ds.stats()["vehicle"]["frames"] == 8 * FRAMES
+    assert resolve_difficulty("validation") == "all"
+    with pytest.raises(DataError, match="difficulty"):
+        resolve_difficulty("extreme")
+
+
+def _write_tiny_tree(root, diff_entries):
+    seg = "segment-123_with_camera_labels"
+    bench = root / "benchmark" / "validation" / "vehicle"
+    bench.mkdir(parents=True)
+    entries = [{"id": "abc", "segment_name": seg, "frame_range": [1, 3]}]
+    (bench / "bench_list.json").write_text(json.dumps(entries))
+    (bench / "hard.json").write_text(json.dumps(diff_entries))
+    boxes = np.empty(4, dtype=object)
+    ids = np.empty(4, dtype=object)
+    for f in range(4):
+        boxes[f] = np.array([[1.0 + f, 2.0, 3.0, 0.5, 4.0, 2.0, 1.5], [0, 0, 0, 0, 1, 1, 1]])
+        ids[f] = np.array(["abc" if f != 2 else "zzz", "other"], dtype=object)
+    (root / "gt_info").mkdir()
+    np.savez_compressed(root / "gt_info" / f"{seg}.npz", bboxes=boxes, ids=ids)
+    (root / "pc" / "raw_pc").mkdir(parents=True)
+    clouds = {str(f): np.full((5, 3), float(f), dtype=np.float32) for f in (1, 3)}
+    np.savez_compressed(root / "pc" / "raw_pc" / f"{seg}.npz", **clouds)
+    return seg
+
+
+def test_hand_written_tree_box_order_gaps_and_bare_ids(tmp_path):
+    _write_tiny_tree(tmp_path, ["abc"])
+    ds = WaymoSOT(tmp_path, category="vehicle")
+    (t,) = ds.tracklets
+    assert t.frames == [1, 3]  # frame 2 has no box of "abc"
+    # [x, y, z, yaw, l, w, h] -> (x, y, z, w, l, h, yaw)
+    assert np.allclose(t.boxes[0], [2.0, 2.0, 3.0, 2.0, 4.0, 1.5, 0.5])
+    assert t.meta["difficulty"] == "hard" and t.meta["frame_range"] == [1, 3]
+    assert np.array_equal(ds.load_points(t, 1), np.full((5, 3), 3.0, dtype=np.float32))
+    with pytest.raises(ScanError, match="no frame 0"):
+        ds.load_frame(t.scene, 0)
+    with pytest.raises(DataError, match="ego_info"):
+        WaymoSOT(tmp_path, category="vehicle", frame="ego")
+
+
+def test_bad_trees(tmp_path):
+    with pytest.raises(DataError, match="not a LiDAR-SOT tree"):
+        WaymoSOT(tmp_path)
+    _write_tiny_tree(tmp_path, [])
+    assert WaymoSOT(tmp_path, category="vehicle").tracklets[0].meta["difficulty"] == "unknown"
+    (tmp_path / "gt_info" / "segment-123_with_camera_labels.npz").unlink()
+    with pytest.raises(DataError, match="gt_info"):
+        WaymoSOT(tmp_path, category="vehicle")
+
+
+def test_build_dataset_dispatch(waymo):
+    cfg = DataConfig(dataset="waymo", root=str(waymo), category="pedestrian")
+    ds = build_dataset(cfg, "validation")
+    assert isinstance(ds, WaymoSOT) and len(ds) == 4
+    assert len(build_dataset(cfg, "easy")) == 2
+    cfg.max_tracklets = 3
+    assert len(build_dataset(cfg, "test", category="vehicle")) == 3
+
+
+def _result(specs):
+    """Tracklets (id, category, frames, centre offset in m) with pred = GT shifted in x."""
+    tracks = []
+    for tid, cat, n, offset in specs:
+        gt = np.tile([0.0, 0.0, 0.0, 2.0, 4.0, 1.5, 0.0], (n, 1))
+        pred = gt.copy()
+        pred[:, 0] += offset
+        tracks.append(TrackletResult.from_boxes(tid, cat, pred, gt))
+    return EvaluationResult(tracks)
+
+
+def test_waymo_table_numbers():
+    specs = [
+        ("a", "vehicle", 10, 0.0),
+        ("b", "vehicle", 30, 1.0),
+        ("c", "vehicle", 20, 0.5),
+        ("d", "vehicle", 5, 3.0),
+        ("p", "pedestrian", 4, 0.2),
+        ("q", "pedestrian", 6, 0.0),
+    ]
+    result = _result(specs)
+    diffs = {"a": "easy", "b": "medium", "c": "hard", "d": "easy", "p": "easy", "q": "hard"}
+    summary = difficulty_summary(result, diffs)
+    veh = summary["vehicle"]
+    assert [veh[r]["frames"] for r in ("Easy", "Medium", "Hard", "Mean")] == [15, 30, 20, 65]
+    # offsets 0 m (IoU 1), 0.5 m along a 4 m box (IoU 3.5/4.5), 1 m (IoU 3/5), 3 m (IoU 1/7)
+    easy_ious = np.r_[np.ones(10), np.full(5, 1 / 7)]
+    assert np.isclose(veh["Easy"]["success"], success(easy_ious))
+    assert np.isclose(veh["Easy"]["precision"], precision(np.r_[np.zeros(10), np.full(5, 3.0)]))
+    assert np.isclose(veh["Medium"]["success"], success(np.full(30, 3 / 5)))
+    assert np.isclose(veh["Hard"]["precision"], precision(np.full(20, 0.5)))
+    # Mean = frame-weighted mean of the three rows = the pooled class
+    for key in ("success", "precision"):
+        weighted = sum(veh[r][key] * veh[r]["frames"] for r in ("Easy", "Medium", "Hard")) / 65
+        assert np.isclose(veh["Mean"][key], weighted)
+    assert np.isclose(veh["Mean"]["success"], result.success("vehicle"))
+    assert summary["pedestrian"]["Medium"]["frames"] == 0
+    assert summary["pedestrian"]["Medium"]["success"] == 0.0
+    text = waymo_table(result, diffs, title="Waymo — test")
+    lines = text.splitlines()
+    assert lines[0] == "Waymo — test"
+    assert "vehicle" in lines[1] and "pedestrian" in lines[1] and "Precision" in lines[2]
+    mean = [line for line in lines if line.startswith("Mean")][0].split("|")
+    assert mean[1].strip() == "65" and mean[2].strip() == f"{veh['Mean']['success']:.1f}"
+    assert mean[4].strip() == "10"
+    text = waymo_table(result, {k: v for k, v in diffs.items() if k != "d"})
+    assert "1 tracklet(s) without a difficulty" in text
