@@ -19,14 +19,13 @@ from mcstn.data.nuscenes import (
     quat_from_yaw,
     quat_yaw,
     read_split_file,
-    restrict_to_scored,
     scene_splits,
     tracking_class,
 )
 from mcstn.data.registry import build_dataset
 from mcstn.data.tracklets import TrackingDataset
 from mcstn.errors import DataError, ScanError
-from mcstn.evaluation.results import EvaluationResult, TrackletResult
+from mcstn.evaluation.results import EvaluationResult
 from mcstn.geometry.boxes import normalize_angle, points_in_box
 
 # objects move linearly (yaw at a constant rate) in the world frame of ego_trajectory, so the
@@ -315,17 +314,20 @@ def test_build_dataset_dispatch(nus):
     assert len(ds.tracklets) == 1 and ds.tracklets[0].frames == [0, 5, 10]
 
 
-def test_restrict_to_scored(nus):
+def test_only_scored_frames_are_evaluated(nus):
+    from mcstn.evaluation.runner import run_to_result
+    from mcstn.tracking.lockstep import TrackletRun
+
     ds = NuScenesTracking(nus, split="all", category="car,bicycle")
     shift = np.array([0.3, 0, 0, 0, 0, 0, 0])
-    result = EvaluationResult(
-        [
-            TrackletResult.from_boxes(t.id, t.category, t.boxes + shift, t.boxes, t.scene)
-            for t in ds.tracklets
-        ]
-    )
-    scored = restrict_to_scored(result, {t.id: t.meta["scored"] for t in ds.tracklets})
-    assert result.num_frames() == ds.num_frames
+    tracklets = []
+    for t in ds.tracklets:
+        run = TrackletRun(t)
+        for box in t.boxes:
+            run.add(box + shift, 1.0, 10, False, False)
+        tracklets.append(run_to_result(run))
+    scored = EvaluationResult(tracklets)
+    assert sum(len(t) for t in ds.tracklets) == ds.num_frames
     assert scored.num_frames() == ds.num_scored_frames == 3 * 3 + 3 * 2
     assert scored.num_frames("bicycle") == 6
     assert np.allclose(scored.distances(), 0.3)

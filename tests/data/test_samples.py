@@ -40,7 +40,7 @@ class FakeWorld:
     def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
         self.reads += 1
         frame = tracklet.frames[index]
-        rng = np.random.default_rng([hash(str(tracklet.scene)) % 1000, frame])
+        rng = np.random.default_rng([int(tracklet.scene), frame])
         parts = [np.c_[rng.uniform(-25, 25, (3000, 2)), np.full(3000, -1.7)]]
         for t in self.tracklets:
             if t.scene != tracklet.scene or frame not in t.frames:

@@ -20,15 +20,20 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder (the KITTI tracking root)")
     p.add_argument("--scenes", type=int, default=1, help="number of scenes (default 1)")
     p.add_argument(
-        "--frames", type=int, default=None, help="frames per scene at 10 Hz (default 100; "
-        "with --trajectories: all frames of the real sequence)"
+        "--frames",
+        type=int,
+        default=None,
+        help="frames per scene at 10 Hz (default 100; "
+        "with --trajectories: all frames of the real sequence)",
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument(
         "--classes", default="Car,Pedestrian,Van,Cyclist", help="comma-separated object classes"
     )
     p.add_argument(
-        "--trajectories", default=None, metavar="PATH/label_02",
+        "--trajectories",
+        default=None,
+        metavar="PATH/label_02",
         help="replay the object boxes of real KITTI label files (calib from ../calib)",
     )
     p.add_argument("--format", default="kitti", choices=["kitti"], help="output layout")
@@ -91,8 +96,11 @@ def preview(root: Path, scene: int, frame: int, out_path: Path) -> Path:
     colors = {"Car": "lime", "Van": "cyan", "Pedestrian": "red", "Cyclist": "orange"}
     sets = []
     for cls, col in colors.items():
-        boxes = [t.boxes[t.frames.index(frame)] for t in ds.tracklets
-                 if t.category == cls and frame in t.frames]
+        boxes = [
+            t.boxes[t.frames.index(frame)]
+            for t in ds.tracklets
+            if t.category == cls and frame in t.frames
+        ]
         if boxes:
             sets.append({"boxes": boxes, "color": col, "label": f"{cls} ({len(boxes)})"})
     return render_bev(

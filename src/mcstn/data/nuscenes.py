@@ -149,16 +149,19 @@ def global_to_sensor(
     calibrated_sensor: Mapping,
 ) -> np.ndarray:
     """Global nuScenes boxes (centres (N, 3) m, sizes (N, 3) = (w, l, h), rotations (N, 4)) ->
-    project boxes (N, 7) in the sensor frame given by one ``ego_pose`` and ``calibrated_sensor``
-    record (``translation`` m, ``rotation`` (w, x, y, z): ego -> global, sensor -> ego)."""
+    project boxes (N, 7) in the sensor frame of ``ego_pose`` and ``calibrated_sensor``
+    (``translation`` m, ``rotation`` (w, x, y, z): ego -> global, sensor -> ego); each either
+    one record ((3,), (4,)) or one per box ((N, 3), (N, 4))."""
     centers = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 3)
     quats = np.asarray(quats, dtype=np.float64).reshape(-1, 4)
     q_ego = np.asarray(ego_pose["rotation"], dtype=np.float64)
     q_cs = np.asarray(calibrated_sensor["rotation"], dtype=np.float64)
     r_ego, r_cs = quat_to_matrix(q_ego), quat_to_matrix(q_cs)
-    local = (centers - np.asarray(ego_pose["translation"], dtype=np.float64)) @ r_ego
-    local = (local - np.asarray(calibrated_sensor["translation"], dtype=np.float64)) @ r_cs
+    local = centers - np.asarray(ego_pose["translation"], dtype=np.float64)
+    local = np.einsum("...i,...ij->...j", local, r_ego)  # R_ego^T (c - t_ego)
+    local = local - np.asarray(calibrated_sensor["translation"], dtype=np.float64)
+    local = np.einsum("...i,...ij->...j", local, r_cs)
     q_sensor = quat_multiply(quat_conjugate(q_cs), quat_multiply(quat_conjugate(q_ego), quats))
     out = np.empty((len(centers), 7))
     out[:, :3] = local
@@ -445,17 +448,17 @@ class NuScenesTracking:
                 alpha = (ti - t0) / (t1 - t0) if t1 != t0 else 0.0
                 c, q = interpolate_pose(c0, q0, a1["translation"], a1["rotation"], alpha)
                 add(i, c, s0, q, None)  # size of the earlier key frame
-        boxes = np.empty((len(frames), 7))
-        for j, i in enumerate(frames):
-            sd = self.sample_data[chain[i]]
-            boxes[j] = global_to_sensor(
-                centers[j],
-                sizes[j],
-                quats[j],
-                self.ego_pose[sd["ego_pose_token"]],
-                self.calibrated_sensor[sd["calibrated_sensor_token"]],
-            )[0]
         tokens = [chain[i] for i in frames]
+        records = [self.sample_data[tok] for tok in tokens]
+        egos = [self.ego_pose[sd["ego_pose_token"]] for sd in records]
+        sensors = [self.calibrated_sensor[sd["calibrated_sensor_token"]] for sd in records]
+        boxes = global_to_sensor(
+            np.asarray(centers, dtype=np.float64),
+            np.asarray(sizes, dtype=np.float64),
+            np.asarray(quats, dtype=np.float64),
+            _stack_poses(egos),
+            _stack_poses(sensors),
+        )
         meta = {
             "scored": scored,
             "instance_token": instance,
@@ -524,6 +527,14 @@ class NuScenesTracking:
         )
 
 
+def _stack_poses(records: list[Mapping]) -> dict[str, np.ndarray]:
+    """Per-frame pose records -> {"translation": (N, 3), "rotation": (N, 4)}."""
+    return {
+        key: np.array([r[key] for r in records], dtype=np.float64)
+        for key in ("translation", "rotation")
+    }
+
+
 def read_pcd_bin(path: str | Path) -> np.ndarray:
     """A nuScenes ``.pcd.bin`` (float32 x 5: x, y, z, intensity, ring) as (N, 4) float32
     (x, y, z, intensity); rows with NaN/inf dropped. Raises :class:`ScanError`."""
@@ -552,41 +563,6 @@ def scored_mask(tracklet: Tracklet) -> np.ndarray:
     return np.asarray(scored, dtype=bool).reshape(len(tracklet))
 
 
-def restrict_to_scored(result, scored: Mapping[str, Sequence[bool]]):
-    """A copy of an :class:`~mcstn.evaluation.EvaluationResult` holding only the scored frames
-    of each tracklet (``scored``: tracklet_id -> per-frame bools; tracklets not in it are kept
-    whole). Use with ``{t.id: t.meta["scored"] for t in dataset.tracklets}``."""
-    from dataclasses import fields, replace
-
-    from mcstn.evaluation.results import EvaluationResult, TrackletResult
-
-    per_frame = [
-        f.name
-        for f in fields(TrackletResult)
-        if f.name not in ("tracklet_id", "category", "scene", "track_id")
-    ]
-    out = []
-    for t in result.tracklets:
-        mask = scored.get(t.tracklet_id)
-        if mask is None:
-            out.append(t)
-            continue
-        mask = np.asarray(mask, dtype=bool)
-        if mask.shape != (len(t),):
-            raise ValueError(
-                f"tracklet {t.tracklet_id}: {mask.shape[0]} scored flags for {len(t)} frames"
-            )
-        columns = {
-            name: getattr(t, name)[mask]
-            for name in per_frame
-            if isinstance(getattr(t, name), np.ndarray) and len(getattr(t, name)) == len(mask)
-        }
-        out.append(replace(t, **columns))
-    merged = EvaluationResult(out, result.iou_mode, dict(result.meta))
-    merged.notes = list(result.notes)
-    return merged
-
-
 __all__ = [
     "CATEGORY_MAP",
     "LIDAR_CHANNEL",
@@ -603,7 +579,6 @@ __all__ = [
     "read_pcd_bin",
     "read_split_file",
     "resolve_categories",
-    "restrict_to_scored",
     "scene_splits",
     "scored_mask",
     "slerp",

@@ -13,20 +13,27 @@ from mcstn.tracking.lockstep import LockstepOutcome, TrackletRun, track_lockstep
 
 
 def run_to_result(run: TrackletRun) -> TrackletResult:
-    """Score one tracked tracklet against its ground truth."""
+    """Score one tracked tracklet against its ground truth. Where the dataset marks frames
+    as not scored (nuScenes sweeps between key frames: ``meta["scored"]``), they are tracked
+    but left out of the result."""
     t = run.tracklet
+    scored = np.asarray(t.meta.get("scored", np.ones(len(t), bool)), dtype=bool)
+
+    def keep(values) -> np.ndarray:
+        return np.asarray(values)[scored]
+
     return TrackletResult.from_boxes(
         tracklet_id=t.id,
         category=t.category,
-        pred_boxes=np.stack(run.boxes),
-        gt_boxes=t.boxes,
+        pred_boxes=keep(np.stack(run.boxes)),
+        gt_boxes=keep(t.boxes),
         scene=t.scene,
         track_id=t.track_id,
-        frame_indices=t.frames,
-        search_points=run.search_points,
-        no_points=run.no_points,
-        missing_scan=run.missing_scan,
-        scores=run.scores,
+        frame_indices=keep(t.frames),
+        search_points=keep(run.search_points),
+        no_points=keep(run.no_points),
+        missing_scan=keep(run.missing_scan),
+        scores=keep(run.scores),
     )
 
 

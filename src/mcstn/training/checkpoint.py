@@ -123,7 +123,7 @@ def restore_rng_states(states: dict[str, Any]) -> None:
     if p:
         random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
     if "cuda" in states and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(states["cuda"])
+        torch.cuda.set_rng_state_all([t.cpu() for t in states["cuda"]])
 
 
 # ----------------------------------------------------------------------------- save / load

@@ -161,6 +161,9 @@ class Trainer:
             if n:
                 self.log(f"crop cache ({name}): {n} tracklets in {time.monotonic() - start:.1f} s")
         D.barrier(self.dist)
+        if self.dist.enabled:  # nodes without a shared cache folder build what they lack
+            for data, _ in sources:
+                build_cache_for(data, data.tracklets, cache, (0, 1), self.log)
         seed = cfg.train.seed
         self.train_samples = SampleDataset(
             self.train_data, self.train_data.tracklets, self.settings, seed, 0, cache
@@ -186,7 +189,7 @@ class Trainer:
         path = self.out_dir / "last.pt"
         if not path.is_file():
             raise CheckpointError(f"nothing to resume: {path} does not exist")
-        ckpt = load_checkpoint(path, map_location=self.device)
+        ckpt = load_checkpoint(path, map_location="cpu")  # RNG states must stay on the CPU
         load_model_weights(self.model, ckpt, self.cfg)
         if ckpt.get("optimizer"):
             self.optimizer.load_state_dict(ckpt["optimizer"])
@@ -474,9 +477,9 @@ class Trainer:
                             steps_fh.flush()
                     every = tc.checkpoint_every_steps
                     if every and self.global_step % every == 0 and step + 1 < len(batches):
-                        keys = sorted(sums)
+                        keys = list(part_keys)  # same order on every rank
                         red = D.all_reduce_sum(
-                            [sums[k] for k in keys] + [count, skipped],
+                            [sums.get(k, 0.0) for k in keys] + [count, skipped],
                             self.dist,
                             self._reduce_device,
                         )

@@ -72,7 +72,9 @@ def render_bev(
         px, py = _xy(pts[:, :2], forward_up)
         if color_by == "height":
             c = pts[:, 2]
-            kw = dict(c=c, cmap="turbo", vmin=np.percentile(c, 1), vmax=np.percentile(c, 99.0))
+            lo, hi = np.percentile(c, 1), np.percentile(c, 99.0)
+            # start the scale below the ground so that it stays visible on black
+            kw = dict(c=c, cmap="turbo", vmin=lo - 0.25 * (hi - lo), vmax=hi)
         elif color_by == "intensity" and pts.shape[1] > 3:
             kw = dict(c=pts[:, 3], cmap="magma", vmin=0.0, vmax=max(0.6, float(pts[:, 3].max())))
         else:
@@ -106,7 +108,9 @@ def render_bev(
     if search_region is not None:
         corners = bev_corners(as_boxes(search_region))
         cx, cy = _xy(np.concatenate([corners, corners[:1]]), forward_up)
-        (line,) = ax.plot(cx, cy, color="white", linestyle="--", linewidth=1.0, label="search region")
+        (line,) = ax.plot(
+            cx, cy, color="white", linestyle="--", linewidth=1.0, label="search region"
+        )
         handles.append(line)
     if show_sensor:
         ax.plot([0], [0], marker="^" if forward_up else ">", color="red", markersize=6)

@@ -45,13 +45,32 @@ def test_cli_synth_writes_tree_and_preview(tmp_path, capsys):
     out = tmp_path / "world"
     png = tmp_path / "bev.png"
     rc = main(
-        ["synth", "--out", str(out), "--scenes", "1", "--frames", "3", "--seed", "2",
-         "--azimuth-columns", "200", "--classes", "Car,Pedestrian", "--quiet",
-         "--preview", str(png), "--preview-frame", "1"]
+        [
+            "synth",
+            "--out",
+            str(out),
+            "--scenes",
+            "1",
+            "--frames",
+            "3",
+            "--seed",
+            "2",
+            "--azimuth-columns",
+            "200",
+            "--classes",
+            "Car,Pedestrian",
+            "--quiet",
+            "--preview",
+            str(png),
+            "--preview-frame",
+            "1",
+        ]
     )
     assert rc == 0
     assert sorted(p.name for p in (out / "velodyne" / "0000").iterdir()) == [
-        "000000.bin", "000001.bin", "000002.bin"
+        "000000.bin",
+        "000001.bin",
+        "000002.bin",
     ]
     assert (out / "label_02" / "0000.txt").is_file() and (out / "calib" / "0000.txt").is_file()
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -139,10 +139,14 @@ def object_parts(
         swing = float(np.clip(swing, -max_swing, max_swing))
         leg_w = min(0.15, w / 4)
         for sy, sgn in ((0.1, 1.0), (-0.1, -1.0)):
-            parts.add_limb(hip + (0.0, sy * w / 0.6, 0.0), leg_len, leg_w, 0.15, sgn * swing, trousers)
+            parts.add_limb(
+                hip + (0.0, sy * w / 0.6, 0.0), leg_len, leg_w, 0.15, sgn * swing, trousers
+            )
         torso_lo, torso_hi = z0 + leg_len, z0 + 0.82 * h
         torso_w = min(0.4, w - 2 * 0.09)
-        parts.add((0.0, 0.0, 0.5 * (torso_lo + torso_hi)), (0.24, torso_w, torso_hi - torso_lo), cloth)
+        parts.add(
+            (0.0, 0.0, 0.5 * (torso_lo + torso_hi)), (0.24, torso_w, torso_hi - torso_lo), cloth
+        )
         head = 0.2 if h > 1.6 else 0.17
         parts.add((0.02, 0.0, h / 2 - head / 2), (head, head * 0.8, h - 0.82 * h), skin)
         shoulder = z0 + 0.8 * h
@@ -156,11 +160,20 @@ def object_parts(
         r_wheel = min(0.34, 0.2 * h)
         x_wheel = l / 2 - r_wheel
         for sx in (-1, 1):
-            parts.add((sx * x_wheel, 0.0, z0 + r_wheel), (2 * r_wheel, 0.05, 2 * r_wheel), 0.08, porosity=0.35)
+            parts.add(
+                (sx * x_wheel, 0.0, z0 + r_wheel),
+                (2 * r_wheel, 0.05, 2 * r_wheel),
+                0.08,
+                porosity=0.35,
+            )
         # frame tube and seat post
         parts.add((0.0, 0.0, z0 + 1.2 * r_wheel), (2 * x_wheel - 0.25, 0.06, 0.08), frame_a)
         seat_z = z0 + 0.5 * h
-        parts.add((-0.25 * x_wheel, 0.0, z0 + 0.5 * (1.2 * r_wheel + 0.5 * h)), (0.05, 0.05, seat_z - z0 - 1.2 * r_wheel), frame_a)
+        parts.add(
+            (-0.25 * x_wheel, 0.0, z0 + 0.5 * (1.2 * r_wheel + 0.5 * h)),
+            (0.05, 0.05, seat_z - z0 - 1.2 * r_wheel),
+            frame_a,
+        )
         # handlebar
         parts.add((0.75 * x_wheel, 0.0, z0 + 0.58 * h), (0.06, w * 0.9, 0.05), 0.1)
         # rider: legs pedalling, torso leaning forward, head, arms to the bar
@@ -177,7 +190,12 @@ def object_parts(
         torso_len = (h / 2 - head - 0.02 - hip[2]) / np.cos(lean)
         top = hip + rot_y(lean) @ np.array([0.0, 0.0, torso_len])
         torso_c = 0.5 * (hip + top)
-        parts.add(torso_c, (0.22, min(0.38, w - 0.1), torso_len), style.get("jacket", 0.3), rot=rot_y(lean))
+        parts.add(
+            torso_c,
+            (0.22, min(0.38, w - 0.1), torso_len),
+            style.get("jacket", 0.3),
+            rot=rot_y(lean),
+        )
         parts.add((top[0] + 0.05, 0.0, h / 2 - head / 2), (head, head * 0.85, head), 0.3)
         for sy in (0.17, -0.17):
             shoulder = top + np.array([0.0, sy, -0.04])
@@ -239,12 +257,16 @@ def wall(parts: PartList, x, y, yaw, length, thickness, height, ground_z, albedo
     parts.add((x, y, ground_z + height / 2 - 0.2), (length, thickness, height + 0.4), albedo, rot)
 
 
-def pole(parts: PartList, x, y, ground_z, height, radius, albedo, lamp: float = 0.0, yaw=0.0) -> None:
+def pole(
+    parts: PartList, x, y, ground_z, height, radius, albedo, lamp: float = 0.0, yaw=0.0
+) -> None:
     """A pole as an octagonal prism (two boxes 45 deg apart); ``lamp`` > 0 adds an arm of that
     length pointing along ``yaw``."""
     side = 2 * radius * 0.83
     for a in (0.0, np.pi / 4):
-        parts.add((x, y, ground_z + height / 2 - 0.2), (side, side, height + 0.4), albedo, rotation_z(a))
+        parts.add(
+            (x, y, ground_z + height / 2 - 0.2), (side, side, height + 0.4), albedo, rotation_z(a)
+        )
     if lamp > 0:
         c, s = np.cos(yaw), np.sin(yaw)
         parts.add(
@@ -253,7 +275,12 @@ def pole(parts: PartList, x, y, ground_z, height, radius, albedo, lamp: float = 
             albedo,
             rotation_z(yaw),
         )
-        parts.add((x + c * lamp, y + s * lamp, ground_z + height - 0.25), (0.6, 0.3, 0.2), 0.5, rotation_z(yaw))
+        parts.add(
+            (x + c * lamp, y + s * lamp, ground_z + height - 0.25),
+            (0.6, 0.3, 0.2),
+            0.5,
+            rotation_z(yaw),
+        )
 
 
 def tree(parts: PartList, x, y, ground_z, rng: np.random.Generator) -> None:
@@ -266,7 +293,11 @@ def tree(parts: PartList, x, y, ground_z, rng: np.random.Generator) -> None:
         dx, dy = rng.normal(0, crown * 0.12, 2)
         parts.add(
             (x + dx, y + dy, ground_z + trunk_h + crown * rng.uniform(0.35, 0.55)),
-            (crown * rng.uniform(0.7, 1.0), crown * rng.uniform(0.7, 1.0), crown * rng.uniform(0.6, 0.9)),
+            (
+                crown * rng.uniform(0.7, 1.0),
+                crown * rng.uniform(0.7, 1.0),
+                crown * rng.uniform(0.6, 0.9),
+            ),
             rng.uniform(0.25, 0.45),
             rotation_z(rng.uniform(0, np.pi / 2)),
             porosity=0.55,
@@ -276,7 +307,13 @@ def tree(parts: PartList, x, y, ground_z, rng: np.random.Generator) -> None:
 def bush(parts: PartList, x, y, ground_z, rng: np.random.Generator, yaw=0.0) -> None:
     """Vegetation clutter: a low, porous hedge-like block with a jittered second block."""
     length, depth, height = rng.uniform(1.0, 5.0), rng.uniform(0.6, 1.5), rng.uniform(0.5, 1.4)
-    parts.add((x, y, ground_z + height / 2 - 0.1), (length, depth, height + 0.2), rng.uniform(0.25, 0.45), rotation_z(yaw), 0.4)
+    parts.add(
+        (x, y, ground_z + height / 2 - 0.1),
+        (length, depth, height + 0.2),
+        rng.uniform(0.25, 0.45),
+        rotation_z(yaw),
+        0.4,
+    )
     parts.add(
         (x + rng.normal(0, 0.3), y + rng.normal(0, 0.2), ground_z + height * 0.6),
         (length * 0.7, depth * 0.8, height * 0.8),

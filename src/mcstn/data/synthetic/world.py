@@ -248,9 +248,8 @@ def scene_from_boxes(
     rng = np.random.default_rng(seed)
     agents = []
     n_frames = 1
-    for cls, box in objects:
-        box = np.atleast_2d(np.asarray(box, dtype=np.float64))
-        n_frames = max(n_frames, len(box))
+    for _, box in objects:
+        n_frames = max(n_frames, len(np.atleast_2d(box)))
     for cls, box in objects:
         box = np.atleast_2d(np.asarray(box, dtype=np.float64))
         if len(box) < n_frames:
@@ -278,8 +277,12 @@ def _style(cls: str, rng: np.random.Generator) -> dict:
         paint = float(rng.choice([0.08, 0.15, 0.3, 0.45, 0.6]) * rng.uniform(0.8, 1.2))
         return {
             "paint": paint,
-            "belt": float(rng.uniform(0.55, 0.64)) if cls == "Car" else float(rng.uniform(0.45, 0.55)),
-            "cabin": float(rng.uniform(0.48, 0.58)) if cls == "Car" else float(rng.uniform(0.72, 0.82)),
+            "belt": float(rng.uniform(0.55, 0.64))
+            if cls == "Car"
+            else float(rng.uniform(0.45, 0.55)),
+            "cabin": float(rng.uniform(0.48, 0.58))
+            if cls == "Car"
+            else float(rng.uniform(0.72, 0.82)),
         }
     return {
         "paint": float(rng.uniform(0.1, 0.5)),
@@ -327,7 +330,11 @@ def generate_scene(
         slope=tuple(rng.normal(0, 0.008, 2)),
         waves=np.array(
             [
-                [rng.uniform(0.03, 0.2), *(2 * np.pi / rng.uniform(40, 160) * _unit(rng)), rng.uniform(0, 6.3)]
+                [
+                    rng.uniform(0.03, 0.2),
+                    *(2 * np.pi / rng.uniform(40, 160) * _unit(rng)),
+                    rng.uniform(0, 6.3),
+                ]
                 for _ in range(3)
             ]
         ),
@@ -384,23 +391,41 @@ def generate_scene(
     if rng.random() < 0.3:
         ego_stops.append((rng.uniform(0.2, 0.8) * duration, rng.uniform(3.0, 8.0)))
     plans.append(
-        _Plan("Car", np.array([1.8, 4.5, 1.6]), fwd_in, fwd_in.s_of_base(s_ego0), 0.0, v_ego, {},
-              None, False, "ego", stops=ego_stops, accel=2.0)
+        _Plan(
+            "Car",
+            np.array([1.8, 4.5, 1.6]),
+            fwd_in,
+            fwd_in.s_of_base(s_ego0),
+            0.0,
+            v_ego,
+            {},
+            None,
+            False,
+            "ego",
+            stops=ego_stops,
+            accel=2.0,
+        )
     )
     # vehicles near the ego, same direction (they stay close for many frames)
     cls_list = []
     if vehicle_classes:
-        cls_list += [vehicle_cls() for _ in range(int(rng.integers(*cfg.vehicles_near, endpoint=True)))]
+        cls_list += [
+            vehicle_cls() for _ in range(int(rng.integers(*cfg.vehicles_near, endpoint=True)))
+        ]
         if "Van" in vehicle_classes and "Van" not in cls_list:
             cls_list[int(rng.integers(len(cls_list)))] = "Van"
     used: list[tuple[Path, float]] = [(fwd_in, s_ego0)]
     for cls in cls_list:
         for _ in range(20):
             path = fwd_in if rng.random() < 0.5 else fwd_out
-            base = s_ego0 + rng.uniform(-40, 110)
+            base = s_ego0 + rng.uniform(-30, 70)
             if all(abs(base - s) > 11 or p is not path for p, s in used):
                 used.append((path, base))
-                turn = _turn_path(path is fwd_in, centre, inters, base) if rng.random() < 0.25 else None
+                turn = (
+                    _turn_path(path is fwd_in, centre, inters, base)
+                    if rng.random() < 0.25
+                    else None
+                )
                 lane = turn or path
                 add(cls, lane, lane.s_of_base(base), 0.0, v_ego * rng.uniform(0.8, 1.25), "near")
                 break
@@ -411,7 +436,7 @@ def generate_scene(
         edge_b = centre.offset(ROAD_HALF - 0.7).reversed()
         edge_b.stops = [(edge_b.s_of_base(si + 13.0), lt) for si, lt in inters]
         for _ in range(int(rng.integers(*cfg.cyclists_near, endpoint=True))):
-            base = s_ego0 + rng.uniform(12, 90)
+            base = s_ego0 + rng.uniform(10, 60)
             add("Cyclist", edge, edge.s_of_base(base), 0.0, rng.uniform(4.0, 7.0), "near")
         for t in _poisson(rng, 0.03, duration):
             add("Cyclist", edge_b, 110.0, t, rng.uniform(3.5, 6.5), "oncoming", relative=True)
@@ -420,7 +445,15 @@ def generate_scene(
         cls = vehicle_cls()
         if cls:
             path = bwd_in if rng.random() < 0.6 else bwd_out
-            add(cls, path, 125.0 + min(t, 0.0) * 10.0, max(t, 0.0), rng.uniform(8, 14), "oncoming", True)
+            add(
+                cls,
+                path,
+                125.0 + min(t, 0.0) * 10.0,
+                max(t, 0.0),
+                rng.uniform(8, 14),
+                "oncoming",
+                True,
+            )
     for t in _poisson(rng, cfg.behind_per_s, duration):
         cls = vehicle_cls()
         if cls:
@@ -429,7 +462,7 @@ def generate_scene(
     for si, light in inters:
         cx, cy, ch = centre.pose(si)
         c_pt = np.array([cx, cy])
-        t_dir, n_dir = np.array([np.cos(ch), np.sin(ch)]), np.array([-np.sin(ch), np.cos(ch)])
+        n_dir = np.array([-np.sin(ch), np.cos(ch)])
         for sign in (1.0, -1.0):
             u = sign * n_dir
             left = np.array([-u[1], u[0]])
@@ -451,12 +484,21 @@ def generate_scene(
                 start = b_pt + side * nn * rng.uniform(9.6, 11.0)
                 end = b_pt - side * nn * 10.6
                 direction = tt if rng.random() < 0.5 else -tt
-                turn = bezier(end, -side * nn, end + direction * 3.0 - side * nn * 0.6, direction, 1.2)
-                tail = end + direction * 3.0 - side * nn * 0.6 + np.linspace(0.5, 160, 200)[:, None] * direction
+                turn = bezier(
+                    end, -side * nn, end + direction * 3.0 - side * nn * 0.6, direction, 1.2
+                )
+                tail = (
+                    end
+                    + direction * 3.0
+                    - side * nn * 0.6
+                    + np.linspace(0.5, 160, 200)[:, None] * direction
+                )
                 pts = np.concatenate([np.linspace(start, end, 20), turn[1:], tail])
                 path = Path(pts)
                 path.stops = [(0.6, _PedLight(light))]
-                add("Pedestrian", path, rng.uniform(0.0, 0.5), 0.0, rng.uniform(1.0, 1.6), "crosser")
+                add(
+                    "Pedestrian", path, rng.uniform(0.0, 0.5), 0.0, rng.uniform(1.0, 1.6), "crosser"
+                )
     # parked vehicles along both kerbs, and static scenery
     span = (s_ego0 - 150.0, min(length - 10.0, s_ego0 + 11.0 * duration + 150.0))
     static = PartList()
@@ -479,7 +521,9 @@ def generate_scene(
                 px, py = x - np.sin(h) * off, y + np.cos(h) * off
                 yaw = h + (0.0 if rng.random() < 0.8 else np.pi) + rng.normal(0, 0.03)
                 box = np.array([px, py, 0.0, *size, yaw])
-                plans.append(_Plan(cls, size, None, 0.0, 0.0, 0.0, _style(cls, rng), box, True, "parked"))
+                plans.append(
+                    _Plan(cls, size, None, 0.0, 0.0, 0.0, _style(cls, rng), box, True, "parked")
+                )
                 s += size[1]
         # sidewalk walkers (both directions), a few standing still
         if "Pedestrian" in classes:
@@ -487,7 +531,9 @@ def generate_scene(
             for _ in range(n_walk):
                 forward = rng.random() < 0.5
                 # walkers keep to their half of the sidewalk by direction (no head-on overlaps)
-                off = side * (rng.uniform(10.2, 10.8) if forward == (side < 0) else rng.uniform(11.8, 12.4))
+                off = side * (
+                    rng.uniform(10.2, 10.8) if forward == (side < 0) else rng.uniform(11.8, 12.4)
+                )
                 walk = centre.offset(off)
                 if not forward:
                     walk = walk.reversed()
@@ -496,7 +542,9 @@ def generate_scene(
                     continue
                 s0 = walk.s_of_base(base)
                 v = rng.uniform(0.9, 1.6) if rng.random() < 0.85 else 0.0
-                stops = [(rng.uniform(0, duration), rng.uniform(2, 10))] if rng.random() < 0.3 else []
+                stops = (
+                    [(rng.uniform(0, duration), rng.uniform(2, 10))] if rng.random() < 0.3 else []
+                )
                 add("Pedestrian", walk, s0, 0.0, v, "walker", stops=stops)
         _scenery(static, centre, side, span, is_free, ground, rng, cfg)
     for si, _ in inters:
@@ -505,11 +553,22 @@ def generate_scene(
     agents = _remove_overlaps(agents)
     ego_agent = agents.pop(0)
     ego = np.zeros((n_frames, 4))
-    ego[:, 0], ego[:, 1], ego[:, 3] = ego_agent.boxes[:, 0], ego_agent.boxes[:, 1], ego_agent.boxes[:, 6]
+    ego[:, 0], ego[:, 1], ego[:, 3] = (
+        ego_agent.boxes[:, 0],
+        ego_agent.boxes[:, 1],
+        ego_agent.boxes[:, 6],
+    )
     ego[:, 2] = ground.height(ego[:, 0], ego[:, 1]) + cfg.sensor_height
-    waves = np.array([[0.04, *(2 * np.pi / rng.uniform(8, 30) * _unit(rng)), rng.uniform(0, 6)] for _ in range(2)])
+    waves = np.array(
+        [
+            [0.04, *(2 * np.pi / rng.uniform(8, 30) * _unit(rng)), rng.uniform(0, 6)]
+            for _ in range(2)
+        ]
+    )
     albedo = _GroundAlbedo(ground.albedo, waves)
-    return Scene(n_frames, ground, static.build(-1), agents, ego, albedo, {"intersections": len(inters)})
+    return Scene(
+        n_frames, ground, static.build(-1), agents, ego, albedo, {"intersections": len(inters)}
+    )
 
 
 class _GroundAlbedo:
@@ -533,7 +592,10 @@ class _CrossLight:
 
 class _PedLight(_CrossLight):
     def main_red(self, t: float) -> bool:
-        return not self.light.cross_green(t) or ((t - self.light.t0) % self.light.period) > self.light.red - 7.0
+        return (
+            not self.light.cross_green(t)
+            or ((t - self.light.t0) % self.light.period) > self.light.red - 7.0
+        )
 
 
 def _unit(rng: np.random.Generator) -> np.ndarray:
@@ -604,12 +666,32 @@ def _scenery(parts: PartList, centre: Path, side: float, span, is_free, ground, 
         if rng.random() < 0.2:
             off = side * (13.6 + rng.uniform(0.0, 1.0))
             x, y, h = at(s_mid, off)
-            wall(parts, x, y, h, blen, 0.3, rng.uniform(1.0, 2.6), ground.height(x, y), rng.uniform(0.2, 0.5))
+            wall(
+                parts,
+                x,
+                y,
+                h,
+                blen,
+                0.3,
+                rng.uniform(1.0, 2.6),
+                ground.height(x, y),
+                rng.uniform(0.2, 0.5),
+            )
         elif rng.random() < 0.9:
             depth = rng.uniform(8.0, 20.0)
             off = side * (13.6 + rng.uniform(0.0, 4.0) + depth / 2)
             x, y, h = at(s_mid, off)
-            building(parts, x, y, h, blen, depth, rng.uniform(4.0, 20.0), ground.height(x, y), rng.uniform(0.15, 0.55))
+            building(
+                parts,
+                x,
+                y,
+                h,
+                blen,
+                depth,
+                rng.uniform(4.0, 20.0),
+                ground.height(x, y),
+                rng.uniform(0.15, 0.55),
+            )
         if rng.random() < 0.4 and gap > 3.0:
             x, y, h = at(s - blen - gap / 2, side * 13.7)
             bush(parts, x, y, ground.height(x, y), rng, h)
@@ -617,7 +699,17 @@ def _scenery(parts: PartList, centre: Path, side: float, span, is_free, ground, 
     while s < span[1] + 40.0:
         if is_free(s, 1.0):
             x, y, h = at(s, side * 9.3)
-            pole(parts, x, y, ground.height(x, y), rng.uniform(6.0, 9.0), 0.12, 0.35, lamp=1.8, yaw=h - side * np.pi / 2)
+            pole(
+                parts,
+                x,
+                y,
+                ground.height(x, y),
+                rng.uniform(6.0, 9.0),
+                0.12,
+                0.35,
+                lamp=1.8,
+                yaw=h - side * np.pi / 2,
+            )
         s += rng.uniform(28.0, 40.0)
     s = span[0] - 40.0
     while s < span[1] + 40.0:
@@ -640,15 +732,31 @@ def _cross_scenery(parts: PartList, centre: Path, si: float, ground, rng) -> Non
                 if rng.random() < 0.6:
                     tree(parts, p[0], p[1], ground.height(p[0], p[1]), rng)
                 else:
-                    pole(parts, p[0], p[1], ground.height(p[0], p[1]), rng.uniform(6, 9), 0.12, 0.35)
+                    pole(
+                        parts, p[0], p[1], ground.height(p[0], p[1]), rng.uniform(6, 9), 0.12, 0.35
+                    )
                 a += rng.uniform(8.0, 20.0)
             a = 24.0
             while a < 110.0:
                 blen = rng.uniform(10.0, 25.0)
                 depth = rng.uniform(8.0, 16.0)
-                p = c + sign * (a + blen / 2) * n_dir + side * (12.0 + depth / 2 + rng.uniform(0, 5)) * t_dir
+                p = (
+                    c
+                    + sign * (a + blen / 2) * n_dir
+                    + side * (12.0 + depth / 2 + rng.uniform(0, 5)) * t_dir
+                )
                 if rng.random() < 0.7:
-                    building(parts, p[0], p[1], ch + np.pi / 2, blen, depth, rng.uniform(4, 15), ground.height(p[0], p[1]), rng.uniform(0.15, 0.5))
+                    building(
+                        parts,
+                        p[0],
+                        p[1],
+                        ch + np.pi / 2,
+                        blen,
+                        depth,
+                        rng.uniform(4, 15),
+                        ground.height(p[0], p[1]),
+                        rng.uniform(0.15, 0.5),
+                    )
                 a += blen + rng.uniform(2.0, 15.0)
 
 
@@ -668,7 +776,9 @@ def _simulate(plans: list[_Plan], n_frames: int, ground: Ground, rng) -> list[Ag
     is_ped = np.array([p.cls == "Pedestrian" for p in plans])
     for i, p in enumerate(plans):
         if p.path is not None:
-            p.vlim = p.path.speed_limit(max(p.v_cruise * 1.3, 0.1), a_lat=2.5 if not is_ped[i] else 5.0)
+            p.vlim = p.path.speed_limit(
+                max(p.v_cruise * 1.3, 0.1), a_lat=2.5 if not is_ped[i] else 5.0
+            )
         if p.static_box is not None:
             box = p.static_box.copy()
             box[2] = ground.height(box[0], box[1]) + box[5] / 2
@@ -743,7 +853,10 @@ def _simulate(plans: list[_Plan], n_frames: int, ground: Ground, rng) -> list[Ag
                     gap = fx[j] - (size[i, 1] + size[oj, 1]) / 2
                     gmin = 0.6 if is_ped[i] else 2.0
                     v_l = v[oj] if state[oj] == 1 and dh[j] < 0.8 else 0.0
-                    safe = min(np.sqrt(v_l**2 + 2 * 3.0 * max(gap - gmin, 0.0)), max(gap - gmin, 0.0) / 1.2 + v_l)
+                    safe = min(
+                        np.sqrt(v_l**2 + 2 * 3.0 * max(gap - gmin, 0.0)),
+                        max(gap - gmin, 0.0) / 1.2 + v_l,
+                    )
                     target = min(target, safe)
                 acc = p.accel
                 v[i] = float(np.clip(target, max(v[i] - 6.0 * DT, 0.0), v[i] + acc * DT))
@@ -843,7 +956,9 @@ def scene_from_labels(
     for lb, box in zip(kept, boxes_all):
         arr = tracks.setdefault((lb.track_id, lb.type), np.full((n_frames, 7), np.nan))
         arr[lb.frame] = box
-    agents = [_replayed_agent(cls, arr, _style(cls, rng)) for (_, cls), arr in sorted(tracks.items())]
+    agents = [
+        _replayed_agent(cls, arr, _style(cls, rng)) for (_, cls), arr in sorted(tracks.items())
+    ]
     # ground plane z = a + b x + c y through the box bottoms (least squares)
     if len(boxes_all) >= 3:
         bottoms = boxes_all[:, 2] - boxes_all[:, 5] / 2
@@ -878,8 +993,17 @@ def _replay_scenery(parts: PartList, boxes: np.ndarray, ground: Ground, rng) -> 
         p = np.array([d * np.cos(a), d * np.sin(a)])
         blen, depth = rng.uniform(8, 25), rng.uniform(6, 15)
         if clear(p, np.hypot(blen, depth) / 2):
-            building(parts, p[0], p[1], a + np.pi / 2 + rng.normal(0, 0.2), blen, depth,
-                     rng.uniform(4, 15), ground.height(p[0], p[1]), rng.uniform(0.15, 0.5))
+            building(
+                parts,
+                p[0],
+                p[1],
+                a + np.pi / 2 + rng.normal(0, 0.2),
+                blen,
+                depth,
+                rng.uniform(4, 15),
+                ground.height(p[0], p[1]),
+                rng.uniform(0.15, 0.5),
+            )
     for _ in range(80):
         d, a = rng.uniform(6, 60), rng.uniform(-np.pi, np.pi)
         p = np.array([d * np.cos(a), d * np.sin(a)])

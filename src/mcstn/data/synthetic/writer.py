@@ -24,7 +24,20 @@ from mcstn.data.synthetic.sensor import LidarSensor, Scan
 from mcstn.data.synthetic.world import Scene
 from mcstn.geometry.boxes import box_corners, normalize_angle
 
-_EDGES = [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
+_EDGES = [
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 0),
+    (4, 5),
+    (5, 6),
+    (6, 7),
+    (7, 4),
+    (0, 4),
+    (1, 5),
+    (2, 6),
+    (3, 7),
+]
 
 
 @dataclass
@@ -72,7 +85,7 @@ def project_bbox(
 
 
 def in_camera_view(
-    calib: KittiCalibration, boxes: np.ndarray, max_range: float = 70.0, image_size=IMAGE_SIZE
+    calib: KittiCalibration, boxes: np.ndarray, max_range: float = 60.0, image_size=IMAGE_SIZE
 ) -> np.ndarray:
     """Mask (K,) of velodyne boxes whose centre projects into the image, in front of the
     camera and closer than ``max_range`` m (KITTI labels only what camera 2 sees)."""
@@ -98,13 +111,15 @@ def occlusion_level(visible: int, occluded: int) -> int:
 
 
 def frame_labels(
-    scene: Scene, t: int, scan: Scan, sensor: LidarSensor, calib: KittiCalibration, max_range=70.0
+    scene: Scene, t: int, scan: Scan, sensor: LidarSensor, calib: KittiCalibration, max_range=60.0
 ) -> list[tuple[int, KittiLabel]]:
     """(agent index, label with track_id -1) of the objects labelled in frame ``t``."""
     idx, boxes = scene.boxes_at(t)
     if not len(idx):
         return []
-    keep = np.array([scene.agents[i].labelled for i in idx]) & in_camera_view(calib, boxes, max_range)
+    keep = np.array([scene.agents[i].labelled for i in idx]) & in_camera_view(
+        calib, boxes, max_range
+    )
     idx, boxes = idx[keep], boxes[keep]
     if not len(idx):
         return []
@@ -133,7 +148,9 @@ def frame_labels(
     return out
 
 
-def assign_track_ids(pending: list[tuple[int, KittiLabel]], min_frames: int = 3) -> list[KittiLabel]:
+def assign_track_ids(
+    pending: list[tuple[int, KittiLabel]], min_frames: int = 3
+) -> list[KittiLabel]:
     """Give each contiguous run of frames of one object its own track id (in order of first
     appearance); runs shorter than ``min_frames`` are dropped. Returns labels by frame, id."""
     by_agent: dict[int, list[KittiLabel]] = {}
@@ -170,7 +187,7 @@ def write_scene(
     calib: KittiCalibration | None = None,
     calib_source: Path | None = None,
     replay_labels: list[KittiLabel] | None = None,
-    max_label_range: float = 70.0,
+    max_label_range: float = 60.0,
     min_track_frames: int = 3,
     progress=None,
 ) -> SceneStats:
