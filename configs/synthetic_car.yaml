@@ -1,19 +1,23 @@
-# A synthetic KITTI-format world (mcstn synth) with a budget for 2 CPU cores:
-# the full model, fewer epochs and candidates, small validation.
+# MCSTN on the synthetic world (mcstn synth), class Car: the full release model with a
+# training budget for 2 CPU cores (fewer steps, not a smaller network). This is the config
+# of the shipped `synthetic-car` weights; see MODEL_CARD.md for the exact commands.
+#   mcstn synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1
+#   mcstn train --config configs/synthetic_car.yaml
 _base_: kitti_car.yaml
 data:
-  root: data/synthetic      # placeholder: the folder mcstn synth wrote
+  root: data/synthetic_train   # written by the mcstn synth command above
   category: Car
-samples:
-  candidates_per_frame: 2
+  train_split: "0-13"
+  val_split: "14-15"
+  test_split: "14-15"          # the demo tests on a fresh world with another seed
 train:
-  epochs: 6
+  epochs: 8
   lr_step_epochs: 3
   workers: 0
-  threads: 2
+  threads: 1                   # two classes train side by side on 2 cores
   out_dir: runs/synthetic_car
-  val_tracklets: 8
+  val_tracklets: 10
   val_samples: 256
-  checkpoint_every_steps: 50
-  max_steps_per_epoch: 100   # at most 3200 samples per epoch (~5 min at 10 samples/s)
-  log_every_s: 15.0
+  checkpoint_every_steps: 25
+  max_steps_per_epoch: 110     # 3520 samples per epoch, drawn anew each epoch
+  log_every_s: 30.0

@@ -1,4 +1,5 @@
-# Synthetic world, class Pedestrian (see synthetic_car.yaml).
+# MCSTN on the synthetic world, class Pedestrian (shipped `synthetic-pedestrian` weights).
+#   mcstn train --config configs/synthetic_pedestrian.yaml
 _base_: synthetic_car.yaml
 data:
   category: Pedestrian

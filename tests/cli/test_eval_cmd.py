@@ -5,12 +5,13 @@ import pytest
 import torch
 
 from mcstn.cli.main import main
-from mcstn.config import ExperimentConfig, ModelConfig, save_config, to_dict
+from mcstn.config import ExperimentConfig, ModelConfig, save_config
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.kitti import KittiTracking
 from mcstn.data.labels import label_from_box, read_labels, write_labels
 from mcstn.data.scans import write_bin
 from mcstn.model import MCSTN
+from mcstn.model.io import save_weights
 
 
 def _write_tree(root, rng, scenes=(19, 20), frames=6):
@@ -69,7 +70,7 @@ def tiny_setup(tmp_path, rng):
     save_config(cfg, config_path)
     torch.manual_seed(0)
     ckpt = tmp_path / "model.pt"
-    torch.save({"config": to_dict(cfg), "model": MCSTN(cfg.model).state_dict()}, ckpt)
+    save_weights(MCSTN(cfg.model), cfg, ckpt)
     return root, config_path, ckpt
 
 

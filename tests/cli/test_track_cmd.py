@@ -5,9 +5,10 @@ import pytest
 import torch
 
 from mcstn.cli.main import main
-from mcstn.config import ExperimentConfig, ModelConfig, to_dict
+from mcstn.config import ExperimentConfig, ModelConfig
 from mcstn.data.scans import write_bin, write_npy, write_pcd
 from mcstn.model import MCSTN
+from mcstn.model.io import save_weights
 
 
 def _checkpoint(path):
@@ -16,7 +17,7 @@ def _checkpoint(path):
         point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
     )
     torch.manual_seed(0)
-    torch.save({"config": to_dict(cfg), "model": MCSTN(cfg.model).state_dict()}, path)
+    save_weights(MCSTN(cfg.model), cfg, path)
     return path
 
 

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from mcstn.data.convert import register_format_options, run_format
 from mcstn.errors import DataError
 
 
@@ -36,7 +37,7 @@ def register(subparsers) -> None:
         metavar="PATH/label_02",
         help="replay the object boxes of real KITTI label files (calib from ../calib)",
     )
-    p.add_argument("--format", default="kitti", choices=["kitti"], help="output layout")
+    register_format_options(p)
     p.add_argument("--first-scene", type=int, default=0, help="id of the first scene written")
     p.add_argument("--azimuth-columns", type=int, default=2000, help="LiDAR columns per turn")
     p.add_argument("--beams", type=int, default=64, help="LiDAR beams (default 64)")
@@ -61,8 +62,9 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet and (frame + 1 == total or (frame + 1) % 50 == 0):
             print(f"scene {scene:04d}: frame {frame + 1}/{total}", file=sys.stderr)
 
+    kitti_root = Path(args.out) if args.format == "kitti" else Path(args.out) / "kitti"
     stats = generate_world(
-        args.out,
+        kitti_root,
         scenes=args.scenes,
         frames=frames,
         seed=args.seed,
@@ -78,9 +80,12 @@ def run(args: argparse.Namespace) -> int:
             f"scene {s.scene:04d}: {s.frames} frames, {s.points_per_scan:.0f} points/scan, "
             f"{s.labels} labels, tracklets: {tracks}, {s.frames_per_second:.1f} frames/s"
         )
-    print(f"wrote {len(stats)} scene(s) to {args.out} in {time.perf_counter() - start:.1f} s")
+    print(f"wrote {len(stats)} scene(s) to {kitti_root} in {time.perf_counter() - start:.1f} s")
+    converted = run_format(args, kitti_root, args.out)
+    if converted is not None:
+        print(f"converted to {args.format} in {args.out}: {converted}")
     if args.preview:
-        out = preview(Path(args.out), stats[0].scene, args.preview_frame, Path(args.preview))
+        out = preview(kitti_root, stats[0].scene, args.preview_frame, Path(args.preview))
         print(f"preview: {out}")
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from matplotlib.figure import Figure
 
 from mcstn.cli.main import main
@@ -101,3 +102,37 @@ def test_render_bev_figure_and_png(tmp_path):
     assert out.read_bytes()[:4] == b"\x89PNG"
     fig = render_bev(None, box, forward_up=True)
     assert isinstance(fig, Figure)
+
+
+@pytest.mark.parametrize("fmt", ["nuscenes", "waymo-sot"])
+def test_synth_writes_other_layouts(tmp_path, fmt):
+    from mcstn.cli.main import main
+
+    out = tmp_path / fmt
+    code = main(
+        [
+            "synth",
+            "--out",
+            str(out),
+            "--scenes",
+            "1",
+            "--frames",
+            "12",
+            "--seed",
+            "3",
+            "--azimuth-columns",
+            "200",
+            "--beams",
+            "16",
+            "--format",
+            fmt,
+            "--quiet",
+        ]
+    )
+    assert code == 0
+    if fmt == "nuscenes":
+        assert (out / "v1.0-trainval" / "sample_annotation.json").is_file()
+        assert (out / "splits.json").is_file()
+    else:
+        assert list((out / "pc" / "raw_pc").glob("*.npz"))
+        assert (out / "benchmark" / "validation").is_dir()
