@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -41,7 +43,7 @@ def machine_info(device: torch.device) -> dict:
         pass
     info = {
         "cpu": cpu,
-        "logical_cores": torch.get_num_threads() if device.type == "cpu" else None,
+        "logical_cores": os.cpu_count(),
         "torch": torch.__version__,
         "python": platform.python_version(),
         "device": str(device),
@@ -71,12 +73,62 @@ def timed(fn, runs: int, warmup: int, device: torch.device) -> list[float]:
     return times
 
 
-def matmul_rate(device: torch.device, size: int = 1024, runs: int = 20) -> float:
-    """Measured float32 matrix-multiply rate (FLOP/s) on ``device``."""
-    a = torch.randn(size, size, device=device)
-    b = torch.randn(size, size, device=device)
-    best = min(timed(lambda: a @ b, runs, 3, device))
-    return 2 * size**3 / best
+def matmul_rate(
+    device: torch.device, sizes=(256, 512, 1024, 2048), runs: int = 10, repeats: int = 3
+) -> dict:
+    """Best measured float32 matrix-multiply rate (FLOP/s) over several sizes: for each size the
+    fastest of ``repeats`` blocks of ``runs`` calls (min per call), then the best size."""
+    per_size = {}
+    for size in sizes:
+        a = torch.randn(size, size, device=device)
+        b = torch.randn(size, size, device=device)
+        out = torch.empty(size, size, device=device)
+        best = min(
+            min(timed(lambda a=a, b=b, out=out: torch.mm(a, b, out=out), runs, 2, device))
+            for _ in range(repeats)
+        )
+        per_size[size] = 2 * size**3 / best
+    size = max(per_size, key=per_size.get)
+    return {"rate": per_size[size], "size": size, "per_size": per_size}
+
+
+def conv_rate(device: torch.device, cfg, batches=(1, 32), runs: int = 10, repeats: int = 3):
+    """Best measured rate (FLOP/s) of the model's dominant layer: Conv3x3 C→C on the G×G BEV
+    canvas (128→128, 32×32 by default), channels-last and NCHW, for each batch size."""
+    c, g = cfg.feature_dim, cfg.grid_size
+    conv = torch.nn.Conv2d(c, c, 3, padding=1, bias=False).to(device).eval()
+    result = {}
+    with torch.inference_mode():
+        for batch in batches:
+            x = torch.randn(batch, c, g, g, device=device)
+            flops = 2 * batch * c * c * 9 * g * g
+            for layout, inp in (
+                ("channels_last", x.contiguous(memory_format=torch.channels_last)),
+                ("nchw", x),
+            ):
+                best = min(
+                    min(timed(lambda inp=inp: conv(inp), runs, 2, device)) for _ in range(repeats)
+                )
+                result[f"b{batch}_{layout}"] = flops / best
+    key = max(result, key=result.get)
+    return {"rate": max(result.values()), "best": key, "per_case": result}
+
+
+def measure_rates(cfg, device, results, quick: bool) -> float:
+    """Fill the rate fields and return the floor rate (FLOP/s): the best achievable rate seen,
+    over matmuls of several sizes and the model's own BEV convolution."""
+    mm = matmul_rate(device, sizes=(256, 512, 1024) if quick else (256, 512, 1024, 2048))
+    conv = conv_rate(device, cfg.model, batches=(1,) if quick else (1, 32))
+    results["matmul_gflops"] = mm["rate"] / 1e9
+    results["matmul_best_size"] = mm["size"]
+    results["matmul_gflops_per_size"] = {str(k): v / 1e9 for k, v in mm["per_size"].items()}
+    results["conv_gflops"] = conv["rate"] / 1e9
+    results["conv_best_case"] = conv["best"]
+    results["conv_gflops_per_case"] = {k: v / 1e9 for k, v in conv["per_case"].items()}
+    rate = max(mm["rate"], conv["rate"])
+    results["floor_rate_gflops"] = rate / 1e9
+    results["floor_rate_source"] = "matmul" if mm["rate"] >= conv["rate"] else "conv3x3"
+    return rate
 
 
 def realistic_scan(rng: np.random.Generator, object_box: np.ndarray, n: int = 120_000):
@@ -123,20 +175,17 @@ class InMemoryDataset:
         return self.scans[index]
 
 
-def bench_model(cfg, device, runs, results) -> MCSTN:
+def bench_model(cfg, device, runs, results, rate: float) -> MCSTN:
     torch.manual_seed(0)
     model = MCSTN(cfg.model).to(device).eval()
     template, search = example_inputs(cfg.model, 1, device)
     flops, _ = count_flops(model, (template, search))
     with torch.inference_mode():
         times = timed(lambda: model(template, search), runs, 20, device)
-    rate = matmul_rate(device)
     results["forward_flops"] = flops
-    results["matmul_gflops"] = rate / 1e9
     results["model_latency_ms"] = 1000 * statistics.median(times)
+    results["model_latency_min_ms"] = 1000 * min(times)
     results["model_latency_p90_ms"] = 1000 * float(np.percentile(times, 90))
-    results["flop_floor_ms"] = 1000 * flops / rate
-    results["model_vs_floor"] = results["model_latency_ms"] / results["flop_floor_ms"]
     return model
 
 
@@ -156,8 +205,40 @@ def bench_end_to_end(cfg, model, device, frames, results) -> None:
     results["scan_points"] = int(np.mean([len(s) for s in scans]))
     results["end_to_end_ms"] = 1000 * statistics.median(times)
     results["end_to_end_fps"] = 1.0 / statistics.median(times)
-    # the same loop without the network: crop + sample + decode overhead
+    # what is not the network: crop + sample + tensor conversion + decode
+    results["end_to_end_overhead_ms"] = results["end_to_end_ms"] - results["model_latency_ms"]
     results["_scans"] = (scans, np.array(boxes))
+
+
+def bench_onnx(cfg, model, device, runs, results) -> None:
+    """Latency of the exported graph under onnxruntime (pillar pre-step included, B = 1) and
+    end-to-end FPS of a Tracker running it. Skipped without onnxruntime or off the CPU."""
+    from mcstn.export.onnx import OnnxNetwork, export_onnx, max_abs_difference, onnx_available
+
+    if not onnx_available() or device.type != "cpu":
+        results["onnx"] = (
+            "skipped (onnxruntime not installed)"
+            if device.type == "cpu"
+            else ("skipped (CPU only)")
+        )
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_onnx(model, Path(tmp) / "model.onnx")
+        net = OnnxNetwork(path, cfg.model, threads=torch.get_num_threads())
+    template, search = example_inputs(cfg.model, 1, "cpu")
+    times = timed(lambda: net(template, search), runs, 20, device)
+    with torch.inference_mode():
+        results["onnx_max_abs_diff"] = max_abs_difference(
+            model(template, search)[-1], net(template, search)[-1]
+        )
+    results["onnx_latency_ms"] = 1000 * statistics.median(times)
+    scans, _ = results["_scans"]
+    box = np.array([12.0, 2.0, -0.98, 1.6, 3.9, 1.5, 0.3])
+    tracker = Tracker(net, cfg, "cpu")
+    tracker.init(scans[0], box)
+    index = iter(range(10**9))
+    times = timed(lambda: tracker.track(scans[next(index) % 10]), runs, 10, device)
+    results["onnx_fps"] = 1.0 / statistics.median(times)
 
 
 def bench_batched(cfg, model, device, tracklets, results) -> None:
@@ -170,7 +251,7 @@ def bench_batched(cfg, model, device, tracklets, results) -> None:
     results["batched_eval_batch_size"] = cfg.eval.batch_size
 
 
-def bench_training(cfg, device, steps, results) -> None:
+def bench_training(cfg, device, steps, results, rate: float) -> None:
     torch.manual_seed(0)
     model = MCSTN(cfg.model).to(device).train()
     loss_fn = MCSTNLoss(cfg.model)
@@ -193,7 +274,6 @@ def bench_training(cfg, device, steps, results) -> None:
     with torch.no_grad(), FlopCounterMode(display=False) as counter:
         model(template, search)  # training-mode forward: every supervised stage
     train_flops = counter.get_total_flops()
-    rate = results["matmul_gflops"] * 1e9
     results["train_forward_flops_per_sample"] = train_flops / batch
     results["train_samples_per_s"] = batch / statistics.median(times)
     # forward + backward = 3x the forward FLOPs
@@ -208,18 +288,28 @@ def main(argv=None) -> int:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument("--no-onnx", action="store_true", help="skip the onnxruntime numbers")
     parser.add_argument("--out", default=str(RESULTS / "latest.json"))
     args = parser.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        parser.error("--device cuda: no CUDA device is available")
     cfg = ExperimentConfig()
     runs = 50 if args.quick else 200
     results: dict = {"machine": machine_info(device), "config": "default (release numbers)"}
-    model = bench_model(cfg, device, runs, results)
+    rate = measure_rates(cfg, device, results, args.quick)
+    model = bench_model(cfg, device, runs, results, rate)
+    results["flop_floor_ms"] = 1000 * results["forward_flops"] / rate
+    results["model_vs_floor"] = results["model_latency_ms"] / results["flop_floor_ms"]
     bench_end_to_end(cfg, model, device, runs, results)
+    if not args.no_onnx:
+        bench_onnx(cfg, model, device, runs, results)
     bench_batched(cfg, model, device, 32 if args.quick else 128, results)
-    bench_training(cfg, device, 3 if args.quick else 8, results)
+    # batched floor: every frame costs one B=1 forward's FLOPs
+    results["batched_floor_fps"] = rate / results["forward_flops"]
+    bench_training(cfg, device, 3 if args.quick else 8, results, rate)
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -233,7 +323,15 @@ def format_table(r: dict) -> str:
     m = r["machine"]
     rows = [
         ("machine", f"{m['cpu']} | {m['threads']} threads | torch {m['torch']} | {m['device']}"),
-        ("matmul rate", f"{r['matmul_gflops']:.1f} GFLOP/s (float32, 1024^3)"),
+        (
+            "matmul rate",
+            f"{r['matmul_gflops']:.1f} GFLOP/s (float32, best of sizes: {r['matmul_best_size']})",
+        ),
+        (
+            "conv rate",
+            f"{r['conv_gflops']:.1f} GFLOP/s (Conv3x3 128->128 @32x32, {r['conv_best_case']})",
+        ),
+        ("floor rate", f"{r['floor_rate_gflops']:.1f} GFLOP/s ({r['floor_rate_source']})"),
         ("forward FLOPs", f"{r['forward_flops'] / 1e9:.2f} GFLOP (B=1, eval)"),
         (
             "model latency",
@@ -243,10 +341,22 @@ def format_table(r: dict) -> str:
             "FLOP floor",
             f"{r['flop_floor_ms']:.1f} ms -> model at {r['model_vs_floor']:.2f}x the floor",
         ),
-        ("end to end", f"{r['end_to_end_fps']:.1f} FPS ({r['scan_points']} points per scan)"),
+        (
+            "end to end",
+            f"{r['end_to_end_fps']:.1f} FPS ({r['scan_points']} points per scan; "
+            f"{r['end_to_end_overhead_ms']:.1f} ms per frame outside the network)",
+        ),
+        (
+            "onnxruntime",
+            f"{r['onnx_latency_ms']:.1f} ms network, {r['onnx_fps']:.1f} FPS end to end "
+            f"(max abs diff {r['onnx_max_abs_diff']:.1e})"
+            if "onnx_fps" in r
+            else r.get("onnx", "skipped"),
+        ),
         (
             "batched eval",
-            f"{r['batched_eval_fps']:.1f} frames/s ({r['batched_eval_tracklets']} tracklets)",
+            f"{r['batched_eval_fps']:.1f} frames/s ({r['batched_eval_tracklets']} tracklets, "
+            f"batch {r['batched_eval_batch_size']}; floor {r['batched_floor_fps']:.0f})",
         ),
         (
             "training",

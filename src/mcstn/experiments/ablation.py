@@ -243,7 +243,15 @@ def is_finished(out_dir: str | Path) -> bool:
 
 
 # config sections/keys that decide a trained model (a resumed run must not differ in them)
-_IGNORED_TRAIN_KEYS = ("threads", "workers", "log_every_s", "tensorboard", "out_dir", "amp")
+_IGNORED_TRAIN_KEYS = (
+    "threads",
+    "workers",
+    "log_every_s",
+    "tensorboard",
+    "out_dir",
+    "amp",
+    "checkpoint_every_steps",
+)
 
 
 def _identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
@@ -329,9 +337,9 @@ def _file_logger(job: Job, quiet: bool, prefix: bool) -> Callable[[str], None]:
 
 
 def _trained_epochs(path: Path) -> int:
-    from mcstn.tracking.weights import read_checkpoint
+    from mcstn.model.io import load_checkpoint
 
-    data = read_checkpoint(path)
+    data = load_checkpoint(path)
     return int(data.get("epoch", 0)) if not data.get("step_in_epoch") else -1
 
 

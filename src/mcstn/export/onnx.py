@@ -22,7 +22,6 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -180,9 +179,7 @@ class OnnxNetwork:
             options.intra_op_num_threads = int(threads)
         self.cfg = cfg
         self.path = Path(path)
-        self.session = ort.InferenceSession(
-            str(path), options, providers=["CPUExecutionProvider"]
-        )
+        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         self.input_names = [i.name for i in self.session.get_inputs()]
 
     # the Tracker calls .to(device).eval() on its model
@@ -241,5 +238,4 @@ __all__ = [
     "max_abs_difference",
     "onnx_available",
     "pillar_inputs",
-    "np",
 ]

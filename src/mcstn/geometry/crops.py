@@ -26,6 +26,60 @@ class CropSettings:
     cube: tuple[float, float, float] = DEFAULT_CUBE
 
 
+_WINDOW_MARGIN = 1e-3  # metres between a prefilter region and a window edge (>> rounding)
+
+
+@dataclass(frozen=True)
+class ScanWindow:
+    """The rows of a scan strictly inside the sensor-frame box ``lo < xyz < hi`` (axis-aligned),
+    in scan order. A crop whose prefilter region lies inside the window reads the window
+    instead of the full scan and returns exactly the same points (same rows, same order, same
+    arithmetic per point); any other crop falls back to the full scan."""
+
+    points: np.ndarray  # (K, >=3) rows of the scan
+    lo: np.ndarray  # (3,) float64
+    hi: np.ndarray  # (3,) float64
+
+    def covers(self, lo: np.ndarray, hi: np.ndarray) -> bool:
+        margin = _WINDOW_MARGIN + 1e-9 * float(np.abs(lo).max(initial=0) + np.abs(hi).max())
+        return bool(np.all(self.lo <= lo - margin) and np.all(hi + margin <= self.hi))
+
+
+def _float32_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """float32 bounds no tighter than (lo, hi)."""
+    lo32 = lo.astype(np.float32)
+    hi32 = hi.astype(np.float32)
+    lo32 = np.where(lo32.astype(np.float64) > lo, np.nextafter(lo32, np.float32(-np.inf)), lo32)
+    hi32 = np.where(hi32.astype(np.float64) < hi, np.nextafter(hi32, np.float32(np.inf)), hi32)
+    return lo32, hi32
+
+
+def scan_window(points: np.ndarray, centre: np.ndarray, half: np.ndarray) -> ScanWindow:
+    """Rows of ``points`` (N, >=3) with |xyz − centre| < half per sensor axis (one pass over the
+    scan on contiguous coordinate rows; the window may be slightly larger, never smaller)."""
+    points = np.asarray(points)
+    centre = np.asarray(centre, dtype=np.float64)[:3]
+    lo, hi = centre - half, centre + half
+    xyz = points[:, :3]
+    if xyz.dtype == np.float32:
+        lo, hi = _float32_bounds(lo, hi)  # compare in float32: no upcast of the scan
+        cols = np.ascontiguousarray(xyz.T)  # (3, N): row-wise compares are ~10x faster
+    else:
+        cols = np.ascontiguousarray(xyz.T, dtype=np.float64)
+    x = cols[0]
+    index = np.flatnonzero((x > lo[0]) & (x < hi[0]))
+    y, z = cols[1, index], cols[2, index]
+    index = index[(y > lo[1]) & (y < hi[1]) & (z > lo[2]) & (z < hi[2])]
+    return ScanWindow(points[index], np.asarray(lo, np.float64), np.asarray(hi, np.float64))
+
+
+def _prefilter_bounds(box: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sensor-frame box that :func:`_prefilter` selects from."""
+    radius = float(np.hypot(half[0], half[1]))
+    extent = np.array([radius, radius, float(half[2])])
+    return box[:3] - extent, box[:3] + extent
+
+
 def _prefilter(points: np.ndarray, box: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Cheap axis-aligned pre-selection in the sensor frame (a superset of the exact crop)."""
     radius = float(np.hypot(half[0], half[1]))
@@ -38,14 +92,28 @@ def _prefilter(points: np.ndarray, box: np.ndarray, half: np.ndarray) -> np.ndar
     return points[keep]
 
 
-def crop_in_box_frame(points: np.ndarray, box: np.ndarray, half_extent: np.ndarray) -> np.ndarray:
+def crop_in_box_frame(
+    points: np.ndarray,
+    box: np.ndarray,
+    half_extent: np.ndarray,
+    window: ScanWindow | None = None,
+) -> np.ndarray:
     """Points (N, >=3) of the sensor frame strictly inside the axis-aligned region
-    |x|,|y|,|z| < ``half_extent`` of ``box``'s canonical frame; returned in that frame (M, 3)."""
+    |x|,|y|,|z| < ``half_extent`` of ``box``'s canonical frame; returned in that frame (M, 3).
+
+    ``window``: a :class:`ScanWindow` of the same ``points``; used instead of the full scan
+    when it covers the region (same result, fewer points to test)."""
     box = as_boxes(box)
     half = np.asarray(half_extent, dtype=np.float64)
+    if window is not None and window.covers(*_prefilter_bounds(box, half)):
+        points = window.points
     candidates = _prefilter(np.asarray(points), box, half)
     local = points_to_box_frame(candidates, box)
-    return local[np.all(np.abs(local) < half, axis=1)]
+    # = np.all(np.abs(local) < half, axis=1), without the slow reduction over a short axis
+    inside = np.abs(local[:, 0]) < half[0]
+    inside &= np.abs(local[:, 1]) < half[1]
+    inside &= np.abs(local[:, 2]) < half[2]
+    return local[inside]
 
 
 def search_half_extent(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:
@@ -69,17 +137,37 @@ def template_half_extent(box: np.ndarray, settings: CropSettings = CropSettings(
 
 
 def crop_search_region(
-    points: np.ndarray, reference_box: np.ndarray, settings: CropSettings = CropSettings()
+    points: np.ndarray,
+    reference_box: np.ndarray,
+    settings: CropSettings = CropSettings(),
+    window: ScanWindow | None = None,
 ) -> np.ndarray:
     """Search region (M, 3): scan points around ``reference_box`` in its canonical frame."""
-    return crop_in_box_frame(points, reference_box, search_half_extent(reference_box, settings))
+    half = search_half_extent(reference_box, settings)
+    return crop_in_box_frame(points, reference_box, half, window)
 
 
 def crop_template(
-    points: np.ndarray, box: np.ndarray, settings: CropSettings = CropSettings()
+    points: np.ndarray,
+    box: np.ndarray,
+    settings: CropSettings = CropSettings(),
+    window: ScanWindow | None = None,
 ) -> np.ndarray:
     """Template part (M, 3): points inside ``box`` ×scale, in ``box``'s canonical frame."""
-    return crop_in_box_frame(points, box, template_half_extent(box, settings))
+    return crop_in_box_frame(points, box, template_half_extent(box, settings), window)
+
+
+def tracking_window(
+    points: np.ndarray, reference_box: np.ndarray, settings: CropSettings = CropSettings()
+) -> ScanWindow:
+    """One window of the scan for a tracking step around ``reference_box``: it covers the
+    search region's prefilter and the template crop of any new box whose centre stays within
+    that region (+1 m), so both crops of the step read it instead of the full scan."""
+    box = as_boxes(reference_box)
+    lo, hi = _prefilter_bounds(box, search_half_extent(box, settings))
+    t_lo, t_hi = _prefilter_bounds(box, template_half_extent(box, settings))
+    reach = (hi - lo) / 2 + (t_hi - t_lo) / 2 + 1.0
+    return scan_window(points, box[:3], reach)
 
 
 def sample_points(

@@ -13,6 +13,7 @@ import numpy as np
 from mcstn.config import ModelConfig, TrackerConfig
 from mcstn.errors import TrackerInputError
 from mcstn.geometry import CropSettings, as_boxes, crop_search_region, crop_template, sample_points
+from mcstn.geometry.crops import ScanWindow, tracking_window
 
 
 def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSettings:
@@ -39,10 +40,22 @@ def check_points(points: np.ndarray) -> np.ndarray:
     ):
         raise TrackerInputError(f"points must be real numbers, got dtype {points.dtype}")
     xyz = points[:, :3]
-    finite = np.isfinite(xyz).all(axis=1)
-    if not finite.all():
-        xyz = xyz[finite]
+    if not _all_finite(xyz):
+        xyz = xyz[np.isfinite(xyz).all(axis=1)]
     return np.asarray(xyz, dtype=np.float32)
+
+
+def _all_finite(xyz: np.ndarray) -> bool:
+    """Whether every value of ``xyz`` (N, 3) is finite. Fast path: one BLAS pass (row sums);
+    NaN and ±inf make a row sum non-finite, so a finite result proves all values finite; a
+    non-finite one (also an overflow of huge finite values) falls back to the exact test."""
+    if not np.issubdtype(xyz.dtype, np.floating):
+        return True
+    if xyz.dtype in (np.float32, np.float64) and len(xyz):
+        with np.errstate(over="ignore", invalid="ignore"):
+            if np.isfinite(xyz @ np.ones(3, dtype=xyz.dtype)).all():
+                return True
+    return bool(np.isfinite(xyz).all())
 
 
 def check_box(box: np.ndarray) -> np.ndarray:
@@ -106,6 +119,7 @@ class StepInputs:
     search_count: int  # points in the search region before sampling
     template_count: int
     no_points: bool  # search region had too few points (network saw all-zero points)
+    window: ScanWindow | None = None  # scan rows around the reference box (for advance)
 
 
 def step_inputs(
@@ -118,7 +132,8 @@ def step_inputs(
     """Crop and sample the search region around the previous prediction and the template
     (first-box crop + previous-prediction crop), per SPEC §1."""
     reference = state.previous_box
-    region = crop_search_region(points, reference, settings)
+    window = tracking_window(points, reference, settings)  # one pass over the full scan
+    region = crop_search_region(points, reference, settings, window)
     template_points = np.concatenate([state.first_template, state.previous_template], 0)
     search, empty = sample_points(region, model_cfg.search_points, state.rng, min_points)
     template, _ = sample_points(template_points, model_cfg.template_points, state.rng, 3)
@@ -129,13 +144,21 @@ def step_inputs(
         search_count=len(region),
         template_count=len(template_points),
         no_points=empty,
+        window=window,
     )
 
 
-def advance(state: TrackState, points: np.ndarray, new_box: np.ndarray, settings) -> None:
-    """Record a prediction: it becomes the previous box and its crop the previous template."""
+def advance(
+    state: TrackState,
+    points: np.ndarray,
+    new_box: np.ndarray,
+    settings,
+    window: ScanWindow | None = None,
+) -> None:
+    """Record a prediction: it becomes the previous box and its crop the previous template.
+    ``window``: the step's :class:`ScanWindow` of ``points`` (same crop, fewer points read)."""
     new_box = np.asarray(new_box, dtype=np.float64).copy()
     new_box[3:6] = state.first_box[3:6]  # size fixed to the first box
     state.previous_box = new_box
-    state.previous_template = crop_template(points, new_box, settings)
+    state.previous_template = crop_template(points, new_box, settings, window)
     state.history.append(new_box)

@@ -76,7 +76,7 @@ def finish_step(
         fallback = fallback_box(state, tracker_cfg.on_no_points)
         if fallback is not None:
             box, score = fallback, 0.0
-    advance(state, points, box, settings)
+    advance(state, points, box, settings, inputs.window)
     return TrackResult(state.previous_box.copy(), score, inputs.search_count, inputs.no_points)
 
 

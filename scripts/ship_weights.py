@@ -1,0 +1,42 @@
+"""Copy a trained checkpoint into the package as shipped fp16 weights and register its name.
+
+    python scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car
+
+Writes ``src/mcstn/weights/<name>.pt`` and its entry in ``src/mcstn/weights/models.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from mcstn.model.io import export_weights, load_checkpoint
+
+WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "mcstn" / "weights"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("checkpoint")
+    parser.add_argument("name", help="shipped model name, e.g. synthetic-car")
+    args = parser.parse_args(argv)
+    ckpt = load_checkpoint(args.checkpoint)
+    out = export_weights(ckpt, WEIGHTS / f"{args.name}.pt", half=True)
+    registry_path = WEIGHTS / "models.json"
+    registry = json.loads(registry_path.read_text()) if registry_path.is_file() else {}
+    metrics = ckpt.get("metrics", {}) or {}
+    registry[args.name] = {
+        "file": out.name,
+        "category": ckpt["config"]["data"]["category"],
+        "epoch": int(ckpt.get("epoch", 0)),
+        "best_val": metrics.get("best"),
+        "source": str(args.checkpoint),
+    }
+    registry_path.write_text(json.dumps(registry, indent=2, sort_keys=True) + "\n")
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and {registry_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
