@@ -8,7 +8,12 @@ from pathlib import Path
 from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_from_args
 from mcstn.errors import ConfigError
 
-KITTI_CATEGORIES = ("Car", "Pedestrian", "Van", "Cyclist")
+# the classes "--category all" evaluates, per dataset
+DATASET_CATEGORIES = {
+    "kitti": ["Car", "Pedestrian", "Van", "Cyclist"],
+    "nuscenes": ["car", "pedestrian", "truck", "bicycle"],
+    "waymo": ["vehicle", "pedestrian"],
+}
 
 
 def register(subparsers) -> None:
@@ -51,15 +56,16 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_experiment_from_args(args)
     checkpoints = parse_checkpoints(args.checkpoint)
     category = args.category or cfg.data.category
-    categories = list(KITTI_CATEGORIES) if category == "all" else [category]
+    categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
     results = []
     for cat in categories:
-        source = checkpoints.get(cat, checkpoints.get(None))
+        model_category = cfg.data.class_mapping.get(cat, cat)
+        # a checkpoint named for the class itself, else for the KITTI class it maps to
+        source = checkpoints.get(cat, checkpoints.get(model_category, checkpoints.get(None)))
         if source is None:
             raise ConfigError(f"no checkpoint given for category {cat}")
         model, ckpt_cfg = load_network(source, args.device)
         cfg.model = ckpt_cfg.model  # the network is the checkpoint's
-        model_category = cfg.data.class_mapping.get(cat, cat)
         dataset = build_dataset(cfg.data, args.split, cat)
         print(
             f"{cat}: {len(dataset.tracklets)} tracklets, "
@@ -76,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
         )
         if cfg.data.dataset != "kitti":
             result.notes.append(f"class mapping: {cat} -> KITTI-trained {model_category} model")
+        if hasattr(dataset, "difficulties"):  # Waymo LiDAR-SOT easy / medium / hard
+            result.meta["difficulties"] = dataset.difficulties()
         results.append(result)
         if result.meta.get("interrupted"):
             break
@@ -90,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
             "interrupted": any(r.meta.get("interrupted") for r in results),
         }
     )
+    difficulties = {k: v for r in results for k, v in r.meta.get("difficulties", {}).items()}
+    if difficulties:
+        merged.meta["difficulties"] = difficulties
     out = write_evaluation(merged, Path(args.out), cfg)
     if cfg.data.dataset == "kitti":
         from mcstn.data.kitti_results import write_kitti_results

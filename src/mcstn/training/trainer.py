@@ -18,7 +18,6 @@ import csv
 import math
 import sys
 import time
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ from mcstn.data.samples import (
     collate_samples,
 )
 from mcstn.errors import CheckpointError, ConfigError
+from mcstn.evaluation.runner import evaluate_tracking
 from mcstn.training import distributed as D
 from mcstn.training.checkpoint import (
     capture_rng_states,
@@ -142,7 +142,6 @@ class Trainer:
         self.best_key = "val_success"
         self.running: dict[str, Any] | None = None
         self.step_losses: list[tuple[int, float]] = []
-        self._tracking_warned = False
         self._tb = None
 
     # ------------------------------------------------------------------ setup
@@ -312,13 +311,6 @@ class Trainer:
     def validation_tracking(self) -> dict[str, float]:
         """Success / Precision (Mean row) on ``train.val_tracklets`` val tracklets (rank 0)."""
         if self.val_data is None or not self.dist.is_main:
-            return {}
-        try:
-            from mcstn.evaluation.runner import evaluate_tracking
-        except ImportError as exc:
-            if not self._tracking_warned:
-                warnings.warn(f"tracking validation skipped: {exc}", stacklevel=2)
-                self._tracking_warned = True
             return {}
         self.model.eval()
         result = evaluate_tracking(
