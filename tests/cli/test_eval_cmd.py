@@ -176,3 +176,43 @@ def test_viz_renders_tracklet_gif_and_curves(tiny_setup, tmp_path):
     assert len(list((viz / "19-0").glob("*.png"))) == 6
     code = main(["viz", "curves", f"mcstn={out}", "--out", str(tmp_path / "curves.png")])
     assert code == 0 and Image.open(tmp_path / "curves.png").size[0] > 100
+
+
+def test_interrupted_eval_writes_finished_tracklets(tiny_setup, tmp_path, monkeypatch, capsys):
+    """Ctrl-C (KeyboardInterrupt, what SIGINT raises) mid-evaluation: the finished tracklets
+    are written, the files say the run was interrupted, the exit code is 130."""
+    root, config_path, ckpt = tiny_setup
+    calls = {"n": 0}
+    original = KittiTracking.load_points
+
+    def interrupting(self, tracklet, index):
+        calls["n"] += 1
+        if calls["n"] == 16:  # after the first batch of tracklets is under way
+            raise KeyboardInterrupt
+        return original(self, tracklet, index)
+
+    monkeypatch.setattr(KittiTracking, "load_points", interrupting)
+    out = tmp_path / "eval"
+    code = main(
+        [
+            "eval",
+            "--config",
+            str(config_path),
+            "--checkpoint",
+            str(ckpt),
+            "--out",
+            str(out),
+            "--quiet",
+            "--category",
+            "Car",
+            "--set",
+            "eval.batch_size=1",
+        ]
+    )
+    assert code == 130
+    assert "interrupted" in capsys.readouterr().out
+    data = json.loads((out / "summary.json").read_text())
+    assert data["meta"]["interrupted"] is True
+    assert any("INTERRUPTED" in note for note in data["notes"])
+    frames = data["summary"]["categories"]["Car"]["frames"]
+    assert 0 < frames < 24 and frames % 6 == 0  # whole tracklets only
