@@ -1,11 +1,11 @@
 """The ``mcstn`` command line. Each sub-command lives in its own module ``mcstn.cli.<name>_cmd``
-with a ``register(subparsers)`` function that adds its parser and sets ``func``."""
+with a ``register(subparsers)`` function that adds its parser and sets ``func``; heavy imports
+happen inside the commands, so ``mcstn --help`` stays fast."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
 from mcstn.errors import MCSTNError
@@ -32,10 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        module_name = f"mcstn.cli.{name}_cmd"
-        if importlib.util.find_spec(module_name) is None:
-            continue
-        importlib.import_module(module_name).register(subparsers)
+        importlib.import_module(f"mcstn.cli.{name}_cmd").register(subparsers)
     return parser
 
 
