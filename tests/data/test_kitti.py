@@ -122,7 +122,7 @@ def test_written_tree_boxes_cache_and_truncation(tmp_path):
     pts[:] = 0  # callers may modify what they get
     assert np.any(ds.load_points(t, 0) != 0)
     ds.load_points(t, 1), ds.load_points(t, 3)
-    assert len(ds._cache) == 2
+    assert len(ds._scans) == 2  # bounded LRU cache
     with pytest.raises(ScanError, match=r"000002\.bin.*multiple of 16"):
         ds.load_points(t, 2)
     flagged = KittiTracking(tmp_path, split=[0], category="all", missing="flag")

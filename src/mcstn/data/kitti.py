@@ -4,7 +4,6 @@ the full chain (``R_rect`` included) unless ``legacy_calibration``. Scans load l
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -12,9 +11,9 @@ import numpy as np
 
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.labels import KITTI_CLASSES, KittiLabel, labels_to_boxes, read_labels
-from mcstn.data.scans import SCAN_SUFFIXES, read_scan
+from mcstn.data.scans import SCAN_SUFFIXES, ScanCache, read_scan
 from mcstn.data.tracklets import Tracklet
-from mcstn.errors import DataError, LabelError, ScanError
+from mcstn.errors import DataError, LabelError
 
 SPLITS: dict[str, tuple[int, ...]] = {
     "train": tuple(range(0, 17)),
@@ -121,9 +120,9 @@ class KittiTracking:
         self.legacy_calibration = bool(legacy_calibration)
         self.scan_cache_size = max(0, int(scan_cache_size))
         self.missing = missing
-        self.missing_frames: set[tuple[int, int]] = set()
         self.calibrations: dict[int, KittiCalibration] = {}
-        self._cache: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
+        self._scans = ScanCache(self.scan_cache_size, missing)
+        self.missing_frames: set[tuple[int, int]] = self._scans.missing  # (scene, frame)
         self.tracklets: list[Tracklet] = []
         for scene in self.scenes:
             self.tracklets.extend(self._scene_tracklets(scene))
@@ -181,23 +180,7 @@ class KittiTracking:
     def load_scan(self, scene: int, frame: int) -> np.ndarray:
         """The whole scan (N, 4) float32 (x, y, z, reflectance) in the velodyne frame (m)."""
         key = (int(scene), int(frame))
-        cached = self._cache.get(key)
-        if cached is not None:
-            self._cache.move_to_end(key)
-            return cached.copy()
-        try:
-            points = read_scan(self.scan_path(*key))
-        except ScanError:
-            if self.missing == "error":
-                raise
-            self.missing_frames.add(key)
-            return np.zeros((0, 4), dtype=np.float32)
-        if self.scan_cache_size:
-            self._cache[key] = points
-            while len(self._cache) > self.scan_cache_size:
-                self._cache.popitem(last=False)
-            return points.copy()
-        return points
+        return self._scans.get(key, lambda: read_scan(self.scan_path(*key)))
 
     def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
         """Points (N, 4) float32 of frame ``tracklet.frames[index]`` in its velodyne frame."""

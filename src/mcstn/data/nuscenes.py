@@ -17,15 +17,15 @@ from __future__ import annotations
 
 import json
 import logging
-from collections import OrderedDict
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from mcstn.data.scans import ScanCache, read_scan
 from mcstn.data.tracklets import Tracklet
-from mcstn.errors import DataError, ScanError
+from mcstn.errors import DataError
 
 log = logging.getLogger(__name__)
 
@@ -295,8 +295,8 @@ class NuScenesTracking:
         self.skip_empty_first = bool(skip_empty_first)
         self.scan_cache_size = max(0, int(scan_cache_size))
         self.missing = missing
-        self.missing_frames: set[str] = set()
-        self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
+        self._scans = ScanCache(self.scan_cache_size, missing)
+        self.missing_frames: set[str] = self._scans.missing  # sample_data tokens
         self.table_dir, self.data_root = self._locate(version, split)
         self.version = self.table_dir.name
         self.skipped_empty: list[str] = []  # ids of tracklets dropped by skip_empty_first
@@ -476,23 +476,9 @@ class NuScenesTracking:
 
     def load_sweep(self, sample_data_token: str) -> np.ndarray:
         """Points (N, 4) float32 (x, y, z, intensity) of one sweep in its sensor frame (m)."""
-        cached = self._cache.get(sample_data_token)
-        if cached is not None:
-            self._cache.move_to_end(sample_data_token)
-            return cached.copy()
-        try:
-            points = read_pcd_bin(self.scan_path(sample_data_token))
-        except ScanError:
-            if self.missing == "error":
-                raise
-            self.missing_frames.add(sample_data_token)
-            return np.zeros((0, 4), dtype=np.float32)
-        if self.scan_cache_size:
-            self._cache[sample_data_token] = points
-            while len(self._cache) > self.scan_cache_size:
-                self._cache.popitem(last=False)
-            return points.copy()
-        return points
+        return self._scans.get(
+            sample_data_token, lambda: read_pcd_bin(self.scan_path(sample_data_token))
+        )
 
     def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
         """Points (N, 4) float32 of frame ``tracklet.frames[index]`` in its LIDAR_TOP frame."""
@@ -538,29 +524,7 @@ def _stack_poses(records: list[Mapping]) -> dict[str, np.ndarray]:
 def read_pcd_bin(path: str | Path) -> np.ndarray:
     """A nuScenes ``.pcd.bin`` (float32 x 5: x, y, z, intensity, ring) as (N, 4) float32
     (x, y, z, intensity); rows with NaN/inf dropped. Raises :class:`ScanError`."""
-    path = Path(path)
-    try:
-        size = path.stat().st_size
-    except FileNotFoundError:
-        raise ScanError(f"{path}: scan file not found") from None
-    except OSError as exc:
-        raise ScanError(f"{path}: cannot read scan ({exc})") from None
-    if size == 0 or size % 20:
-        raise ScanError(f"{path}: size {size} bytes is not a positive multiple of 20 (float32 x 5)")
-    try:
-        points = np.fromfile(path, dtype="<f4").reshape(-1, 5)[:, :4]
-    except (OSError, ValueError) as exc:
-        raise ScanError(f"{path}: cannot read scan ({exc})") from None
-    points = points[np.all(np.isfinite(points), axis=1)]
-    return np.ascontiguousarray(points, dtype=np.float32)
-
-
-def scored_mask(tracklet: Tracklet) -> np.ndarray:
-    """Boolean (T,) of the frames to score: ``meta["scored"]`` or all frames when absent."""
-    scored = tracklet.meta.get("scored")
-    if scored is None:
-        return np.ones(len(tracklet), dtype=bool)
-    return np.asarray(scored, dtype=bool).reshape(len(tracklet))
+    return read_scan(path, bin_columns=5)
 
 
 __all__ = [
@@ -580,7 +544,6 @@ __all__ = [
     "read_split_file",
     "resolve_categories",
     "scene_splits",
-    "scored_mask",
     "slerp",
     "tracking_class",
 ]

@@ -5,6 +5,8 @@ metres; readers return (N, 4) float32 (x, y, z, intensity; intensity 0 when abse
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +23,13 @@ _READ_ERRORS += (OverflowError, SyntaxError)
 
 
 def read_scan(
-    path: str | Path, return_dropped: bool = False
+    path: str | Path, return_dropped: bool = False, bin_columns: int = 4
 ) -> np.ndarray | tuple[np.ndarray, int]:
     """Read a scan as (N, 4) float32. Rows holding NaN/inf are dropped; with
     ``return_dropped`` the result is ``(points, number_dropped)``. Raises :class:`ScanError`
-    (naming the file) for a missing, empty, truncated or unreadable file."""
+    (naming the file) for a missing, empty, truncated or unreadable file. ``bin_columns`` is
+    the number of float32 values per point of a ``.bin`` file (KITTI 4; nuScenes
+    ``.pcd.bin`` 5: x, y, z, intensity, ring); the first four are kept."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in SCAN_SUFFIXES:
@@ -42,7 +46,7 @@ def read_scan(
         raise ScanError(f"{path}: empty scan file")
     try:
         if suffix == ".bin":
-            points = _read_bin(path, size)
+            points = _read_bin(path, size, bin_columns)
         elif suffix == ".npy":
             points = _read_npy(path)
         else:
@@ -60,13 +64,13 @@ def read_scan(
     return (points, dropped) if return_dropped else points
 
 
-def _read_bin(path: Path, size: int) -> np.ndarray:
-    if size % 16:
+def _read_bin(path: Path, size: int, columns: int = 4) -> np.ndarray:
+    if size % (4 * columns):
         raise ScanError(
-            f"{path}: size {size} bytes is not a multiple of 16 (float32 x, y, z, r); "
-            "the file is truncated or not a KITTI scan"
+            f"{path}: size {size} bytes is not a multiple of {4 * columns} "
+            f"(float32 x {columns} per point); the file is truncated or of another format"
         )
-    return np.fromfile(path, dtype="<f4").reshape(-1, 4)
+    return np.fromfile(path, dtype="<f4").reshape(-1, columns)[:, :4]
 
 
 def _read_npy(path: Path) -> np.ndarray:
@@ -226,3 +230,44 @@ def list_scans(directory: str | Path) -> list[Path]:
 
 
 __all__ = ["SCAN_SUFFIXES", "list_scans", "read_scan", "write_bin", "write_npy", "write_pcd"]
+
+
+class ScanCache:
+    """Bounded LRU cache of scans (``size`` scans; 0 = no caching) shared by the readers.
+
+    ``missing="error"`` lets a :class:`ScanError` of the reader propagate; ``"flag"`` returns
+    an empty (0, 4) array instead and records the key in ``missing``. Callers get a copy, so
+    they may modify what they receive.
+    """
+
+    def __init__(self, size: int = 8, missing: str = "error") -> None:
+        if missing not in ("error", "flag"):
+            raise ScanError(f"missing must be 'error' or 'flag', got {missing!r}")
+        self.size = max(0, int(size))
+        self.policy = missing
+        self.missing: set = set()
+        self._scans: OrderedDict[Hashable, np.ndarray] = OrderedDict()
+
+    def __len__(self) -> int:
+        """Scans held now (at most ``size``)."""
+        return len(self._scans)
+
+    def get(self, key: Hashable, read: Callable[[], np.ndarray]) -> np.ndarray:
+        """The scan of ``key``, read with ``read()`` unless cached."""
+        cached = self._scans.get(key)
+        if cached is not None:
+            self._scans.move_to_end(key)
+            return cached.copy()
+        try:
+            points = read()
+        except ScanError:
+            if self.policy == "error":
+                raise
+            self.missing.add(key)
+            return np.zeros((0, 4), dtype=np.float32)
+        if not self.size:
+            return points
+        self._scans[key] = points
+        while len(self._scans) > self.size:
+            self._scans.popitem(last=False)
+        return points.copy()

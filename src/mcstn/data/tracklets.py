@@ -34,6 +34,15 @@ class Tracklet:
     def __len__(self) -> int:
         return len(self.frames)
 
+    @property
+    def scored(self) -> np.ndarray:
+        """Boolean (T,) of the frames that count in the metrics: ``meta["scored"]`` (nuScenes
+        sweeps between key frames are tracked but not scored), else every frame."""
+        scored = self.meta.get("scored")
+        if scored is None:
+            return np.ones(len(self), dtype=bool)
+        return np.asarray(scored, dtype=bool).reshape(len(self))
+
 
 @runtime_checkable
 class TrackingDataset(Protocol):

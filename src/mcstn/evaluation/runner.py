@@ -17,7 +17,7 @@ def run_to_result(run: TrackletRun) -> TrackletResult:
     as not scored (nuScenes sweeps between key frames: ``meta["scored"]``), they are tracked
     but left out of the result."""
     t = run.tracklet
-    scored = np.asarray(t.meta.get("scored", np.ones(len(t), bool)), dtype=bool)
+    scored = t.scored
 
     def keep(values) -> np.ndarray:
         return np.asarray(values)[scored]
