@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import os
 import re
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -34,6 +32,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from mcstn.atomic import atomic_write
 from mcstn.config.schema import ExperimentConfig, SampleConfig
 from mcstn.errors import DataError
 from mcstn.geometry.boxes import apply_offset, as_boxes, boxes_to_box_frame
@@ -253,20 +252,6 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
 
 
-def _atomic_save(path: Path, write: Callable[[Any], None]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp makes 0600 files
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 class CropCache:
     """Per-tracklet crop cache in ``directory`` (see the module docstring).
 
@@ -348,8 +333,8 @@ class CropCache:
         offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         data = np.concatenate(parts, axis=0) if parts else np.zeros((0, 3), np.float32)
         data = np.ascontiguousarray(data, dtype=np.float32).reshape(-1, 3)
-        _atomic_save(points_path, lambda fh: np.save(fh, data))
-        _atomic_save(
+        atomic_write(points_path, lambda fh: np.save(fh, data))
+        atomic_write(
             index_path,
             lambda fh: np.savez(
                 fh,

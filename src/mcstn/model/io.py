@@ -10,13 +10,12 @@ Two file kinds share one reader. A training checkpoint (``format="mcstn-checkpoi
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from mcstn.atomic import atomic_write
 from mcstn.config.base import from_dict, to_dict
 from mcstn.config.schema import ExperimentConfig, ModelConfig
 from mcstn.errors import CheckpointError
@@ -28,59 +27,9 @@ VERSION = 1
 NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
 
 
-# ----------------------------------------------------------------------------- atomic save
-
-
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
-    """``torch.save`` to a temp file in the same folder, fsync, then ``os.replace`` onto
-    ``path``: a reader sees the old file or the complete new one, never a partial file.
-    Temp files left by a killed writer are removed by the next save of the same path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    for stale in path.parent.glob(f".{path.name}.*.tmp"):
-        try:
-            if not _pid_alive(stale):
-                stale.unlink()
-        except OSError:
-            pass
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent
-    )
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp makes 0600 files
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(obj, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    try:  # make the rename durable
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
-
-
-def _pid_alive(tmp: Path) -> bool:
-    """Whether the process that owns temp file ``.<name>.<pid>.<rand>.tmp`` still runs."""
-    try:
-        pid = int(tmp.name.split(".")[-3])
-    except (ValueError, IndexError):
-        return False
-    if pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    """``torch.save`` through :func:`mcstn.atomic.atomic_write` (never a partial file)."""
+    atomic_write(path, lambda fh: torch.save(obj, fh))
 
 
 def _unwrap(model: torch.nn.Module) -> torch.nn.Module:
