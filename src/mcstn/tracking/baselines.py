@@ -28,9 +28,9 @@ class KalmanTracker:
     """Constant-velocity Kalman filter on the box centre (sensor frame, metres per frame).
 
     Predict with constant velocity; measure the centroid of the scan points inside the
-    predicted box ×``scale`` above its bottom ``ground_clearance`` metres (points near the
-    ground are ignored); yaw follows the velocity when the object moves faster than
-    ``min_speed`` m/frame. Size is fixed to the first box.
+    predicted box ×``scale`` grown by ``margin`` metres per side in x and y, above its bottom
+    ``ground_clearance`` metres (points near the ground are ignored); yaw follows the velocity
+    when the object moves faster than ``min_speed`` m/frame. Size is fixed to the first box.
     """
 
     name = "Kalman (constant velocity)"
@@ -38,6 +38,7 @@ class KalmanTracker:
     def __init__(
         self,
         scale: float = 1.25,
+        margin: float = 0.6,  # metres per side (x, y) added to the gate (chosen on val scenes)
         ground_clearance: float = 0.2,
         process_noise: float = 0.1,  # m per frame, std of the acceleration-driven change
         measurement_noise: float = 0.3,  # m, std of the centroid measurement
@@ -45,6 +46,7 @@ class KalmanTracker:
         min_speed: float = 0.2,
     ) -> None:
         self.scale = scale
+        self.margin = margin
         self.ground_clearance = ground_clearance
         self.q = process_noise**2
         self.r = measurement_noise**2
@@ -64,6 +66,7 @@ class KalmanTracker:
 
     def _measure(self, points: np.ndarray, box: np.ndarray) -> tuple[np.ndarray | None, int]:
         half = np.array([box[4], box[3], box[5]]) * self.scale / 2
+        half[:2] += self.margin
         local = crop_in_box_frame(points, box, half)
         local = local[local[:, 2] > -box[5] / 2 + self.ground_clearance]
         if len(local) < self.min_points:
