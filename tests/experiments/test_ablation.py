@@ -305,3 +305,22 @@ def test_parallel_workers_match_sequential(base_file, tmp_path):
             assert a[split]["precision"] == pytest.approx(b[split]["precision"])
     rows = _table_rows(ablation_tables(par.results)[0].text())
     assert rows[0][0] == "2" and "–" not in rows[0]  # other stages were not in this study
+
+
+@pytest.mark.parametrize("study", ["stages", "fusion", "correlation"])
+def test_other_studies_end_to_end(study, base_file, tmp_path, count_training):
+    """Every study trains and evaluates each of its variants and fills every table row."""
+    out = tmp_path / study
+    assert main(["ablate", "--study", study, "--base-config", str(base_file), "--out", str(out),
+                 "--quiet"]) == 0  # fmt: skip
+    results = json.loads((out / "results.json").read_text())
+    names = [v["name"] for v in results["variants"]]
+    assert names == [v.name for v in get_study(study).variants]
+    assert len(count_training) == len(names)
+    for v in results["variants"]:
+        for split in ("val", "test"):
+            assert v[split]["success"]["n"] == 1
+            assert 0.0 <= v[split]["success"]["mean"] <= 100.0
+    table = (out / "table.txt").read_text().split("\n\n")[0]
+    assert "–" not in table  # no empty cell
+    assert len(_table_rows(table)) >= 1
