@@ -20,7 +20,7 @@ from mcstn.evaluation.runner import evaluate_tracking
 from mcstn.tracking.weights import load_network
 
 root, split, category, budget, model_name = sys.argv[1:6]
-torch.set_num_threads(2)
+torch.set_num_threads(int(sys.argv[6]))
 dataset = KittiTracking(root, split=split, category=category)
 tracklets, frames = [], 0
 for t in dataset.tracklets:
@@ -46,12 +46,23 @@ def main(argv=None) -> int:
     parser.add_argument("--split", default="all")
     parser.add_argument("--category", default="all")
     parser.add_argument("--model", default="synthetic-car")
-    parser.add_argument("--budgets", default="500,2000,8000,100000", help="frames per run")
+    parser.add_argument("--budgets", default="1000,4000,12000", help="frames per run")
+    parser.add_argument("--threads", default="2", help="torch threads of each run")
     args = parser.parse_args(argv)
     rows = []
     for budget in args.budgets.split(","):
         out = subprocess.run(
-            [sys.executable, "-c", CHILD, args.root, args.split, args.category, budget, args.model],
+            [
+                sys.executable,
+                "-c",
+                CHILD,
+                args.root,
+                args.split,
+                args.category,
+                budget,
+                args.model,
+                args.threads,
+            ],  # fmt: skip
             capture_output=True,
             text=True,
             check=True,
