@@ -8,6 +8,7 @@ Nothing here is a unit test; numbers depend on the machine, which the report nam
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import platform
@@ -241,14 +242,27 @@ def bench_onnx(cfg, model, device, runs, results) -> None:
     results["onnx_fps"] = 1.0 / statistics.median(times)
 
 
-def bench_batched(cfg, model, device, tracklets, results) -> None:
-    scans, boxes = results.pop("_scans")
+def bench_batched(cfg, model, device, tracklets, results, key="batched_eval_fps") -> None:
+    scans, boxes = results["_scans"]
     dataset = InMemoryDataset(scans, boxes, tracklets)
     track_lockstep(model, cfg, dataset, dataset.tracklets[:4], device, progress=False)  # warm-up
     outcome = track_lockstep(model, cfg, dataset, dataset.tracklets, device, progress=False)
-    results["batched_eval_fps"] = outcome.fps
+    results[key] = outcome.fps
     results["batched_eval_tracklets"] = tracklets
     results["batched_eval_batch_size"] = cfg.eval.batch_size
+
+
+def bench_bf16(cfg, model, device, runs, tracklets, results) -> None:
+    """The opt-in ``tracker.precision=bf16`` mode: end to end and batched (bfloat16 autocast)."""
+    bf16 = copy.deepcopy(cfg)
+    bf16.tracker.precision = "bf16"
+    scans, boxes = results["_scans"]
+    tracker = Tracker(model, bf16, device)
+    tracker.init(scans[0], boxes[0])
+    index = iter(range(10**9))
+    times = timed(lambda: tracker.track(scans[next(index) % 10]), runs, 10, device)
+    results["end_to_end_bf16_fps"] = 1.0 / statistics.median(times)
+    bench_batched(bf16, model, device, tracklets, results, key="batched_eval_bf16_fps")
 
 
 def bench_training(cfg, device, steps, results, rate: float) -> None:
@@ -307,6 +321,8 @@ def main(argv=None) -> int:
     if not args.no_onnx:
         bench_onnx(cfg, model, device, runs, results)
     bench_batched(cfg, model, device, 32 if args.quick else 128, results)
+    bench_bf16(cfg, model, device, runs, 32 if args.quick else 128, results)
+    results.pop("_scans")
     # batched floor: every frame costs one B=1 forward's FLOPs
     results["batched_floor_fps"] = rate / results["forward_flops"]
     bench_training(cfg, device, 3 if args.quick else 8, results, rate)
@@ -357,6 +373,11 @@ def format_table(r: dict) -> str:
             "batched eval",
             f"{r['batched_eval_fps']:.1f} frames/s ({r['batched_eval_tracklets']} tracklets, "
             f"batch {r['batched_eval_batch_size']}; floor {r['batched_floor_fps']:.0f})",
+        ),
+        (
+            "bf16 (opt-in)",
+            f"{r['end_to_end_bf16_fps']:.1f} FPS end to end, "
+            f"{r['batched_eval_bf16_fps']:.1f} frames/s batched (tracker.precision=bf16)",
         ),
         (
             "training",

@@ -137,3 +137,18 @@ def test_track_before_init_and_nan_points(toy_dataset, tiny_config):
     points = toy_dataset.load_points(tracklet, 1)
     points[::7, 0] = np.nan  # NaN rows are dropped, not propagated
     assert np.isfinite(tracker.track(points).box).all()
+
+
+def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
+    """bfloat16 autocast (an opt-in speed mode) follows the same objects as float32."""
+    tracker = Tracker.from_pretrained("synthetic-car")
+    cfg = tracker.config
+    fp32 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)
+    cfg.tracker.precision = "bf16"
+    bf16 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)
+    gaps = [
+        np.linalg.norm(np.stack(a.boxes)[:, :3] - np.stack(b.boxes)[:, :3], axis=1)
+        for a, b in zip(fp32.runs, bf16.runs)
+    ]
+    gaps = np.concatenate(gaps)
+    assert np.median(gaps) < 0.05 and gaps.max() < 0.5  # metres

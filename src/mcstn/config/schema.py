@@ -160,6 +160,9 @@ class TrackerConfig:
     min_points: int = 3  # a search region with fewer points is flagged "no points"
     on_no_points: Literal["network", "keep", "constant_velocity"] = "network"
     seed: int = 0
+    # network arithmetic at test time: float32 (the reference) or bfloat16 autocast, which
+    # CPUs with AMX/AVX512-BF16 and recent GPUs run several times faster (see benchmarks/)
+    precision: Literal["fp32", "bf16"] = "fp32"
 
 
 @dataclass

@@ -118,7 +118,7 @@ def track_lockstep(
                 step_inputs(state, points, settings, cfg.model, cfg.tracker.min_points)
                 for (run, state), (points, _) in zip(active, loaded)
             ]
-            boxes, scores = predict_boxes(model, cfg.model, inputs, device)
+            boxes, scores = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
             still_active = []
             for k, ((run, state), (points, missing)) in enumerate(zip(active, loaded)):
                 result = finish_step(

@@ -37,15 +37,21 @@ def predict_boxes(
     model_cfg: ModelConfig,
     inputs: list[StepInputs],
     device: torch.device,
+    precision: str = "fp32",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs."""
+    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
+    ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)."""
     from mcstn.model import decode_predictions
 
+    device = torch.device(device)
     template = torch.from_numpy(np.stack([s.template for s in inputs])).to(device)
     search = torch.from_numpy(np.stack([s.search for s in inputs])).to(device)
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
     with torch.inference_mode():
-        predictions = model(template, search)
-        offsets, scores = decode_predictions(predictions[-1], model_cfg)
+        with autocast:
+            predictions = model(template, search)
+        head = {k: v.float() for k, v in predictions[-1].items()}
+        offsets, scores = decode_predictions(head, model_cfg)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     references = np.stack([s.reference_box for s in inputs])
     return apply_offset(references, offsets), scores.float().cpu().numpy()
@@ -133,7 +139,9 @@ class Tracker:
         inputs = step_inputs(
             self.state, points, self.settings, self.config.model, self.tracker_config.min_points
         )
-        boxes, scores = predict_boxes(self.model, self.config.model, [inputs], self.device)
+        boxes, scores = predict_boxes(
+            self.model, self.config.model, [inputs], self.device, self.tracker_config.precision
+        )
         return finish_step(
             self.state,
             points,
