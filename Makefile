@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEVSTAMP := $(VENV)/.installed-dev
 
-.PHONY: demo test lint format bench clean setup
+.PHONY: demo test lint format bench clean setup weights
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,16 @@ lint: $(DEVSTAMP)
 format: $(DEVSTAMP)
 	$(VENV)/bin/ruff format src tests benchmarks scripts
 	$(VENV)/bin/ruff check --fix src tests benchmarks scripts
+
+# Re-train the shipped weights (MODEL_CARD.md): synthetic world, Car and Pedestrian side by
+# side on 2 cores (one thread each, about 70 min), then copy best.pt into the package.
+weights: $(STAMP)
+	$(VENV)/bin/mcstn synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1 --quiet
+	$(VENV)/bin/mcstn train --config configs/synthetic_car.yaml & \
+	$(VENV)/bin/mcstn train --config configs/synthetic_pedestrian.yaml & \
+	wait
+	$(PY) scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car
+	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
