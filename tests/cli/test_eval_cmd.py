@@ -74,6 +74,12 @@ def tiny_setup(tmp_path, rng):
     return root, config_path, ckpt
 
 
+def _eval_car(config_path, ckpt, out, *extra):
+    """``mcstn eval`` of the Car tracklets of the test split; returns the exit code."""
+    args = ["eval", "--config", str(config_path), "--checkpoint", str(ckpt), "--out", str(out)]
+    return main([*args, "--quiet", "--category", "Car", *extra])
+
+
 def test_eval_writes_every_output(tiny_setup, tmp_path, capsys):
     root, config_path, ckpt = tiny_setup
     out = tmp_path / "eval"
@@ -118,20 +124,7 @@ def test_eval_same_seed_is_deterministic(tiny_setup, tmp_path):
     outputs = []
     for name in ("a", "b"):
         out = tmp_path / name
-        main(
-            [
-                "eval",
-                "--config",
-                str(config_path),
-                "--checkpoint",
-                str(ckpt),
-                "--out",
-                str(out),
-                "--quiet",
-                "--category",
-                "Car",
-            ]
-        )
+        _eval_car(config_path, ckpt, out)
         outputs.append((out / "frames.csv").read_text())
     assert outputs[0] == outputs[1]
 
@@ -141,20 +134,7 @@ def test_viz_renders_tracklet_gif_and_curves(tiny_setup, tmp_path):
 
     root, config_path, ckpt = tiny_setup
     out = tmp_path / "eval"
-    main(
-        [
-            "eval",
-            "--config",
-            str(config_path),
-            "--checkpoint",
-            str(ckpt),
-            "--out",
-            str(out),
-            "--quiet",
-            "--category",
-            "Car",
-        ]
-    )
+    _eval_car(config_path, ckpt, out)
     viz = tmp_path / "viz"
     code = main(
         [
@@ -193,22 +173,7 @@ def test_interrupted_eval_writes_finished_tracklets(tiny_setup, tmp_path, monkey
 
     monkeypatch.setattr(KittiTracking, "load_points", interrupting)
     out = tmp_path / "eval"
-    code = main(
-        [
-            "eval",
-            "--config",
-            str(config_path),
-            "--checkpoint",
-            str(ckpt),
-            "--out",
-            str(out),
-            "--quiet",
-            "--category",
-            "Car",
-            "--set",
-            "eval.batch_size=1",
-        ]
-    )
+    code = _eval_car(config_path, ckpt, out, "--set", "eval.batch_size=1")
     assert code == 130
     assert "interrupted" in capsys.readouterr().out
     data = json.loads((out / "summary.json").read_text())

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mcstn.data.files import read_text
 from mcstn.errors import CalibrationError
 from mcstn.geometry.boxes import as_boxes, normalize_angle
 
@@ -77,12 +78,7 @@ class KittiCalibration:
         """Read a KITTI tracking (``R_rect``, ``Tr_velo_cam``, ``Tr_imu_velo``) or object
         (``R0_rect:``, ``Tr_velo_to_cam:``, ``Tr_imu_to_velo:``) calibration file."""
         path = Path(path)
-        try:
-            text = path.read_bytes().decode("utf-8")
-        except FileNotFoundError:
-            raise CalibrationError(f"{path}: calibration file not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise CalibrationError(f"{path}: cannot read calibration file ({exc})") from None
+        text = read_text(path, CalibrationError, "calibration file")
         values: dict[str, np.ndarray] = {}
         for lineno, line in enumerate(text.splitlines(), 1):
             tokens = line.split()

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mcstn.data.calibration import KittiCalibration
+from mcstn.data.files import read_text
 from mcstn.errors import LabelError
 from mcstn.geometry.boxes import box_corners, normalize_angle
 
@@ -105,12 +106,7 @@ def read_labels(path: str | Path, keep_dontcare: bool = False) -> list[KittiLabe
     """Read a label file; ``DontCare`` lines (sizes -1) are skipped unless ``keep_dontcare``.
     Errors (:class:`LabelError`) name the file and the line number."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise LabelError(f"{path}: label file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LabelError(f"{path}: cannot read label file ({exc})") from None
+    text = read_text(path, LabelError, "label file")
     labels = []
     for lineno, line in enumerate(text.splitlines(), 1):
         if not line.strip():
