@@ -103,8 +103,6 @@ class KittiTracking:
         missing: str = "error",
         max_tracklets: int | None = None,
     ) -> None:
-        if missing not in ("error", "flag"):
-            raise DataError(f"missing must be 'error' or 'flag', got {missing!r}")
         self.root = Path(root)
         self.split = split
         if not (self.root / "label_02").is_dir():

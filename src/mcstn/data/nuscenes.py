@@ -286,8 +286,6 @@ class NuScenesTracking:
         missing: str = "error",
         max_tracklets: int | None = None,
     ) -> None:
-        if missing not in ("error", "flag"):
-            raise DataError(f"missing must be 'error' or 'flag', got {missing!r}")
         self.root = Path(root)
         self.split = split
         self.categories = resolve_categories(category)
