@@ -152,3 +152,13 @@ def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
     ]
     gaps = np.concatenate(gaps)
     assert np.median(gaps) < 0.05 and gaps.max() < 0.5  # metres
+
+
+def test_loader_threads_do_not_change_results(toy_dataset, tiny_config):
+    model = _model(tiny_config)
+    tracklets = toy_dataset.tracklets
+    plain = track_lockstep(model, tiny_config, toy_dataset, tracklets, workers=0, progress=False)
+    threaded = track_lockstep(model, tiny_config, toy_dataset, tracklets, workers=2, progress=False)
+    for a, b in zip(plain.runs, threaded.runs):
+        assert a.tracklet.id == b.tracklet.id
+        np.testing.assert_array_equal(np.stack(a.boxes), np.stack(b.boxes))
