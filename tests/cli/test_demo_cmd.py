@@ -30,3 +30,7 @@ def test_demo_runs_end_to_end_on_a_tiny_world(tmp_path, capsys):
     frames = {m: s["categories"]["Mean"]["frames"] for m, s in summary["methods"].items()}
     assert len(set(frames.values())) == 1 and frames["MCSTN"] > 0  # same frames for all
     assert (out / "curves.png").is_file() and (out / "tracklet.gif").is_file()
+    # a second demo into the same folder starts from a fresh world (no stale scenes)
+    assert main(["demo", "--out", str(out), "--scenes", "1", "--frames", "12", "--no-gif"]) == 0
+    again = json.loads((out / "summary.json").read_text())["methods"]["MCSTN"]
+    assert 0 < again["categories"]["Mean"]["frames"] < frames["MCSTN"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -37,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     world = out / "world"
     t0 = time.perf_counter()
+    if (world / "label_02").is_dir():  # a previous demo's world: start afresh
+        shutil.rmtree(world)
     print(f"[1/4] generating a synthetic test world (seed {args.seed}) in {world}")
     generate_world(
         world, scenes=args.scenes, frames=args.frames, seed=args.seed, classes=tuple(DEMO_MODELS)
