@@ -12,7 +12,7 @@ import numpy as np
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.labels import KITTI_CLASSES, KittiLabel, labels_to_boxes, read_labels
 from mcstn.data.scans import SCAN_SUFFIXES, ScanCache, read_scan
-from mcstn.data.tracklets import Tracklet
+from mcstn.data.tracklets import Tracklet, TrackletSummaries
 from mcstn.errors import DataError, LabelError
 
 SPLITS: dict[str, tuple[int, ...]] = {
@@ -81,7 +81,7 @@ def resolve_categories(category: str | Iterable[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
-class KittiTracking:
+class KittiTracking(TrackletSummaries):
     """Tracklets (one per scene and track id of the chosen classes) of a KITTI tracking tree.
 
     ``split``: "train" (scenes 0-16), "val" (17-18), "test" (19-20) or a list / string of
@@ -185,21 +185,9 @@ class KittiTracking:
         return self.load_scan(int(tracklet.scene), tracklet.frames[index])
 
     # ------------------------------------------------------------------ summaries
-    @property
-    def num_frames(self) -> int:
-        """Frames over all tracklets (one per labelled box)."""
-        return sum(len(t) for t in self.tracklets)
-
     def stats(self) -> dict[str, dict[str, int]]:
         """``{category: {"tracklets": n, "frames": m}}`` for every chosen category."""
-        out = {c: {"tracklets": 0, "frames": 0} for c in self.categories}
-        for t in self.tracklets:
-            out[t.category]["tracklets"] += 1
-            out[t.category]["frames"] += len(t)
-        return out
-
-    def __len__(self) -> int:
-        return len(self.tracklets)
+        return self.category_counts(self.categories)
 
     def __repr__(self) -> str:
         return (

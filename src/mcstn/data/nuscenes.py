@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from mcstn.data.scans import ScanCache, read_scan
-from mcstn.data.tracklets import Tracklet
+from mcstn.data.tracklets import Tracklet, TrackletSummaries
 from mcstn.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -259,7 +259,7 @@ def load_table(table_dir: Path, name: str) -> list[dict]:
 
 
 # ---------------------------------------------------------------------- dataset
-class NuScenesTracking:
+class NuScenesTracking(TrackletSummaries):
     """Tracklets of one nuScenes split (scenes by name) and class(es), LIDAR_TOP sweeps.
 
     ``root``: dataset root holding ``<version>/`` tables and ``samples/``, ``sweeps/``.
@@ -484,24 +484,17 @@ class NuScenesTracking:
 
     # ------------------------------------------------------------------ summaries
     @property
-    def num_frames(self) -> int:
-        return sum(len(t) for t in self.tracklets)
-
-    @property
     def num_scored_frames(self) -> int:
-        return sum(int(np.sum(t.meta["scored"])) for t in self.tracklets)
+        return sum(int(t.scored.sum()) for t in self.tracklets)
 
     def stats(self) -> dict[str, dict[str, int]]:
         """``{category: {"tracklets", "frames", "scored_frames"}}``."""
-        out = {c: {"tracklets": 0, "frames": 0, "scored_frames": 0} for c in self.categories}
-        for t in self.tracklets:
-            out[t.category]["tracklets"] += 1
-            out[t.category]["frames"] += len(t)
-            out[t.category]["scored_frames"] += int(np.sum(t.meta["scored"]))
+        out = self.category_counts(
+            self.categories, lambda t: {"scored_frames": int(t.scored.sum())}
+        )
+        for row in out.values():
+            row.setdefault("scored_frames", 0)
         return out
-
-    def __len__(self) -> int:
-        return len(self.tracklets)
 
     def __repr__(self) -> str:
         return (

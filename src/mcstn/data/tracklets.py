@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -54,3 +55,34 @@ class TrackingDataset(Protocol):
     def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
         """Points (N, >=3) float32 of frame ``tracklet.frames[index]``, in its sensor frame (m)."""
         ...
+
+
+class TrackletSummaries:
+    """Frame counts and per-category statistics shared by the dataset readers (which set
+    ``self.tracklets``)."""
+
+    tracklets: list[Tracklet]
+
+    @property
+    def num_frames(self) -> int:
+        """Frames over all tracklets (one per box)."""
+        return sum(len(t) for t in self.tracklets)
+
+    def __len__(self) -> int:
+        return len(self.tracklets)
+
+    def category_counts(
+        self,
+        categories: Iterable[str] = (),
+        extra: Callable[[Tracklet], dict[str, int]] | None = None,
+    ) -> dict[str, dict[str, int]]:
+        """``{category: {"tracklets", "frames", **the sums of extra(tracklet)}}``; the given
+        ``categories`` are listed even when they have no tracklet."""
+        out = {c: {"tracklets": 0, "frames": 0} for c in categories}
+        for t in self.tracklets:
+            row = out.setdefault(t.category, {"tracklets": 0, "frames": 0})
+            row["tracklets"] += 1
+            row["frames"] += len(t)
+            for key, value in (extra(t) if extra else {}).items():
+                row[key] = row.get(key, 0) + value
+        return out

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcstn.data.tracklets import Tracklet
+from mcstn.data.tracklets import Tracklet, TrackletSummaries
 from mcstn.errors import DataError, ScanError
 
 log = logging.getLogger(__name__)
@@ -93,7 +93,7 @@ def _pose_yaw(pose: np.ndarray) -> float:
     return float(np.arctan2(pose[1, 0], pose[0, 0]))
 
 
-class WaymoSOT:
+class WaymoSOT(TrackletSummaries):
     """Tracklets of the LiDAR-SOT benchmark for one or more classes and a difficulty.
 
     ``difficulty``: "all" (``bench_list.json``) or easy / medium / hard; every tracklet's
@@ -258,26 +258,13 @@ class WaymoSOT:
         return self.load_frame(str(tracklet.scene), tracklet.frames[index])
 
     # ------------------------------------------------------------------ summaries
-    @property
-    def num_frames(self) -> int:
-        return sum(len(t) for t in self.tracklets)
-
     def difficulties(self) -> dict[str, str]:
         """tracklet id -> difficulty (input of :func:`mcstn.evaluation.waymo_table`)."""
         return {t.id: t.meta["difficulty"] for t in self.tracklets}
 
     def stats(self) -> dict[str, dict[str, int]]:
         """``{category: {difficulty: frames, ..., "tracklets": n, "frames": m}}``."""
-        out: dict[str, dict[str, int]] = {}
-        for t in self.tracklets:
-            row = out.setdefault(t.category, {"tracklets": 0, "frames": 0})
-            row["tracklets"] += 1
-            row["frames"] += len(t)
-            row[t.meta["difficulty"]] = row.get(t.meta["difficulty"], 0) + len(t)
-        return out
-
-    def __len__(self) -> int:
-        return len(self.tracklets)
+        return self.category_counts(extra=lambda t: {t.meta["difficulty"]: len(t)})
 
     def __repr__(self) -> str:
         return (
