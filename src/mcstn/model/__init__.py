@@ -1,6 +1,6 @@
 """The MCSTN network (SPEC §2–§4): model, targets, decoding, loss and the model registry."""
 
-from mcstn.model.decode import decode_predictions
+from mcstn.model.decode import decode_peak, decode_predictions
 from mcstn.model.flops import count_flops
 from mcstn.model.loss import MCSTNLoss, focal_loss
 from mcstn.model.network import MCSTN
@@ -13,6 +13,7 @@ __all__ = [
     "MCSTNLoss",
     "count_flops",
     "create_model",
+    "decode_peak",
     "decode_predictions",
     "encode_targets",
     "focal_loss",

@@ -6,6 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
+from mcstn.model.fusion import ConvBNReLU
 
 
 def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:
@@ -20,15 +21,9 @@ def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:
     return canvas[: B * GG].view(B, grid_size, grid_size, C).permute(0, 3, 1, 2)
 
 
-def conv_bn_relu(
-    cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1
-) -> nn.Sequential:
-    pad = dilation * (k // 2)
-    return nn.Sequential(
-        nn.Conv2d(cin, cout, k, stride=stride, padding=pad, dilation=dilation, bias=False),
-        nn.BatchNorm2d(cout),
-        nn.ReLU(inplace=True),
-    )
+def conv_bn_relu(cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1) -> ConvBNReLU:
+    """Conv (k×k, 'same' padding for stride 1) → BatchNorm → ReLU; BatchNorm folded at inference."""
+    return ConvBNReLU(cin, cout, k, stride=stride, dilation=dilation)
 
 
 class BEVEncoder(nn.Module):

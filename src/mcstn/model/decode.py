@@ -22,11 +22,24 @@ def decode_predictions(
     """
     heat = pred["heatmap"]
     B, _, G, W = heat.shape
-    logit, idx = heat.reshape(B, G * W).max(dim=1)  # (B,)
-    off = pred["offset"].reshape(B, 3, G * W).gather(2, idx[:, None, None].expand(B, 3, 1))[..., 0]
-    z = pred["z"].reshape(B, G * W).gather(1, idx[:, None])[:, 0]  # (B,)
-    iy = torch.div(idx, W, rounding_mode="floor").to(off.dtype)
-    ix = (idx % W).to(off.dtype)
+    index = heat.reshape(B, G * W).argmax(dim=1)  # (B,)
+    off = pred["offset"].reshape(B, 3, G * W).gather(2, index[:, None, None].expand(B, 3, 1))
+    z = pred["z"].reshape(B, G * W).gather(1, index[:, None])[:, 0]  # (B,)
+    return decode_peak(
+        {"heatmap": heat, "index": index, "offset": off[..., 0], "z": z}, cfg, generator
+    )
+
+
+def decode_peak(
+    peak: dict[str, Tensor], cfg: ModelConfig, generator: torch.Generator | None = None
+) -> tuple[Tensor, Tensor]:
+    """Decoding from the arg-max cell's values (``V2BHead.forward_peak``): {"heatmap" (B,1,G,W),
+    "index" (B,), "offset" (B, 3), "z" (B,)} → (offsets (B, 4), scores (B,)) as above."""
+    heat, index, off, z = peak["heatmap"], peak["index"], peak["offset"], peak["z"]
+    B, _, G, W = heat.shape
+    logit = heat.reshape(B, G * W).gather(1, index[:, None])[:, 0]  # (B,)
+    iy = torch.div(index, W, rounding_mode="floor").to(off.dtype)
+    ix = (index % W).to(off.dtype)
     dxy = off[:, :2]  # (B, 2) cells
     if cfg.legacy_clamp:
         noise = torch.rand(dxy.shape, generator=generator, device="cpu").to(dxy)

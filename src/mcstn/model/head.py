@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.model.bev import conv_bn_relu
+from mcstn.model.fusion import FoldedWeights, deconv_bn_relu, use_fused_path
 
 
 def _output(cin: int, mid: int, cout: int, bias: float | None = None) -> nn.Sequential:
@@ -16,6 +18,55 @@ def _output(cin: int, mid: int, cout: int, bias: float | None = None) -> nn.Sequ
     if bias is not None:
         nn.init.constant_(head[-1].bias, bias)
     return head
+
+
+def neighbourhood(x: Tensor, index: Tensor, size: int) -> Tensor:
+    """(B, C, size, size) window of x (B, C, H, W) centred on flat cell ``index`` (B,)
+    (iy·W + ix); zero outside the canvas, as under the convs' zero padding. ``size`` is odd."""
+    B, C, H, W = x.shape
+    r = size // 2
+    steps = torch.arange(-r, r + 1, device=x.device)
+    rows = torch.div(index, W, rounding_mode="floor")[:, None] + steps  # (B, size)
+    cols = (index % W)[:, None] + steps
+    inside = ((rows >= 0) & (rows < H))[:, :, None] & ((cols >= 0) & (cols < W))[:, None, :]
+    b = torch.arange(B, device=x.device)[:, None, None]
+    window = x[b, :, rows.clamp(0, H - 1)[:, :, None], cols.clamp(0, W - 1)[:, None, :]]
+    return (window * inside[..., None].to(x.dtype)).permute(0, 3, 1, 2)  # (B, C, size, size)
+
+
+def output_at(output: nn.Sequential, x: Tensor, index: Tensor) -> Tensor:
+    """An ``_output`` head (k×k 'same' conv → ReLU → 1×1 conv) evaluated at one cell per
+    sample: x (B, C, G, G), index (B,) → (B, cout)."""
+    conv, _, project = output
+    window = neighbourhood(x, index, conv.kernel_size[0])  # (B, C, k, k)
+    hidden = torch.relu(F.conv2d(window, conv.weight, conv.bias, dilation=conv.dilation))
+    return project(hidden).flatten(1)  # (B, cout)
+
+
+class DownUpBranch(nn.Sequential):
+    """Stride-2 Conv3×3 → 2 × Conv3×3 (each + BN + ReLU) → 2×2 deconv back to G×G + BN + ReLU.
+
+    Children 0–5 keep the keys of the plain ``nn.Sequential``; at inference the deconvolution
+    runs as a matrix product with its BatchNorm folded in.
+    """
+
+    def __init__(self, c: int):
+        super().__init__(
+            conv_bn_relu(c, c, 3, stride=2),
+            conv_bn_relu(c, c, 3),
+            conv_bn_relu(c, c, 3),
+            nn.ConvTranspose2d(c, c, 2, stride=2, bias=False),
+            nn.BatchNorm2d(c),
+            nn.ReLU(inplace=True),
+        )
+        self._folded = FoldedWeights()
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not use_fused_path(self):
+            return super().forward(x)
+        for i in range(3):
+            x = self[i](x)
+        return deconv_bn_relu(x, self[3], self[4], self._folded)
 
 
 class V2BHead(nn.Module):
@@ -28,20 +79,34 @@ class V2BHead(nn.Module):
         super().__init__()
         c = cfg.feature_dim
         self.branch_a = conv_bn_relu(c, c, 1)
-        self.branch_b = nn.Sequential(
-            conv_bn_relu(c, c, 3, stride=2),
-            conv_bn_relu(c, c, 3),
-            conv_bn_relu(c, c, 3),
-            nn.ConvTranspose2d(c, c, 2, stride=2, bias=False),
-            nn.BatchNorm2d(c),
-            nn.ReLU(inplace=True),
-        )
+        self.branch_b = DownUpBranch(c)
         self.fuse = conv_bn_relu(2 * c, c, 1)
         m = cfg.head_channels
         self.heatmap = _output(c, m, 1, bias=cfg.heatmap_bias)
         self.offset = _output(c, m, 3)
         self.z = _output(c, m, 1)
 
+    def neck(self, x: Tensor) -> Tensor:
+        """(B, C, G, G) BEV → (B, C, G, G) fused two-branch features."""
+        return self.fuse(torch.cat([self.branch_a(x), self.branch_b(x)], dim=1))
+
     def forward(self, x: Tensor) -> dict[str, Tensor]:
-        x = self.fuse(torch.cat([self.branch_a(x), self.branch_b(x)], dim=1))  # (B, C, G, G)
+        x = self.neck(x)
         return {"heatmap": self.heatmap(x), "offset": self.offset(x), "z": self.z(x)}
+
+    def forward_peak(self, x: Tensor) -> dict[str, Tensor]:
+        """Full heatmap, offset and z at its arg-max cell only (what decoding reads).
+
+        → {"heatmap": (B,1,G,G) logits, "index": (B,) flat arg-max cell iy·G + ix,
+        "offset": (B, 3), "z": (B,)}. The output convs run on the cell's 3×3 neighbourhood, so
+        the values equal the full maps' at that cell; the offset and z maps are never built.
+        """
+        x = self.neck(x)
+        heatmap = self.heatmap(x)
+        index = heatmap.flatten(1).argmax(dim=1)  # (B,)
+        return {
+            "heatmap": heatmap,
+            "index": index,
+            "offset": output_at(self.offset, x, index),
+            "z": output_at(self.z, x, index)[:, 0],
+        }

@@ -55,3 +55,19 @@ class MCSTN(nn.Module):
         s = self.encoder(search, search_mask)  # Pillars (B, Ms, C)
         feats = self.backbone(s, t, all_stages=self.training and self.deep_supervision)
         return [self.head(self.bev(f, s.cells)) for f in feats]
+
+    def forward_peak(
+        self,
+        template: Tensor,
+        search: Tensor,
+        template_mask: Tensor | None = None,
+        search_mask: Tensor | None = None,
+    ) -> dict[str, Tensor]:
+        """What tracking reads: the last stage's heatmap and its offset and z at the arg-max cell
+        (``V2BHead.forward_peak``; decode with ``decode_peak``). Same inputs as forward."""
+        dtype = self.encoder.linear1.weight.dtype
+        template, search = template.to(dtype), search.to(dtype)
+        t = self.encoder(template, template_mask)
+        s = self.encoder(search, search_mask)
+        feats = self.backbone(s, t, all_stages=False)[-1]
+        return self.head.forward_peak(self.bev(feats, s.cells))

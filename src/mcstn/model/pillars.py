@@ -14,6 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
+from mcstn.model.fusion import FoldedWeights, linear_bn_relu, use_fused_path
 
 
 @dataclass
@@ -103,6 +104,13 @@ class PillarEncoder(nn.Module):
         self.norm1 = nn.BatchNorm1d(c1, eps=cfg.bn_eps, momentum=cfg.bn_momentum)
         self.linear2 = nn.Linear(2 * c1, c2, bias=False)
         self.norm2 = nn.BatchNorm1d(c2, eps=cfg.bn_eps, momentum=cfg.bn_momentum)
+        self._folded1, self._folded2 = FoldedWeights(), FoldedWeights()  # inference caches
+
+    def _layer(self, x: Tensor, linear: nn.Linear, norm: nn.BatchNorm1d, cache) -> Tensor:
+        """relu(norm(linear(x))) over (P, C) rows; the BatchNorm is folded at inference."""
+        if use_fused_path(self):
+            return linear_bn_relu(x, linear, norm, cache)
+        return torch.relu(norm(linear(x)))
 
     def decorate(self, a: PointAssignment) -> Tensor:
         """Per-point features (P, 9): xyz; offset to pillar mean; offset to cell centre (z 0)."""
@@ -126,9 +134,9 @@ class PillarEncoder(nn.Module):
         B = points.shape[0]
         a, coords, pmask, cells = voxelize(points, mask, self.cfg)
         x = self.decorate(a)  # (P, 9)
-        h = torch.relu(self.norm1(self.linear1(x)))  # (P, c1)
+        h = self._layer(x, self.linear1, self.norm1, self._folded1)  # (P, c1)
         pooled = self._pool(h, a.slot, a.num_slots)  # (B*M, c1)
         h = torch.cat([h, pooled[a.slot]], dim=1)  # (P, 2*c1)
-        h = torch.relu(self.norm2(self.linear2(h)))  # (P, c2)
+        h = self._layer(h, self.linear2, self.norm2, self._folded2)  # (P, c2)
         feats = self._pool(h, a.slot, a.num_slots).view(B, -1, h.shape[1])  # (B, M, c2)
         return Pillars(feats, coords, pmask, cells)

@@ -41,17 +41,21 @@ def predict_boxes(
 ) -> tuple[np.ndarray, np.ndarray]:
     """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
     ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)."""
-    from mcstn.model import decode_predictions
+    from mcstn.model import decode_peak, decode_predictions
 
     device = torch.device(device)
     template = torch.from_numpy(np.stack([s.template for s in inputs])).to(device)
     search = torch.from_numpy(np.stack([s.search for s in inputs])).to(device)
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+    forward_peak = getattr(model, "forward_peak", None)  # MCSTN; other networks: full maps
     with torch.inference_mode():
         with autocast:
-            predictions = model(template, search)
-        head = {k: v.float() for k, v in predictions[-1].items()}
-        offsets, scores = decode_predictions(head, model_cfg)
+            predictions = (
+                forward_peak(template, search) if forward_peak else model(template, search)[-1]
+            )
+        head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
+        decode = decode_peak if forward_peak else decode_predictions
+        offsets, scores = decode(head, model_cfg)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     references = np.stack([s.reference_box for s in inputs])
     return apply_offset(references, offsets), scores.float().cpu().numpy()

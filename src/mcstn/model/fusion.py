@@ -1,0 +1,140 @@
+"""Inference-time fusion: BatchNorm folded into the preceding conv / linear layer.
+
+In eval mode a BatchNorm is an affine map per channel, y = s·(x − μ) + β with s = γ/√(σ² + ε),
+so ``bn(conv(x))`` equals one conv with weight s·W and bias β − s·μ. The folded weights are
+computed on first use and cached; the cache key holds each source tensor's storage pointer and
+version counter, so an optimizer step, ``load_state_dict``, ``.to()`` or any other in-place
+change of a weight or running statistic recomputes them. The state dict is untouched.
+
+The fused path runs only where it computes the same function as the plain modules: eval mode,
+autograd off (``torch.no_grad`` / ``torch.inference_mode``; with autograd on, gradients must reach
+the BatchNorm parameters), and not while tracing (ONNX export) or compiling (``torch.compile``
+folds on its own). ``fused_inference(False)`` turns it off, e.g. to compare both paths.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+_ENABLED = True
+
+
+@contextlib.contextmanager
+def fused_inference(enabled: bool) -> Iterator[None]:
+    """Turn the fused inference path on or off inside the block (process-wide)."""
+    global _ENABLED
+    previous, _ENABLED = _ENABLED, enabled
+    try:
+        yield
+    finally:
+        _ENABLED = previous
+
+
+def use_fused_path(module: nn.Module) -> bool:
+    """Whether ``module`` may run its fused inference path now (see the module docstring)."""
+    return (
+        _ENABLED
+        and not module.training
+        and not torch.is_grad_enabled()
+        and not torch.jit.is_tracing()
+        and not torch.jit.is_scripting()
+        and not torch.compiler.is_compiling()
+    )
+
+
+def fold_batch_norm(weight: Tensor, bias: Tensor | None, bn: nn.Module, dim: int = 0):
+    """(weight, bias) of the layer that equals ``bn ∘ layer`` in eval mode.
+
+    ``dim``: the output-channel axis of ``weight`` (0 for Linear / Conv2d, 1 for ConvTranspose2d).
+    """
+    scale = bn.weight * torch.rsqrt(bn.running_var + bn.eps)  # (C,)
+    shape = [1] * weight.dim()
+    shape[dim] = -1
+    folded_weight = weight * scale.view(shape)
+    shift = bn.bias - bn.running_mean * scale
+    folded_bias = shift if bias is None else shift + bias * scale
+    return folded_weight, folded_bias
+
+
+class FoldedWeights:
+    """Cache of one layer's BatchNorm-folded (weight, bias), recomputed when a source changes."""
+
+    def __init__(self) -> None:
+        self._key: tuple | None = None
+        self._value: tuple[Tensor, Tensor] | None = None
+
+    @staticmethod
+    def _sources(weight: Tensor, bias: Tensor | None, bn) -> tuple:
+        tensors = [weight, bn.weight, bn.bias, bn.running_mean, bn.running_var]
+        if bias is not None:
+            tensors.append(bias)
+        return tuple((t.data_ptr(), t._version, t.dtype, t.device) for t in tensors) + (bn.eps,)
+
+    def get(self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0) -> tuple[Tensor, Tensor]:
+        key = self._sources(weight, bias, bn)
+        if key != self._key:
+            with torch.no_grad():
+                self._value = fold_batch_norm(weight, bias, bn, dim)
+            self._key = key
+        return self._value
+
+
+class ConvBNReLU(nn.Sequential):
+    """Conv2d (no bias) → BatchNorm2d → ReLU, with the children (and state-dict keys ``0.*``,
+    ``1.*``) of the plain ``nn.Sequential``; at inference one conv with the BatchNorm folded in."""
+
+    def __init__(self, cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1):
+        pad = dilation * (k // 2)
+        super().__init__(
+            nn.Conv2d(cin, cout, k, stride=stride, padding=pad, dilation=dilation, bias=False),
+            nn.BatchNorm2d(cout),
+            nn.ReLU(inplace=True),
+        )
+        self._folded = FoldedWeights()
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not use_fused_path(self):
+            return super().forward(x)
+        conv = self[0]
+        weight, bias = self._folded.get(conv.weight, conv.bias, self[1])
+        out = F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation, conv.groups)
+        return out.relu_()
+
+
+def deconv_bn_relu(
+    x: Tensor, deconv: nn.ConvTranspose2d, bn: nn.BatchNorm2d, cache: FoldedWeights
+) -> Tensor:
+    """relu(bn(deconv(x))) for a 2×2, stride-2 ConvTranspose2d at inference: the
+    non-overlapping deconvolution is one matrix product per input pixel plus a pixel shuffle,
+    with the BatchNorm folded in. x (B, Cin, H, W) → (B, Cout, 2H, 2W), channels-last memory."""
+    weight, bias = cache.get(deconv.weight, deconv.bias, bn, dim=1)  # (Cin, Cout, 2, 2)
+    B, C, H, W = x.shape
+    cout = weight.shape[1]
+    pixels = x.permute(0, 2, 3, 1).reshape(B * H * W, C)  # a view for channels-last input
+    # out[b, o, 2i+di, 2j+dj] = Σ_c x[b, c, i, j]·W[c, o, di, dj] + bias[o]
+    kernel = weight.permute(0, 2, 3, 1).reshape(C, 4 * cout)  # columns ordered (di, dj, o)
+    out = torch.addmm(bias.repeat(4), pixels, kernel)  # (B·H·W, 4·Cout)
+    out = out.view(B, H, W, 2, 2, cout).permute(0, 1, 3, 2, 4, 5).reshape(B, 2 * H, 2 * W, cout)
+    return out.relu_().permute(0, 3, 1, 2)
+
+
+def linear_bn_relu(x: Tensor, linear: nn.Linear, bn: nn.BatchNorm1d, cache: FoldedWeights):
+    """relu(bn(linear(x))) at inference as one ``addmm`` with the BatchNorm folded in."""
+    weight, bias = cache.get(linear.weight, linear.bias, bn)
+    return F.linear(x, weight, bias).relu_()
+
+
+__all__ = [
+    "ConvBNReLU",
+    "FoldedWeights",
+    "deconv_bn_relu",
+    "fold_batch_norm",
+    "fused_inference",
+    "linear_bn_relu",
+    "use_fused_path",
+]
