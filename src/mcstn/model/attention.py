@@ -2,36 +2,73 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from mcstn.model.fusion import DerivedWeights, use_fused_path
 from mcstn.model.position import PositionEncoding
+
+
+def _float32(device: torch.device):
+    """Context that computes in float32: autocast off where it is on (else nothing to undo)."""
+    if torch.is_autocast_enabled(device.type):
+        return torch.autocast(device_type=device.type, enabled=False)
+    return contextlib.nullcontext()
+
+
+def _features(q: Tensor, k: Tensor, v: Tensor, kv_mask: Tensor | None):
+    """φ(Q), φ(K) with masked keys zeroed, and V with a column of ones appended (float32).
+
+    A zero φ(K) row removes that key from both sums below, so V needs no mask. The ones
+    column makes φ(K)ᵀ[V 1] carry Σ_s φ(K_s) as its last column: numerator and normaliser come
+    out of the same two products.
+    """
+    Q = F.elu(q.float()) + 1.0
+    K = F.elu(k.float()) + 1.0
+    if kv_mask is not None:
+        K = K * kv_mask[:, :, None, None].to(K.dtype)
+    V = F.pad(v.float(), (0, 1), value=1.0)  # (B, S, H, Dv + 1)
+    return Q, K, V
+
+
+def _attend(Q: Tensor, K: Tensor, V: Tensor) -> Tensor:
+    """(B, L, H, Dv + 1): φ(Q)·φ(K)ᵀV in the first Dv columns, φ(Q)·Σφ(K) in the last."""
+    KV = torch.einsum("bshd,bshv->bhdv", K, V)  # (B, H, D, Dv + 1)
+    return torch.einsum("blhd,bhdv->blhv", Q, KV)
+
+
+def _normalise(out: Tensor, eps: float) -> Tensor:
+    return out[..., :-1] / (out[..., -1:] + eps)
 
 
 def linear_attention(
     q: Tensor, k: Tensor, v: Tensor, kv_mask: Tensor | None = None, eps: float = 1e-6
 ) -> Tensor:
-    """out = φ(Q)(φ(K)ᵀV) / (φ(Q)·Σφ(K) + eps), φ = elu + 1; masked keys are zero in φ(K), V.
+    """out = φ(Q)(φ(K)ᵀV) / (φ(Q)·Σφ(K) + eps), φ = elu + 1; masked keys do not contribute.
 
     q (B, L, H, D), k (B, S, H, D), v (B, S, H, Dv), kv_mask (B, S) bool → (B, L, H, Dv).
     Computed in float32 (also under autocast).
     """
-    dtype = q.dtype
-    with torch.autocast(device_type=q.device.type, enabled=False):
-        Q = F.elu(q.float()) + 1.0
-        K = F.elu(k.float()) + 1.0
-        V = v.float()
-        if kv_mask is not None:
-            m = kv_mask[:, :, None, None].to(K.dtype)
-            K = K * m
-            V = V * m
-        n = V.shape[1]
-        V = V / max(n, 1)  # keep φ(K)ᵀV small (rescaled back below)
-        KV = torch.einsum("bshd,bshv->bhdv", K, V)  # (B, H, D, Dv)
-        z = 1.0 / (torch.einsum("blhd,bhd->blh", Q, K.sum(dim=1)) + eps)  # (B, L, H)
-        out = torch.einsum("blhd,bhdv->blhv", Q, KV) * (z[..., None] * max(n, 1))
-    return out.to(dtype)
+    with _float32(q.device):
+        out = _normalise(_attend(*_features(q, k, v, kv_mask)), eps)
+    return out.to(q.dtype)
+
+
+def linear_attention_pair(
+    q: Tensor, k: Tensor, v: Tensor, mask: Tensor, split: int, eps: float = 1e-6
+) -> Tensor:
+    """Self-attention of two token sets stored one after the other: tokens [:split] attend
+    among themselves, tokens [split:] likewise; equals two ``linear_attention`` calls, with
+    the element-wise work done once. q, k, v (B, L, H, D), mask (B, L) → (B, L, H, D)."""
+    with _float32(q.device):
+        Q, K, V = _features(q, k, v, mask)
+        first = _attend(Q[:, :split], K[:, :split], V[:, :split])
+        second = _attend(Q[:, split:], K[:, split:], V[:, split:])
+        out = _normalise(torch.cat([first, second], dim=1), eps)
+    return out.to(q.dtype)
 
 
 class AttentionModule(nn.Module):
@@ -58,14 +95,22 @@ class AttentionModule(nn.Module):
             nn.Linear(2 * dim, dim, bias=False),
         )
         self.norm2 = nn.LayerNorm(dim)
+        self._qkv_weight, self._kv_weight = DerivedWeights(), DerivedWeights()  # inference caches
 
     def _heads(self, x: Tensor) -> Tensor:
         B, L, C = x.shape
         return x.reshape(B, L, self.num_heads, C // self.num_heads)
 
+    def _stacked(self, cache: DerivedWeights, *layers: nn.Linear) -> Tensor:
+        """The layers' weights stacked into one (n·C, C) matrix: one matmul instead of n."""
+        weights = [layer.weight for layer in layers]
+        if use_fused_path(self):
+            return cache.get(lambda *ws: torch.cat(ws), *weights)
+        return torch.cat(weights)
+
     def _qkv(self, p: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        w = torch.cat([self.q_proj.weight, self.k_proj.weight, self.v_proj.weight])  # (3C, C)
-        return F.linear(p, w).chunk(3, dim=-1)  # one matmul instead of three
+        w = self._stacked(self._qkv_weight, self.q_proj, self.k_proj, self.v_proj)  # (3C, C)
+        return F.linear(p, w).chunk(3, dim=-1)
 
     def _finish(self, x: Tensor, attn: Tensor, mask: Tensor) -> Tensor:
         msg = self.norm1(self.merge(attn))
@@ -88,7 +133,7 @@ class AttentionModule(nn.Module):
             kv_mask = mask
         else:
             q = self.q_proj(p)
-            w = torch.cat([self.k_proj.weight, self.v_proj.weight])  # (2C, C)
+            w = self._stacked(self._kv_weight, self.k_proj, self.v_proj)  # (2C, C)
             k, v = F.linear(source, w).chunk(2, dim=-1)
             kv_mask = source_mask
         attn = linear_attention(self._heads(q), self._heads(k), self._heads(v), kv_mask)
@@ -107,7 +152,6 @@ class AttentionModule(nn.Module):
         mask = torch.cat([m1, m2], dim=1)
         p = x + self.pos(torch.cat([c1, c2], dim=1))
         q, k, v = (self._heads(t) for t in self._qkv(p))
-        a1 = linear_attention(q[:, :L1], k[:, :L1], v[:, :L1], m1)
-        a2 = linear_attention(q[:, L1:], k[:, L1:], v[:, L1:], m2)
-        out = self._finish(x, torch.cat([a1, a2], dim=1).reshape(B, x.shape[1], C), mask)
+        attn = linear_attention_pair(q, k, v, mask, L1)  # (B, L1+L2, H, D)
+        out = self._finish(x, attn.reshape(B, x.shape[1], C), mask)
         return out[:, :L1], out[:, L1:]

@@ -61,27 +61,43 @@ def fold_batch_norm(weight: Tensor, bias: Tensor | None, bn: nn.Module, dim: int
     return folded_weight, folded_bias
 
 
-class FoldedWeights:
-    """Cache of one layer's BatchNorm-folded (weight, bias), recomputed when a source changes."""
+class DerivedWeights:
+    """Cache of tensors derived from parameters / buffers (folded, concatenated, re-laid-out):
+    recomputed when a source tensor's storage, version counter, dtype or device changes."""
 
     def __init__(self) -> None:
         self._key: tuple | None = None
-        self._value: tuple[Tensor, Tensor] | None = None
+        self._value = None
 
-    @staticmethod
-    def _sources(weight: Tensor, bias: Tensor | None, bn) -> tuple:
-        tensors = [weight, bn.weight, bn.bias, bn.running_mean, bn.running_var]
-        if bias is not None:
-            tensors.append(bias)
-        return tuple((t.data_ptr(), t._version, t.dtype, t.device) for t in tensors) + (bn.eps,)
-
-    def get(self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0) -> tuple[Tensor, Tensor]:
-        key = self._sources(weight, bias, bn)
+    def get(self, compute, *sources: Tensor | None, extra: tuple = ()):
+        """``compute(*sources)``, from the cache while no source has changed."""
+        key = (
+            tuple(
+                None if t is None else (t.data_ptr(), t._version, t.dtype, t.device)
+                for t in sources
+            )
+            + extra
+        )
         if key != self._key:
             with torch.no_grad():
-                self._value = fold_batch_norm(weight, bias, bn, dim)
+                self._value = compute(*sources)
             self._key = key
         return self._value
+
+
+class FoldedWeights(DerivedWeights):
+    """Cache of one layer's BatchNorm-folded (weight, bias)."""
+
+    def fold(self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0, prepare=None):
+        """``fold_batch_norm(weight, bias, bn, dim)``, then ``prepare(weight, bias)`` if given
+        (a re-layout done once instead of every call)."""
+
+        def compute(weight, bias, *_):
+            folded = fold_batch_norm(weight, bias, bn, dim)
+            return prepare(*folded) if prepare is not None else folded
+
+        stats = (bn.weight, bn.bias, bn.running_mean, bn.running_var)
+        return self.get(compute, weight, bias, *stats, extra=(bn.eps, dim))
 
 
 class ConvBNReLU(nn.Sequential):
@@ -101,7 +117,7 @@ class ConvBNReLU(nn.Sequential):
         if not use_fused_path(self):
             return super().forward(x)
         conv = self[0]
-        weight, bias = self._folded.get(conv.weight, conv.bias, self[1])
+        weight, bias = self._folded.fold(conv.weight, conv.bias, self[1])
         out = F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation, conv.groups)
         return out.relu_()
 
@@ -112,25 +128,31 @@ def deconv_bn_relu(
     """relu(bn(deconv(x))) for a 2×2, stride-2 ConvTranspose2d at inference: the
     non-overlapping deconvolution is one matrix product per input pixel plus a pixel shuffle,
     with the BatchNorm folded in. x (B, Cin, H, W) → (B, Cout, 2H, 2W), channels-last memory."""
-    weight, bias = cache.get(deconv.weight, deconv.bias, bn, dim=1)  # (Cin, Cout, 2, 2)
+
+    def prepare(weight: Tensor, bias: Tensor):  # (Cin, Cout, 2, 2), (Cout,)
+        # out[b, o, 2i+di, 2j+dj] = Σ_c x[b, c, i, j]·W[c, o, di, dj] + bias[o]
+        cin, cout = weight.shape[:2]
+        kernel = weight.permute(0, 2, 3, 1).reshape(cin, 4 * cout)  # columns ordered (di, dj, o)
+        return kernel, bias.repeat(4)
+
+    kernel, bias = cache.fold(deconv.weight, deconv.bias, bn, dim=1, prepare=prepare)
     B, C, H, W = x.shape
-    cout = weight.shape[1]
+    cout = kernel.shape[1] // 4
     pixels = x.permute(0, 2, 3, 1).reshape(B * H * W, C)  # a view for channels-last input
-    # out[b, o, 2i+di, 2j+dj] = Σ_c x[b, c, i, j]·W[c, o, di, dj] + bias[o]
-    kernel = weight.permute(0, 2, 3, 1).reshape(C, 4 * cout)  # columns ordered (di, dj, o)
-    out = torch.addmm(bias.repeat(4), pixels, kernel)  # (B·H·W, 4·Cout)
+    out = torch.addmm(bias, pixels, kernel)  # (B·H·W, 4·Cout)
     out = out.view(B, H, W, 2, 2, cout).permute(0, 1, 3, 2, 4, 5).reshape(B, 2 * H, 2 * W, cout)
     return out.relu_().permute(0, 3, 1, 2)
 
 
 def linear_bn_relu(x: Tensor, linear: nn.Linear, bn: nn.BatchNorm1d, cache: FoldedWeights):
     """relu(bn(linear(x))) at inference as one ``addmm`` with the BatchNorm folded in."""
-    weight, bias = cache.get(linear.weight, linear.bias, bn)
+    weight, bias = cache.fold(linear.weight, linear.bias, bn)
     return F.linear(x, weight, bias).relu_()
 
 
 __all__ = [
     "ConvBNReLU",
+    "DerivedWeights",
     "FoldedWeights",
     "deconv_bn_relu",
     "fold_batch_norm",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 
+import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
@@ -31,6 +32,10 @@ class MCSTN(nn.Module):
         self.backbone = Backbone(cfg)
         self.bev = BEVEncoder(cfg)  # shared by all stages
         self.head = V2BHead(cfg)  # shared by all stages
+        # the BEV canvas is channels-last; conv weights in the same layout avoid a per-call
+        # re-layout (state-dict keys and values are unchanged)
+        self.bev.to(memory_format=torch.channels_last)
+        self.head.to(memory_format=torch.channels_last)
 
     @property
     def deep_supervision(self) -> bool:
