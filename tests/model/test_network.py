@@ -57,7 +57,10 @@ def _stage_hooks(model):
 
     for st in model.backbone.stages:
         st.register_forward_hook(on_stage)
-    model.encoder.register_forward_hook(lambda m, a, o: rec["enc"].append(o.features))
+    # encoder outputs as the backbone receives them: (template, search)
+    model.backbone.register_forward_pre_hook(
+        lambda m, a: rec["enc"].extend([a[1].features, a[0].features])
+    )
     model.bev.register_forward_hook(lambda m, a, o: rec["bev_in"].append(a[0]))
     return rec
 
@@ -91,7 +94,7 @@ def test_dense_connection_sums(tiny_cfg, dense):
     t, s = make_pair(1)
     with torch.no_grad():
         model(t, s)
-    s0 = rec["enc"][1]  # encoder runs template first, then search
+    s0 = rec["enc"][1]  # search pillar features
     outs, ins = rec["stage_out"], rec["stage_in"]
     assert torch.equal(ins[0], s0)
     for i in range(1, 3):

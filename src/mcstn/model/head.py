@@ -8,7 +8,7 @@ from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.model.bev import conv_bn_relu
-from mcstn.model.fusion import FoldedWeights, deconv_bn_relu, use_fused_path
+from mcstn.model.fusion import DerivedWeights, FoldedWeights, deconv_bn_relu, use_fused_path
 
 
 def _output(cin: int, mid: int, cout: int, bias: float | None = None) -> nn.Sequential:
@@ -41,6 +41,26 @@ def output_at(output: nn.Sequential, x: Tensor, index: Tensor) -> Tensor:
     window = neighbourhood(x, index, conv.kernel_size[0])  # (B, C, k, k)
     hidden = torch.relu(F.conv2d(window, conv.weight, conv.bias, dilation=conv.dilation))
     return project(hidden).flatten(1)  # (B, cout)
+
+
+def _merge_outputs(*sources: Tensor) -> tuple[tuple[Tensor, Tensor], tuple[Tensor, Tensor]]:
+    """(conv weight, bias), (1×1 weight, bias) of the output heads stacked: sources are
+    (k×k weight, bias, 1×1 weight, bias) per head; the 1×1 weight is block-diagonal."""
+    heads = [sources[i : i + 4] for i in range(0, len(sources), 4)]
+    conv_weight = torch.cat([h[0] for h in heads])  # (n·m, C, k, k)
+    conv_bias = torch.cat([h[1] for h in heads])
+    outs = [h[2].shape[0] for h in heads]
+    mids = [h[2].shape[1] for h in heads]
+    project = conv_weight.new_zeros(sum(outs), sum(mids), 1, 1)
+    row = col = 0
+    for (_, _, weight, _), out, mid in zip(heads, outs, mids):
+        project[row : row + out, col : col + mid] = weight
+        row, col = row + out, col + mid
+    cl = torch.channels_last
+    return (
+        (conv_weight.contiguous(memory_format=cl), conv_bias),
+        (project.contiguous(memory_format=cl), torch.cat([h[3] for h in heads])),
+    )
 
 
 class DownUpBranch(nn.Sequential):
@@ -85,6 +105,7 @@ class V2BHead(nn.Module):
         self.heatmap = _output(c, m, 1, bias=cfg.heatmap_bias)
         self.offset = _output(c, m, 3)
         self.z = _output(c, m, 1)
+        self._merged = DerivedWeights()  # inference cache of the merged output convs
 
     def neck(self, x: Tensor) -> Tensor:
         """(B, C, G, G) BEV → (B, C, G, G) fused two-branch features."""
@@ -92,7 +113,21 @@ class V2BHead(nn.Module):
 
     def forward(self, x: Tensor) -> dict[str, Tensor]:
         x = self.neck(x)
+        if use_fused_path(self):
+            return self._outputs_merged(x)
         return {"heatmap": self.heatmap(x), "offset": self.offset(x), "z": self.z(x)}
+
+    def _outputs_merged(self, x: Tensor) -> dict[str, Tensor]:
+        """The three output heads as one k×k conv (3·m channels) and one block-diagonal 1×1
+        conv (inference): the same maps, with two convs instead of six."""
+        heads = (self.heatmap, self.offset, self.z)
+        sources = [t for h in heads for t in (h[0].weight, h[0].bias, h[2].weight, h[2].bias)]
+        conv, project = self._merged.get(_merge_outputs, *sources)
+        first = self.heatmap[0]
+        hidden = F.conv2d(x, conv[0], conv[1], padding=first.padding, dilation=first.dilation)
+        out = F.conv2d(hidden.relu_(), project[0], project[1])  # (B, 1 + 3 + 1, G, G)
+        heatmap, offset, z = out.split([h[2].out_channels for h in heads], dim=1)
+        return {"heatmap": heatmap, "offset": offset, "z": z}
 
     def forward_peak(self, x: Tensor) -> dict[str, Tensor]:
         """Full heatmap, offset and z at its arg-max cell only (what decoding reads).

@@ -56,8 +56,8 @@ class MCSTN(nn.Module):
     ) -> list[dict[str, Tensor]]:
         dtype = self.encoder.linear1.weight.dtype  # accept float64 / numpy-born points
         template, search = template.to(dtype), search.to(dtype)
-        t = self.encoder(template, template_mask)  # Pillars (B, Mt, C)
-        s = self.encoder(search, search_mask)  # Pillars (B, Ms, C)
+        t, s = self.encoder.forward_pair(template, template_mask, search, search_mask)
+        # Pillars: t (B, Mt, C), s (B, Ms, C)
         feats = self.backbone(s, t, all_stages=self.training and self.deep_supervision)
         return [self.head(self.bev(f, s.cells)) for f in feats]
 
@@ -72,7 +72,6 @@ class MCSTN(nn.Module):
         (``V2BHead.forward_peak``; decode with ``decode_peak``). Same inputs as forward."""
         dtype = self.encoder.linear1.weight.dtype
         template, search = template.to(dtype), search.to(dtype)
-        t = self.encoder(template, template_mask)
-        s = self.encoder(search, search_mask)
+        t, s = self.encoder.forward_pair(template, template_mask, search, search_mask)
         feats = self.backbone(s, t, all_stages=False)[-1]
         return self.head.forward_peak(self.bev(feats, s.cells))

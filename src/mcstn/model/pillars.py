@@ -129,14 +129,42 @@ class PillarEncoder(nn.Module):
         out = x.new_zeros(num_slots, x.shape[1])
         return out.scatter_reduce_(0, slot[:, None].expand_as(x), x, "amax", include_self=False)
 
-    def forward(self, points: Tensor, mask: Tensor | None = None) -> Pillars:
-        """points (B, N, 3) metres, mask (B, N) bool → Pillars with (B, M, C) features."""
-        B = points.shape[0]
-        a, coords, pmask, cells = voxelize(points, mask, self.cfg)
+    def encode(self, a: PointAssignment) -> Tensor:
+        """Point features pooled per pillar slot: (num_slots, c2) (zero for empty slots)."""
         x = self.decorate(a)  # (P, 9)
         h = self._layer(x, self.linear1, self.norm1, self._folded1)  # (P, c1)
         pooled = self._pool(h, a.slot, a.num_slots)  # (B*M, c1)
         h = torch.cat([h, pooled[a.slot]], dim=1)  # (P, 2*c1)
         h = self._layer(h, self.linear2, self.norm2, self._folded2)  # (P, c2)
-        feats = self._pool(h, a.slot, a.num_slots).view(B, -1, h.shape[1])  # (B, M, c2)
+        return self._pool(h, a.slot, a.num_slots)  # (B*M, c2)
+
+    def forward(self, points: Tensor, mask: Tensor | None = None) -> Pillars:
+        """points (B, N, 3) metres, mask (B, N) bool → Pillars with (B, M, C) features."""
+        B = points.shape[0]
+        a, coords, pmask, cells = voxelize(points, mask, self.cfg)
+        feats = self.encode(a).view(B, -1, self.linear2.out_features)  # (B, M, c2)
         return Pillars(feats, coords, pmask, cells)
+
+    def forward_pair(
+        self, first: Tensor, first_mask: Tensor | None, second: Tensor, second_mask: Tensor | None
+    ) -> tuple[Pillars, Pillars]:
+        """Both branches of the Siamese encoder: (forward(first), forward(second)).
+
+        At inference the point-wise layers run once over the points of both clouds (every
+        step is per point or per pillar, and the BatchNorms use their running statistics, so
+        this is exact); in training each cloud keeps its own batch statistics.
+        """
+        if not use_fused_path(self):
+            return self(first, first_mask), self(second, second_mask)
+        a1, coords1, mask1, cells1 = voxelize(first, first_mask, self.cfg)
+        a2, coords2, mask2, cells2 = voxelize(second, second_mask, self.cfg)
+        joint = PointAssignment(
+            torch.cat([a1.points, a2.points]),
+            torch.cat([a1.slot, a2.slot + a1.num_slots]),
+            a1.num_slots + a2.num_slots,
+        )
+        feats = self.encode(joint)  # (S1 + S2, c2)
+        c = feats.shape[1]
+        f1 = feats[: a1.num_slots].view(first.shape[0], -1, c)
+        f2 = feats[a1.num_slots :].view(second.shape[0], -1, c)
+        return Pillars(f1, coords1, mask1, cells1), Pillars(f2, coords2, mask2, cells2)

@@ -1,0 +1,207 @@
+"""Inference fast paths: folded BatchNorm, matmul deconvolution, peak-only head, cached weights.
+
+Each fast path must compute what the plain modules compute, fall back whenever it would not
+(training, autograd on, export), and notice every change of the weights it was derived from.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from mcstn.model import MCSTN, decode_peak, decode_predictions
+from mcstn.model.attention import linear_attention, linear_attention_pair
+from mcstn.model.fusion import ConvBNReLU, fold_batch_norm, fused_inference, use_fused_path
+from mcstn.model.head import neighbourhood, output_at
+
+from .conftest import make_pair
+
+
+def randomise_batch_norms(model: torch.nn.Module, seed: int = 0) -> None:
+    """Non-trivial BatchNorm statistics and affine terms, so folding has something to fold."""
+    g = torch.Generator().manual_seed(seed)
+    for module in model.modules():
+        if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+            c = module.num_features
+            module.running_mean.copy_(torch.randn(c, generator=g) * 0.3)
+            module.running_var.copy_(torch.rand(c, generator=g) * 1.5 + 0.5)
+            with torch.no_grad():
+                module.weight.copy_(torch.rand(c, generator=g) + 0.5)
+                module.bias.copy_(torch.randn(c, generator=g) * 0.2)
+
+
+def assert_maps_close(a: dict, b: dict, atol: float = 2e-5) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], atol=atol, rtol=1e-4, msg=key)
+
+
+@pytest.fixture
+def model(tiny_cfg):
+    net = MCSTN(tiny_cfg).eval()
+    randomise_batch_norms(net)
+    return net
+
+
+def test_fold_batch_norm_known_answer():
+    bn = torch.nn.BatchNorm1d(2).eval()
+    bn.running_mean.copy_(torch.tensor([1.0, -2.0]))
+    bn.running_var.copy_(torch.tensor([4.0, 0.25]))
+    with torch.no_grad():
+        bn.weight.copy_(torch.tensor([2.0, 1.0]))
+        bn.bias.copy_(torch.tensor([0.5, 0.0]))
+    bn.eps = 0.0
+    weight = torch.tensor([[1.0, 0.0], [0.0, 3.0]])
+    folded_w, folded_b = fold_batch_norm(weight, torch.tensor([1.0, 1.0]), bn)
+    # scale = γ/σ = (1, 2); bias = β − μ·scale + b·scale
+    torch.testing.assert_close(folded_w, torch.tensor([[1.0, 0.0], [0.0, 6.0]]))
+    torch.testing.assert_close(folded_b, torch.tensor([0.5 - 1.0 + 1.0, 0.0 + 4.0 + 2.0]))
+
+
+def test_fused_forward_equals_plain_modules(model):
+    template, search = make_pair(batch=3)
+    with torch.inference_mode():
+        fused = model(template, search)[-1]
+        with fused_inference(False):
+            plain = model(template, search)[-1]
+    assert_maps_close(fused, plain)
+
+
+def test_fused_path_only_without_autograd_in_eval(model):
+    block = model.bev.convs[0]
+    assert isinstance(block, ConvBNReLU)
+    with torch.no_grad():
+        assert use_fused_path(block)
+        model.train()
+        assert not use_fused_path(block)
+        model.eval()
+        with fused_inference(False):
+            assert not use_fused_path(block)
+    assert not use_fused_path(block)  # autograd on: gradients must reach the BatchNorm
+    template, search = make_pair()
+    out = model(template, search)[-1]
+    out["heatmap"].sum().backward()
+    assert block[1].weight.grad is not None and block[1].weight.grad.abs().sum() > 0
+
+
+def test_cache_follows_weight_changes(model):
+    template, search = make_pair(batch=2)
+    with torch.inference_mode():
+        before = model(template, search)[-1]
+    # an optimizer step changes the conv weights in place
+    optimizer = torch.optim.SGD(model.parameters(), lr=0.05)
+    model.train()
+    out = model(template, search)[-1]
+    (out["heatmap"].square().mean() + out["offset"].square().mean()).backward()
+    optimizer.step()
+    model.eval()
+    with torch.inference_mode():
+        after = model(template, search)[-1]
+        with fused_inference(False):
+            plain = model(template, search)[-1]
+    assert (after["heatmap"] - before["heatmap"]).abs().max() > 1e-4
+    assert_maps_close(after, plain)
+    # load_state_dict copies into the same tensors: the caches must see it too
+    fresh = MCSTN(model.cfg).eval()
+    randomise_batch_norms(fresh, seed=7)
+    model.load_state_dict(fresh.state_dict())
+    with torch.inference_mode():
+        assert_maps_close(model(template, search)[-1], fresh(template, search)[-1])
+
+
+def test_state_dict_keys_match_plain_layout(model):
+    keys = set(model.state_dict())
+    for expected in (
+        "bev.convs.0.0.weight",
+        "bev.convs.0.1.running_var",
+        "head.branch_b.0.0.weight",
+        "head.branch_b.3.weight",
+        "head.branch_b.4.running_mean",
+        "head.heatmap.0.weight",
+        "backbone.stages.0.self_attn.q_proj.weight",
+    ):
+        assert expected in keys
+    assert not any("_folded" in k or "_qkv_weight" in k for k in keys)
+
+
+def test_deconv_fast_path_matches_conv_transpose(model):
+    branch = model.head.branch_b
+    x = torch.randn(2, model.cfg.feature_dim, 16, 16).contiguous(memory_format=torch.channels_last)
+    with torch.no_grad():
+        plain = branch[5](branch[4](branch[3](branch[2](branch[1](branch[0](x))))))
+        fast = branch(x)
+    torch.testing.assert_close(fast, plain, atol=1e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("corner", [0, 1, 7, 8 * 3 + 5, 63])
+def test_output_at_equals_full_map_at_every_border(model, corner):
+    """Peak cells on the canvas edge see the same zero padding as the full conv."""
+    g = model.cfg.grid_size
+    index = torch.tensor([corner % (g * g), (corner * 7 + 3) % (g * g)])
+    x = torch.randn(2, model.cfg.feature_dim, g, g)
+    with torch.no_grad():
+        full = model.head.offset(x).flatten(2)  # (B, 3, G·G)
+        at = output_at(model.head.offset, x, index)
+    torch.testing.assert_close(at, full[torch.arange(2), :, index], atol=1e-5, rtol=1e-4)
+
+
+def test_neighbourhood_zero_outside():
+    x = torch.arange(16.0).view(1, 1, 4, 4)
+    window = neighbourhood(x, torch.tensor([0]), 3)[0, 0]
+    torch.testing.assert_close(window, torch.tensor([[0.0, 0, 0], [0, 0, 1], [0, 4, 5]]))
+    window = neighbourhood(x, torch.tensor([15]), 3)[0, 0]
+    torch.testing.assert_close(window, torch.tensor([[10.0, 11, 0], [14, 15, 0], [0, 0, 0]]))
+
+
+def test_forward_peak_decodes_like_full_forward(model):
+    template, search = make_pair(batch=4, seed=3)
+    with torch.inference_mode():
+        full = model(template, search)[-1]
+        peak = model.forward_peak(template, search)
+    offsets, scores = decode_predictions(full, model.cfg)
+    peak_offsets, peak_scores = decode_peak(peak, model.cfg)
+    assert torch.equal(peak["index"], full["heatmap"].flatten(1).argmax(1))
+    torch.testing.assert_close(peak_offsets, offsets, atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(peak_scores, scores)
+
+
+def test_attention_pair_equals_two_calls():
+    q, k, v = (torch.randn(2, 11, 4, 8) for _ in range(3))
+    mask = torch.rand(2, 11) > 0.3
+    mask[:, 0] = True
+    pair = linear_attention_pair(q, k, v, mask, split=6)
+    first = linear_attention(q[:, :6], k[:, :6], v[:, :6], mask[:, :6])
+    second = linear_attention(q[:, 6:], k[:, 6:], v[:, 6:], mask[:, 6:])
+    torch.testing.assert_close(pair, torch.cat([first, second], 1))
+
+
+def test_stacked_weight_cache_follows_in_place_change(model):
+    att = model.backbone.stages[0].self_attn
+    p = torch.randn(1, 5, att.dim)
+    with torch.no_grad():
+        q, _, _ = att._qkv(p)
+        att.q_proj.weight.mul_(2.0)
+        q2, _, _ = att._qkv(p)
+    torch.testing.assert_close(q2, 2 * q)
+    torch.testing.assert_close(q2, F.linear(p, att.q_proj.weight))
+
+
+def test_encoder_pair_equals_separate_branches(model):
+    template, search = make_pair(batch=2, nt=64, ns=200, seed=5)
+    search_mask = torch.rand(2, 200) > 0.2
+    with torch.no_grad():
+        t, s = model.encoder.forward_pair(template, None, search, search_mask)
+        t_ref, s_ref = model.encoder(template), model.encoder(search, search_mask)
+    for got, ref in ((t, t_ref), (s, s_ref)):
+        torch.testing.assert_close(got.features, ref.features, atol=1e-5, rtol=1e-4)
+        assert torch.equal(got.cells, ref.cells) and torch.equal(got.mask, ref.mask)
+
+
+def test_merged_output_heads_equal_separate_heads(model):
+    x = torch.randn(2, model.cfg.feature_dim, model.cfg.grid_size, model.cfg.grid_size)
+    with torch.no_grad():
+        merged = model.head(x)
+        with fused_inference(False):
+            plain = model.head(x)
+    assert_maps_close(merged, plain)
