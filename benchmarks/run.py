@@ -206,9 +206,36 @@ def bench_end_to_end(cfg, model, device, frames, results) -> None:
     results["scan_points"] = int(np.mean([len(s) for s in scans]))
     results["end_to_end_ms"] = 1000 * statistics.median(times)
     results["end_to_end_fps"] = 1.0 / statistics.median(times)
-    # what is not the network: crop + sample + tensor conversion + decode
-    results["end_to_end_overhead_ms"] = results["end_to_end_ms"] - results["model_latency_ms"]
     results["_scans"] = (scans, np.array(boxes))
+    bench_tracking_forward(cfg, model, device, frames, results, scans, boxes)
+
+
+def tracking_inputs(cfg, scans, boxes, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """The (template, search) points a Tracker feeds its network on the second scan."""
+    from mcstn.tracking.state import check_points, crop_settings, start_state, step_inputs
+
+    settings = crop_settings(cfg.tracker, cfg.model)
+    state = start_state(scans[0], boxes[0], settings, np.random.default_rng(0))
+    step = step_inputs(state, check_points(scans[1]), settings, cfg.model, cfg.tracker.min_points)
+    template = torch.from_numpy(step.template[None]).to(device)
+    search = torch.from_numpy(step.search[None]).to(device)
+    return template, search
+
+
+def bench_tracking_forward(cfg, model, device, runs, results, scans, boxes) -> None:
+    """The network call of one tracking step (``forward_peak`` on a real search region, as
+    the Tracker makes it), its FLOPs and what the rest of a frame costs."""
+    template, search = tracking_inputs(cfg, scans, boxes, device)
+    with torch.inference_mode(), FlopCounterMode(display=False) as counter:
+        model.forward_peak(template, search)
+    with torch.inference_mode():
+        times = timed(lambda: model.forward_peak(template, search), runs, 20, device)
+    results["tracking_forward_flops"] = counter.get_total_flops()
+    results["tracking_forward_ms"] = 1000 * statistics.median(times)
+    results["tracking_floor_ms"] = 1000 * results["tracking_forward_flops"] / results["_rate"]
+    results["tracking_vs_floor"] = results["tracking_forward_ms"] / results["tracking_floor_ms"]
+    # what is not the network: finite check, crops, sampling, tensor conversion, decoding
+    results["end_to_end_overhead_ms"] = results["end_to_end_ms"] - results["tracking_forward_ms"]
 
 
 def bench_onnx(cfg, model, device, runs, results) -> None:
@@ -265,6 +292,35 @@ def bench_bf16(cfg, model, device, runs, tracklets, results) -> None:
     bench_batched(bf16, model, device, tracklets, results, key="batched_eval_bf16_fps")
 
 
+def bench_compiled(cfg, model, device, runs, results) -> None:
+    """The opt-in ``tracker.compile=true`` path (TorchInductor): compile time of the first
+    frame, then end-to-end FPS and the dense forward's latency."""
+    from mcstn.model.compiled import compile_network
+
+    compiled_cfg = copy.deepcopy(cfg)
+    compiled_cfg.tracker.compile = True
+    scans, boxes = results["_scans"]
+    tracker = Tracker(model, compiled_cfg, device)
+    tracker.init(scans[0], boxes[0])
+    start = time.perf_counter()
+    tracker.track(scans[1])
+    results["compile_s"] = time.perf_counter() - start
+    if tracker.model.failed is not None:
+        results["compiled"] = f"skipped ({tracker.model.failed})"
+        return
+    index = iter(range(10**9))
+    times = timed(lambda: tracker.track(scans[next(index) % 10]), runs, 10, device)
+    results["end_to_end_compiled_fps"] = 1.0 / statistics.median(times)
+    network = compile_network(model)
+    template, search = example_inputs(cfg.model, 1, device)
+    with torch.inference_mode():
+        times = timed(lambda: network(template, search), runs, 3, device)
+    results["model_latency_compiled_ms"] = 1000 * statistics.median(times)
+    results["model_compiled_vs_floor"] = (
+        results["model_latency_compiled_ms"] / results["flop_floor_ms"]
+    )
+
+
 def bench_training(cfg, device, steps, results, rate: float) -> None:
     torch.manual_seed(0)
     model = MCSTN(cfg.model).to(device).train()
@@ -303,6 +359,11 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
     parser.add_argument("--no-onnx", action="store_true", help="skip the onnxruntime numbers")
+    parser.add_argument(
+        "--compile",
+        action="store_true",
+        help="also measure the opt-in torch.compile path (compiles for a few minutes first)",
+    )
     parser.add_argument("--out", default=str(RESULTS / "latest.json"))
     args = parser.parse_args(argv)
     if args.threads:
@@ -314,6 +375,7 @@ def main(argv=None) -> int:
     runs = 50 if args.quick else 200
     results: dict = {"machine": machine_info(device), "config": "default (release numbers)"}
     rate = measure_rates(cfg, device, results, args.quick)
+    results["_rate"] = rate
     model = bench_model(cfg, device, runs, results, rate)
     results["flop_floor_ms"] = 1000 * results["forward_flops"] / rate
     results["model_vs_floor"] = results["model_latency_ms"] / results["flop_floor_ms"]
@@ -322,7 +384,10 @@ def main(argv=None) -> int:
         bench_onnx(cfg, model, device, runs, results)
     bench_batched(cfg, model, device, 32 if args.quick else 128, results)
     bench_bf16(cfg, model, device, runs, 32 if args.quick else 128, results)
+    if args.compile:
+        bench_compiled(cfg, model, device, runs, results)
     results.pop("_scans")
+    results.pop("_rate")
     # batched floor: every frame costs one B=1 forward's FLOPs
     results["batched_floor_fps"] = rate / results["forward_flops"]
     bench_training(cfg, device, 3 if args.quick else 8, results, rate)
@@ -358,6 +423,12 @@ def format_table(r: dict) -> str:
             f"{r['flop_floor_ms']:.1f} ms -> model at {r['model_vs_floor']:.2f}x the floor",
         ),
         (
+            "tracking step",
+            f"{r['tracking_forward_ms']:.1f} ms network ({r['tracking_forward_flops'] / 1e9:.2f}"
+            f" GFLOP, real search region, peak-only head) -> {r['tracking_vs_floor']:.2f}x "
+            f"its floor",
+        ),
+        (
             "end to end",
             f"{r['end_to_end_fps']:.1f} FPS ({r['scan_points']} points per scan; "
             f"{r['end_to_end_overhead_ms']:.1f} ms per frame outside the network)",
@@ -378,6 +449,14 @@ def format_table(r: dict) -> str:
             "bf16 (opt-in)",
             f"{r['end_to_end_bf16_fps']:.1f} FPS end to end, "
             f"{r['batched_eval_bf16_fps']:.1f} frames/s batched (tracker.precision=bf16)",
+        ),
+        (
+            "compiled (opt-in)",
+            f"{r['end_to_end_compiled_fps']:.1f} FPS end to end, dense forward "
+            f"{r['model_latency_compiled_ms']:.1f} ms = {r['model_compiled_vs_floor']:.2f}x the "
+            f"floor (tracker.compile=true; first frame {r['compile_s']:.0f} s)"
+            if "end_to_end_compiled_fps" in r
+            else r.get("compiled", "not measured (--compile)"),
         ),
         (
             "training",

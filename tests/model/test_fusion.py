@@ -205,3 +205,24 @@ def test_merged_output_heads_equal_separate_heads(model):
         with fused_inference(False):
             plain = model.head(x)
     assert_maps_close(merged, plain)
+
+
+@pytest.mark.parametrize("dilation_index", [0, 2])
+def test_sparse_first_conv_equals_dense_conv(model, dilation_index):
+    """The pillar-wise conv equals the conv of the scattered canvas (both dilations, padding
+    slots, pillars on the canvas edge)."""
+    from mcstn.model.bev import scatter_to_bev, sparse_conv_bn_relu
+
+    g, c = model.cfg.grid_size, model.cfg.feature_dim
+    B, M = 2, 9
+    cells = torch.stack([torch.randperm(g * g)[:M] + b * g * g for b in range(B)])
+    cells[0, :3] = torch.tensor([0, g - 1, g * g - 1])  # corners
+    cells[1, -2:] = B * g * g  # padding slots
+    features = torch.randn(B, M, c)
+    features[1, -2:] = 0.0
+    block = model.bev.convs[dilation_index]
+    with torch.no_grad():
+        canvas = scatter_to_bev(features, cells, g).contiguous(memory_format=torch.channels_last)
+        dense = block(canvas)
+        sparse = sparse_conv_bn_relu(features, cells, block, g)
+    torch.testing.assert_close(sparse, dense, atol=1e-5, rtol=1e-4)

@@ -163,6 +163,9 @@ class TrackerConfig:
     # network arithmetic at test time: float32 (the reference) or bfloat16 autocast, which
     # CPUs with AMX/AVX512-BF16 and recent GPUs run several times faster (see benchmarks/)
     precision: Literal["fp32", "bf16"] = "fp32"
+    # torch.compile the network (TorchInductor): faster frames after a one-off compile of
+    # about 40 s on 2 CPU cores; falls back to eager with a warning where compiling fails
+    compile: bool = False
 
 
 @dataclass

@@ -6,7 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
-from mcstn.model.fusion import ConvBNReLU
+from mcstn.model.fusion import ConvBNReLU, use_fused_path
 
 
 def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:
@@ -24,6 +24,40 @@ def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:
 def conv_bn_relu(cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1) -> ConvBNReLU:
     """Conv (k×k, 'same' padding for stride 1) → BatchNorm → ReLU; BatchNorm folded at inference."""
     return ConvBNReLU(cin, cout, k, stride=stride, dilation=dilation)
+
+
+def sparse_conv_bn_relu(
+    features: Tensor, cells: Tensor, block: ConvBNReLU, grid_size: int
+) -> Tensor:
+    """``block(scatter_to_bev(features, cells))`` computed from the pillars alone (inference).
+
+    The canvas is zero outside the pillars, so a k×k conv is a sum over pillars: pillar q
+    adds W[:, :, ky, kx]·f_q to the output cell q − ((ky, kx) − k//2)·dilation. One product
+    (K, C) @ (C, k²·O) and one index_add give the conv at K ≪ G² pillars without touching the
+    empty cells. features (B, M, C), cells (B, M) (B·G·G = padding) → (B, O, G, G) channels-last.
+    """
+    conv = block[0]
+    weight, bias = block._folded.fold(conv.weight, conv.bias, block[1])  # (O, C, k, k)
+    out_ch, in_ch, k, _ = weight.shape
+    B, M, C = features.shape
+    G, GG = grid_size, grid_size * grid_size
+    flat_cells = cells.reshape(-1)
+    real = flat_cells < B * GG
+    rows = features.reshape(B * M, C)[real]  # (K, C)
+    cell = flat_cells[real]  # (K,) b·G·G + iy·G + ix
+    taps = torch.arange(k, device=cell.device)
+    shift = (taps - k // 2) * conv.dilation[0]  # (k,) cells
+    b, local = torch.div(cell, GG, rounding_mode="floor"), cell % GG
+    oy = torch.div(local, G, rounding_mode="floor")[:, None] - shift  # (K, k) output rows
+    ox = (local % G)[:, None] - shift  # (K, k) output columns
+    inside = ((oy >= 0) & (oy < G))[:, :, None] & ((ox >= 0) & (ox < G))[:, None, :]  # (K,k,k)
+    target = b[:, None, None] * GG + oy[:, :, None] * G + ox[:, None, :]  # (K, k, k)
+    kernel = weight.permute(1, 2, 3, 0).reshape(in_ch, k * k * out_ch)  # columns (ky, kx, o)
+    contributions = (rows @ kernel.to(rows.dtype)).view(-1, k, k, out_ch)  # (K, k, k, O)
+    canvas = rows.new_zeros(B * GG, out_ch)
+    canvas.index_add_(0, target[inside], contributions[inside])
+    canvas = (canvas + bias.to(canvas.dtype)).relu_()
+    return canvas.view(B, G, G, out_ch).permute(0, 3, 1, 2)
 
 
 class BEVEncoder(nn.Module):
@@ -46,9 +80,22 @@ class BEVEncoder(nn.Module):
         y = scatter_to_bev(features, cells, self.grid_size).contiguous(
             memory_format=torch.channels_last
         )
-        for conv in self.convs:
+        convs = list(self.convs)
+        if use_fused_path(self) and self._sparse_input_pays(cells):
+            first = convs.pop(0)
+            out = sparse_conv_bn_relu(features, cells, first, self.grid_size)
+            y = y + out if self.dense else out
+        for conv in convs:
             y = y + conv(y) if self.dense else conv(y)
         return y
+
+    def _sparse_input_pays(self, cells: Tensor) -> bool:
+        """Whether the first conv should read the pillars instead of the canvas: one sample
+        with at most a quarter of the cells occupied. The scatter-add of the sparse form grows
+        with the pillar count and is single-threaded, so it loses above that (measured with
+        benchmarks/fastpaths.py on 2 CPU cores: 1.32 → 0.95 ms at 209 pillars, slower at 355
+        and in batches)."""
+        return cells.shape[0] == 1 and cells.shape[1] <= self.grid_size**2 // 4
 
 
 __all__ = ["BEVEncoder", "conv_bn_relu", "scatter_to_bev"]

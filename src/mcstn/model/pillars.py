@@ -138,6 +138,9 @@ class PillarEncoder(nn.Module):
         h = self._layer(h, self.linear2, self.norm2, self._folded2)  # (P, c2)
         return self._pool(h, a.slot, a.num_slots)  # (B*M, c2)
 
+    # the encoder runs eagerly under torch.compile: its pillar count is data-dependent and
+    # Inductor (torch 2.13) fails to generate code for its scatters with dynamic shapes
+    @torch.compiler.disable
     def forward(self, points: Tensor, mask: Tensor | None = None) -> Pillars:
         """points (B, N, 3) metres, mask (B, N) bool → Pillars with (B, M, C) features."""
         B = points.shape[0]
@@ -145,6 +148,7 @@ class PillarEncoder(nn.Module):
         feats = self.encode(a).view(B, -1, self.linear2.out_features)  # (B, M, c2)
         return Pillars(feats, coords, pmask, cells)
 
+    @torch.compiler.disable
     def forward_pair(
         self, first: Tensor, first_mask: Tensor | None, second: Tensor, second_mask: Tensor | None
     ) -> tuple[Pillars, Pillars]:

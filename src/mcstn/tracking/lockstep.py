@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from mcstn.config import ExperimentConfig
+from mcstn.model.compiled import compile_network
 from mcstn.progress import Progress
 from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
 from mcstn.tracking.tracker import finish_step, predict_boxes
@@ -80,6 +81,8 @@ def track_lockstep(
 
     device = torch.device(device)
     model = model.to(device).eval()
+    if cfg.tracker.compile:
+        model = compile_network(model)
     batch_size = batch_size or cfg.eval.batch_size
     workers = cfg.eval.workers if workers is None else workers
     settings = crop_settings(cfg.tracker, cfg.model)

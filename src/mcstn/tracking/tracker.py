@@ -11,6 +11,7 @@ import torch
 from mcstn.config import ExperimentConfig, ModelConfig, TrackerConfig
 from mcstn.errors import TrackerInputError
 from mcstn.geometry import apply_offset
+from mcstn.model.compiled import compile_network
 from mcstn.tracking.state import (
     StepInputs,
     TrackState,
@@ -106,9 +107,11 @@ class Tracker:
         tracker_config: TrackerConfig | None = None,
     ) -> None:
         self.device = torch.device(device)
-        self.model = model.to(self.device).eval()
         self.config = config
         self.tracker_config = tracker_config or config.tracker
+        self.model = model.to(self.device).eval()
+        if self.tracker_config.compile:
+            self.model = compile_network(self.model)
         self.settings = crop_settings(self.tracker_config, config.model)
         self.state: TrackState | None = None
 

@@ -1,0 +1,99 @@
+"""Before/after of the inference fast paths, measured in one process, interleaved.
+
+``python benchmarks/fastpaths.py [--threads N] [--blocks K]`` times the network three ways on
+the same weights and inputs, alternating the variants block by block so that a slow moment of
+the machine hits all of them alike, and prints the best block median per variant (ms):
+
+- ``plain``: every fast path off (``fused_inference(False)``), full forward: BatchNorm as
+  separate ops, ConvTranspose2d, three output heads, two encoder passes;
+- ``fused``: the eval fast paths on (folded BatchNorm, matmul deconvolution, merged output
+  heads, one joint encoder pass, cached stacked attention weights), full forward;
+- ``tracking``: ``fused`` plus ``forward_peak`` (offset and z at the heatmap peak only), the
+  call the Tracker makes.
+
+Inputs: a real search region (the Tracker's crop of a 120k-point synthetic scan), the dense
+random input of ``make bench`` (B = 1) and a batch of 32 of it (ms per frame).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run import realistic_scan, tracking_inputs  # noqa: E402
+
+from mcstn.config import ExperimentConfig  # noqa: E402
+from mcstn.model import MCSTN  # noqa: E402
+from mcstn.model.flops import example_inputs  # noqa: E402
+from mcstn.model.fusion import fused_inference  # noqa: E402
+
+
+def interleaved(variants: dict, calls: int, blocks: int) -> dict[str, float]:
+    """Best block median (ms) per variant; blocks alternate between the variants."""
+    medians: dict[str, list[float]] = {name: [] for name in variants}
+    with torch.inference_mode():
+        for fn in variants.values():
+            for _ in range(3):
+                fn()
+        for _ in range(blocks):
+            for name, fn in variants.items():
+                times = []
+                for _ in range(calls):
+                    start = time.perf_counter()
+                    fn()
+                    times.append(time.perf_counter() - start)
+                medians[name].append(statistics.median(times))
+    return {name: 1000 * min(values) for name, values in medians.items()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--blocks", type=int, default=8)
+    args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cfg = ExperimentConfig()
+    torch.manual_seed(0)
+    model = MCSTN(cfg.model).eval()
+    rng = np.random.default_rng(0)
+    box = np.array([12.0, 2.0, -0.98, 1.6, 3.9, 1.5, 0.3])
+    scans = [realistic_scan(rng, box + [0.5 * i, 0, 0, 0, 0, 0, 0]) for i in range(2)]
+    boxes = [box + [0.5 * i, 0, 0, 0, 0, 0, 0] for i in range(2)]
+    cases = {
+        "real search region (B=1)": (tracking_inputs(cfg, scans, boxes, "cpu"), 1, 20),
+        "dense random input (B=1)": (example_inputs(cfg.model, 1), 1, 20),
+        "dense random input (B=32, per frame)": (example_inputs(cfg.model, 32), 32, 2),
+    }
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; best block median, ms")
+    print(f"{'input':38s} {'plain':>8s} {'fused':>8s} {'tracking':>8s}")
+    for name, (inputs, batch, calls) in cases.items():
+
+        def plain(inputs=inputs):
+            with fused_inference(False):
+                model(*inputs)
+
+        result = interleaved(
+            {
+                "plain": plain,
+                "fused": lambda inputs=inputs: model(*inputs),
+                "tracking": lambda inputs=inputs: model.forward_peak(*inputs),
+            },
+            calls,
+            args.blocks,
+        )
+        row = " ".join(f"{result[k] / batch:8.2f}" for k in ("plain", "fused", "tracking"))
+        print(f"{name:38s} {row}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
