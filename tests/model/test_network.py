@@ -10,6 +10,7 @@ import torch
 from mcstn.config.schema import LossConfig, ModelConfig
 from mcstn.model import MCSTN, MCSTNLoss, create_model, encode_targets, model_config
 from mcstn.model.attention import AttentionModule
+from mcstn.model.fusion import fused_inference
 
 from .conftest import make_pair
 
@@ -92,7 +93,9 @@ def test_dense_connection_sums(tiny_cfg, dense):
     for c in model.bev.convs:
         c.register_forward_hook(lambda m, a, o: conv_io.append((a[0], o)))
     t, s = make_pair(1)
-    with torch.no_grad():
+    # the plain modules, so every conv is a module call the hooks see (the fused path is
+    # checked against them in test_fusion.py)
+    with torch.no_grad(), fused_inference(False):
         model(t, s)
     s0 = rec["enc"][1]  # search pillar features
     outs, ins = rec["stage_out"], rec["stage_in"]
