@@ -95,7 +95,9 @@ class BEVEncoder(nn.Module):
         with the pillar count and is single-threaded, so it loses above that (measured with
         benchmarks/fastpaths.py on 2 CPU cores: 1.32 → 0.95 ms at 209 pillars, slower at 355
         and in batches)."""
-        return cells.shape[0] == 1 and cells.shape[1] <= self.grid_size**2 // 4
+        small = cells.shape[0] == 1 and cells.shape[1] <= self.grid_size**2 // 4
+        # under autocast the scatter-add would sum in bfloat16; the conv accumulates in float32
+        return small and not torch.is_autocast_enabled(cells.device.type)
 
 
 __all__ = ["BEVEncoder", "conv_bn_relu", "scatter_to_bev"]
