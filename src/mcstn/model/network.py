@@ -47,6 +47,23 @@ class MCSTN(nn.Module):
             and cfg.loss.deep_supervision_weight > 0
         )
 
+    def bev_features(
+        self,
+        template: Tensor,
+        search: Tensor,
+        template_mask=None,
+        search_mask=None,
+        all_stages=False,
+    ) -> list[Tensor]:
+        """Pillars → stages → BEV canvases: one (B, C, G, G) per returned stage (the last, or
+        every stage with ``all_stages``)."""
+        dtype = self.encoder.linear1.weight.dtype  # accept float64 / numpy-born points
+        template, search = template.to(dtype), search.to(dtype)
+        t, s = self.encoder.forward_pair(template, template_mask, search, search_mask)
+        # Pillars: t (B, Mt, C), s (B, Ms, C)
+        feats = self.backbone(s, t, all_stages=all_stages)
+        return [self.bev(f, s.cells) for f in feats]
+
     def forward(
         self,
         template: Tensor,
@@ -54,12 +71,9 @@ class MCSTN(nn.Module):
         template_mask: Tensor | None = None,
         search_mask: Tensor | None = None,
     ) -> list[dict[str, Tensor]]:
-        dtype = self.encoder.linear1.weight.dtype  # accept float64 / numpy-born points
-        template, search = template.to(dtype), search.to(dtype)
-        t, s = self.encoder.forward_pair(template, template_mask, search, search_mask)
-        # Pillars: t (B, Mt, C), s (B, Ms, C)
-        feats = self.backbone(s, t, all_stages=self.training and self.deep_supervision)
-        return [self.head(self.bev(f, s.cells)) for f in feats]
+        all_stages = self.training and self.deep_supervision
+        canvases = self.bev_features(template, search, template_mask, search_mask, all_stages)
+        return [self.head(canvas) for canvas in canvases]
 
     def forward_peak(
         self,
@@ -70,8 +84,5 @@ class MCSTN(nn.Module):
     ) -> dict[str, Tensor]:
         """What tracking reads: the last stage's heatmap and its offset and z at the arg-max cell
         (``V2BHead.forward_peak``; decode with ``decode_peak``). Same inputs as forward."""
-        dtype = self.encoder.linear1.weight.dtype
-        template, search = template.to(dtype), search.to(dtype)
-        t, s = self.encoder.forward_pair(template, template_mask, search, search_mask)
-        feats = self.backbone(s, t, all_stages=False)[-1]
-        return self.head.forward_peak(self.bev(feats, s.cells))
+        canvas = self.bev_features(template, search, template_mask, search_mask)[-1]
+        return self.head.forward_peak(canvas)
