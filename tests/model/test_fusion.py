@@ -226,3 +226,16 @@ def test_sparse_first_conv_equals_dense_conv(model, dilation_index):
         dense = block(canvas)
         sparse = sparse_conv_bn_relu(features, cells, block, g)
     torch.testing.assert_close(sparse, dense, atol=1e-5, rtol=1e-4)
+
+
+def test_model_built_under_inference_mode_runs_uncached(tiny_cfg):
+    """Inference tensors carry no version counter: the fast paths compute without caching."""
+    template, search = make_pair(nt=64, ns=128)
+    with torch.inference_mode():
+        model = MCSTN(tiny_cfg).eval()
+        fused = model(template, search)[-1]
+        peak = model.forward_peak(template, search)
+        with fused_inference(False):
+            plain = model(template, search)[-1]
+    assert_maps_close(fused, plain)
+    assert torch.equal(peak["index"], plain["heatmap"].flatten(1).argmax(1))

@@ -71,13 +71,17 @@ class DerivedWeights:
 
     def get(self, compute, *sources: Tensor | None, extra: tuple = ()):
         """``compute(*sources)``, from the cache while no source has changed."""
-        key = (
-            tuple(
-                None if t is None else (t.data_ptr(), t._version, t.dtype, t.device)
-                for t in sources
+        try:
+            key = (
+                tuple(
+                    None if t is None else (t.data_ptr(), t._version, t.dtype, t.device)
+                    for t in sources
+                )
+                + extra
             )
-            + extra
-        )
+        except RuntimeError:  # inference tensors (a model built under inference_mode) have
+            with torch.no_grad():  # no version counter: nothing safe to cache on
+                return compute(*sources)
         if key != self._key:
             with torch.no_grad():
                 self._value = compute(*sources)
