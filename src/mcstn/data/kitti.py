@@ -12,7 +12,7 @@ import numpy as np
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.labels import KITTI_CLASSES, KittiLabel, labels_to_boxes, read_labels
 from mcstn.data.scans import SCAN_SUFFIXES, ScanCache, read_scan
-from mcstn.data.tracklets import Tracklet, TrackletSummaries
+from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError, LabelError
 
 SPLITS: dict[str, tuple[int, ...]] = {
@@ -60,25 +60,8 @@ def resolve_split(split: str | int | Iterable[int]) -> list[int]:
 def resolve_categories(category: str | Iterable[str]) -> tuple[str, ...]:
     """KITTI class names: ``"all"`` = Car, Pedestrian, Van, Cyclist; names match
     case-insensitively (``"car"`` -> ``"Car"``); a comma-separated string or a list."""
-    if isinstance(category, str):
-        if category.strip().lower() == "all":
-            return TRACKED_CLASSES
-        names = [c.strip() for c in category.split(",") if c.strip()]
-    else:
-        names = list(category)
-    by_lower = {c.lower(): c for c in KITTI_CLASSES}
-    out = []
-    for name in names:
-        canonical = by_lower.get(str(name).lower())
-        if canonical is None or canonical == "DontCare":
-            raise DataError(
-                f"unknown KITTI class {name!r}: use one of {', '.join(TRACKED_CLASSES)}"
-            )
-        if canonical not in out:
-            out.append(canonical)
-    if not out:
-        raise DataError(f"no class given in {category!r}")
-    return tuple(out)
+    known = [c for c in KITTI_CLASSES if c != "DontCare"]
+    return select_classes(category, TRACKED_CLASSES, known, "KITTI", ", ".join(TRACKED_CLASSES))
 
 
 class KittiTracking(TrackletSummaries):

@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from mcstn.data.scans import ScanCache, read_scan
-from mcstn.data.tracklets import Tracklet, TrackletSummaries
+from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError
 
 log = logging.getLogger(__name__)
@@ -182,25 +182,9 @@ def tracking_class(category_name: str) -> str | None:
 def resolve_categories(category: str | Iterable[str]) -> tuple[str, ...]:
     """nuScenes tracking classes: ``"all"`` = car, pedestrian, truck, bicycle; case-insensitive;
     comma-separated string or list."""
-    if isinstance(category, str):
-        if category.strip().lower() == "all":
-            return TRACKED_CLASSES
-        names = [c.strip() for c in category.split(",") if c.strip()]
-    else:
-        names = [str(c) for c in category]
-    out: list[str] = []
-    for name in names:
-        low = name.lower()
-        if low not in KNOWN_CLASSES:
-            raise DataError(
-                f"unknown nuScenes class {name!r}: use one of {', '.join(TRACKED_CLASSES)} "
-                f"(or {', '.join(KNOWN_CLASSES[len(TRACKED_CLASSES) :])})"
-            )
-        if low not in out:
-            out.append(low)
-    if not out:
-        raise DataError(f"no class given in {category!r}")
-    return tuple(out)
+    others = ", ".join(KNOWN_CLASSES[len(TRACKED_CLASSES) :])
+    accepted = f"{', '.join(TRACKED_CLASSES)} (or {others})"
+    return select_classes(category, TRACKED_CLASSES, KNOWN_CLASSES, "nuScenes", accepted)
 
 
 def read_split_file(path: str | Path) -> dict[str, list[str]]:

@@ -2,11 +2,46 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from mcstn.errors import DataError
+
+
+def select_classes(
+    category: str | Iterable[str],
+    everything: Sequence[str],
+    known: Sequence[str],
+    dataset: str,
+    accepted: str | None = None,
+) -> tuple[str, ...]:
+    """Class names a user asked for, in the dataset's spelling.
+
+    ``category``: ``"all"`` (→ ``everything``), a comma-separated string or a list; names match
+    ``known`` case-insensitively and repeats are dropped, first order kept. An unknown name is a
+    DataError naming ``dataset`` and the ``accepted`` names (default: ``known``).
+    """
+    if isinstance(category, str):
+        if category.strip().lower() == "all":
+            return tuple(everything)
+        names = [c.strip() for c in category.split(",") if c.strip()]
+    else:
+        names = [str(c) for c in category]
+    by_lower = {c.lower(): c for c in known}
+    out: list[str] = []
+    for name in names:
+        canonical = by_lower.get(name.lower())
+        if canonical is None:
+            hint = accepted if accepted is not None else ", ".join(known)
+            raise DataError(f"unknown {dataset} class {name!r}: use one of {hint}")
+        if canonical not in out:
+            out.append(canonical)
+    if not out:
+        raise DataError(f"no class given in {category!r}")
+    return tuple(out)
 
 
 @dataclass

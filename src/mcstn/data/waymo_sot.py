@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcstn.data.tracklets import Tracklet, TrackletSummaries
+from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError, ScanError
 
 log = logging.getLogger(__name__)
@@ -37,25 +37,12 @@ BENCH_SPLIT = "validation"
 def resolve_categories(root: Path, category: str | Iterable[str]) -> tuple[str, ...]:
     """Waymo classes (vehicle, pedestrian, cyclist); ``"all"`` = those with a benchmark folder."""
     bench = root / "benchmark" / BENCH_SPLIT
-    if isinstance(category, str):
-        if category.strip().lower() == "all":
-            present = tuple(c for c in CLASSES if (bench / c).is_dir())
-            if not present:
-                raise DataError(f"{bench}: no class folder ({', '.join(CLASSES)})")
-            return present
-        names = [c.strip() for c in category.split(",") if c.strip()]
-    else:
-        names = [str(c) for c in category]
-    out: list[str] = []
-    for name in names:
-        low = name.lower()
-        if low not in CLASSES:
-            raise DataError(f"unknown Waymo class {name!r}: use one of {', '.join(CLASSES)}")
-        if low not in out:
-            out.append(low)
-    if not out:
-        raise DataError(f"no class given in {category!r}")
-    return tuple(out)
+    if isinstance(category, str) and category.strip().lower() == "all":
+        present = tuple(c for c in CLASSES if (bench / c).is_dir())
+        if not present:
+            raise DataError(f"{bench}: no class folder ({', '.join(CLASSES)})")
+        return present
+    return select_classes(category, CLASSES, CLASSES, "Waymo")
 
 
 def resolve_difficulty(difficulty: str) -> str:
