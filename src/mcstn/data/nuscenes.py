@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from mcstn.data.files import read_json_list
 from mcstn.data.scans import ScanCache, read_scan
 from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError
@@ -229,17 +229,7 @@ def default_version(split: str) -> str:
 
 def load_table(table_dir: Path, name: str) -> list[dict]:
     """One JSON table (a list of records) of a nuScenes version folder."""
-    path = table_dir / f"{name}.json"
-    try:
-        with path.open() as fh:
-            data = json.load(fh)
-    except FileNotFoundError:
-        raise DataError(f"{path}: nuScenes table not found") from None
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: cannot read nuScenes table ({exc})") from None
-    if not isinstance(data, list):
-        raise DataError(f"{path}: a nuScenes table must be a JSON list of records")
-    return data
+    return read_json_list(table_dir / f"{name}.json", "nuScenes table")
 
 
 # ---------------------------------------------------------------------- dataset

@@ -16,7 +16,6 @@ with ``ego_info`` (needed only for data whose world frame is not z-up metric).
 
 from __future__ import annotations
 
-import json
 import logging
 from collections import OrderedDict
 from collections.abc import Iterable, Sequence
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mcstn.data.files import read_json_list
 from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError, ScanError
 
@@ -55,18 +55,6 @@ def resolve_difficulty(difficulty: str) -> str:
             f"unknown Waymo difficulty {difficulty!r}: use all, {', '.join(DIFFICULTIES)}"
         )
     return low
-
-
-def _read_json_list(path: Path) -> list:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(f"{path}: benchmark list not found") from None
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: cannot read benchmark list ({exc})") from None
-    if not isinstance(data, list):
-        raise DataError(f"{path}: a benchmark list must be a JSON list")
-    return data
 
 
 def _entry_key(entry) -> tuple:
@@ -123,12 +111,12 @@ class WaymoSOT(TrackletSummaries):
     # ------------------------------------------------------------------ construction
     def _class_tracklets(self, category: str) -> list[Tracklet]:
         folder = self.root / "benchmark" / BENCH_SPLIT / category
-        bench = _read_json_list(folder / "bench_list.json")
+        bench = read_json_list(folder / "bench_list.json", "benchmark list")
         level: dict[tuple, str] = {}
         for diff in DIFFICULTIES:
             path = folder / f"{diff}.json"
             if path.is_file():
-                for entry in _read_json_list(path):
+                for entry in read_json_list(path, "benchmark list"):
                     level[_entry_key(entry)] = diff
         out, seen = [], set()
         for entry in bench:
