@@ -6,7 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
-from mcstn.model.fusion import ConvBNReLU, use_fused_path
+from mcstn.model.fusion import ConvBNReLU, FoldedWeights, use_fused_path
 
 
 def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:
@@ -27,7 +27,11 @@ def conv_bn_relu(cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int
 
 
 def sparse_conv_bn_relu(
-    features: Tensor, cells: Tensor, block: ConvBNReLU, grid_size: int
+    features: Tensor,
+    cells: Tensor,
+    block: ConvBNReLU,
+    grid_size: int,
+    cache: FoldedWeights | None = None,
 ) -> Tensor:
     """``block(scatter_to_bev(features, cells))`` computed from the pillars alone (inference).
 
@@ -35,10 +39,16 @@ def sparse_conv_bn_relu(
     adds W[:, :, ky, kx]·f_q to the output cell q − ((ky, kx) − k//2)·dilation. One product
     (K, C) @ (C, k²·O) and one index_add give the conv at K ≪ G² pillars without touching the
     empty cells. features (B, M, C), cells (B, M) (B·G·G = padding) → (B, O, G, G) channels-last.
+    ``cache`` keeps the folded, re-laid-out kernel between calls (one cache per block).
     """
     conv = block[0]
-    weight, bias = block._folded.fold(conv.weight, conv.bias, block[1])  # (O, C, k, k)
-    out_ch, in_ch, k, _ = weight.shape
+    out_ch, in_ch, k, _ = conv.weight.shape
+
+    def as_kernel(weight: Tensor, bias: Tensor):  # (O, C, k, k) → (C, k·k·O), columns (ky, kx, o)
+        return weight.permute(1, 2, 3, 0).reshape(in_ch, k * k * out_ch), bias
+
+    cache = cache if cache is not None else FoldedWeights()
+    kernel, bias = cache.fold(conv.weight, conv.bias, block[1], prepare=as_kernel)
     B, M, C = features.shape
     G, GG = grid_size, grid_size * grid_size
     flat_cells = cells.reshape(-1)
@@ -52,7 +62,6 @@ def sparse_conv_bn_relu(
     ox = (local % G)[:, None] - shift  # (K, k) output columns
     inside = ((oy >= 0) & (oy < G))[:, :, None] & ((ox >= 0) & (ox < G))[:, None, :]  # (K,k,k)
     target = b[:, None, None] * GG + oy[:, :, None] * G + ox[:, None, :]  # (K, k, k)
-    kernel = weight.permute(1, 2, 3, 0).reshape(in_ch, k * k * out_ch)  # columns (ky, kx, o)
     contributions = (rows @ kernel.to(rows.dtype)).view(-1, k, k, out_ch)  # (K, k, k, O)
     canvas = rows.new_zeros(B * GG, out_ch)
     canvas.index_add_(0, target[inside], contributions[inside])
@@ -73,6 +82,7 @@ class BEVEncoder(nn.Module):
         self.grid_size = cfg.grid_size
         self.dense = cfg.dense == "stages_localization"
         self.convs = nn.ModuleList(conv_bn_relu(c, c, 3, dilation=d) for d in cfg.bev_dilations)
+        self._sparse_kernel = FoldedWeights()  # inference cache of the first conv's sparse form
 
     def forward(self, features: Tensor, cells: Tensor) -> Tensor:
         """features (B, M, C), cells (B, M) → (B, C, G, G)."""
@@ -83,7 +93,7 @@ class BEVEncoder(nn.Module):
         convs = list(self.convs)
         if use_fused_path(self) and self._sparse_input_pays(cells):
             first = convs.pop(0)
-            out = sparse_conv_bn_relu(features, cells, first, self.grid_size)
+            out = sparse_conv_bn_relu(features, cells, first, self.grid_size, self._sparse_kernel)
             y = y + out if self.dense else out
         for conv in convs:
             y = y + conv(y) if self.dense else conv(y)

@@ -94,7 +94,8 @@ class FoldedWeights(DerivedWeights):
 
     def fold(self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0, prepare=None):
         """``fold_batch_norm(weight, bias, bn, dim)``, then ``prepare(weight, bias)`` if given
-        (a re-layout done once instead of every call)."""
+        (a re-layout done once instead of every call). The key does not hold ``prepare``:
+        one cache serves one call site."""
 
         def compute(weight, bias, *_):
             folded = fold_batch_norm(weight, bias, bn, dim)
