@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mcstn.runtime import retain_freed_memory
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from run import realistic_scan, tracking_inputs  # noqa: E402
@@ -59,6 +61,7 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--blocks", type=int, default=8)
     args = parser.parse_args(argv)
+    retain_freed_memory()  # as the CLI and make bench run
     if args.threads:
         torch.set_num_threads(args.threads)
     cfg = ExperimentConfig()

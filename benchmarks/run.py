@@ -27,6 +27,7 @@ from mcstn.config import ExperimentConfig
 from mcstn.data.tracklets import Tracklet
 from mcstn.model import MCSTN, MCSTNLoss, count_flops, encode_targets
 from mcstn.model.flops import example_inputs
+from mcstn.runtime import retain_freed_memory
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep
 
@@ -49,6 +50,7 @@ def machine_info(device: torch.device) -> dict:
         "python": platform.python_version(),
         "device": str(device),
         "threads": torch.get_num_threads(),
+        "retain_freed_memory": retain_freed_memory(),  # mcstn.runtime, as the CLI sets it
     }
     if device.type == "cuda":
         info["gpu"] = torch.cuda.get_device_name(device)
@@ -183,7 +185,12 @@ def bench_model(cfg, device, runs, results, rate: float) -> MCSTN:
     flops, _ = count_flops(model, (template, search))
     with torch.inference_mode():
         times = timed(lambda: model(template, search), runs, 20, device)
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        for _ in range(20):
+            model(template, search)
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
     results["forward_flops"] = flops
+    results["model_page_faults"] = faults / 20  # minor faults per forward (mcstn.runtime)
     results["model_latency_ms"] = 1000 * statistics.median(times)
     results["model_latency_min_ms"] = 1000 * min(times)
     results["model_latency_p90_ms"] = 1000 * float(np.percentile(times, 90))

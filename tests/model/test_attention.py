@@ -52,13 +52,13 @@ def test_attention_module_padding_invariant():
     torch.manual_seed(0)
     m = AttentionModule(32, 4).eval()
     x, src = torch.randn(1, 6, 32), torch.randn(1, 9, 32)
-    cx = torch.rand(1, 6, 3) * 30
+    cx = torch.randint(0, 1024, (1, 6))  # grid cells iy·G + ix
     one = torch.ones(1, 6, dtype=torch.bool)
     ref_self = m(x, cx, one)
     ref_cross = m(x, cx, one, source=src, source_mask=torch.ones(1, 9, dtype=torch.bool))
     # pad queries with 3 and keys with 4 junk tokens
     xp = torch.cat([x, torch.randn(1, 3, 32) * 10], 1)
-    cxp = torch.cat([cx, torch.rand(1, 3, 3) * 30], 1)
+    cxp = torch.cat([cx, torch.randint(0, 1024, (1, 3))], 1)
     mp = torch.cat([one, torch.zeros(1, 3, dtype=torch.bool)], 1)
     srcp = torch.cat([src, torch.randn(1, 4, 32) * 10], 1)
     smp = torch.cat([torch.ones(1, 9, dtype=torch.bool), torch.zeros(1, 4, dtype=torch.bool)], 1)
@@ -73,7 +73,7 @@ def test_siamese_self_attention_equals_separate_calls():
     torch.manual_seed(0)
     m = AttentionModule(32, 4).eval()
     s, t = torch.randn(2, 7, 32), torch.randn(2, 4, 32)
-    cs, ct = torch.rand(2, 7, 3) * 30, torch.rand(2, 4, 3) * 30
+    cs, ct = torch.randint(0, 1024, (2, 7)), torch.randint(0, 1024, (2, 4))
     ms, mt = torch.rand(2, 7) > 0.3, torch.rand(2, 4) > 0.3
     a, b = m.forward_siamese(s, cs, ms, t, ct, mt)
     assert torch.allclose(a, m(s, cs, ms), atol=1e-6)

@@ -18,7 +18,7 @@ def test_voxelize_matches_reference(tiny_cfg):
     mask = torch.rand(B, N) > 0.3
     mask[2] = False
     mask[2, :3] = True  # few points in sample 2
-    a, coords, pmask, cells = voxelize(pts, mask, cfg)
+    a, pmask, cells = voxelize(pts, mask, cfg)
     M = pmask.shape[1]
     feats9 = PillarEncoder(cfg).decorate(a)
     for b in range(B):
@@ -29,8 +29,6 @@ def test_voxelize_matches_reference(tiny_cfg):
         assert int(pmask[b].sum()) == len(ids)
         assert cells[b, : len(ids)].tolist() == [b * G * G + i for i in ids]
         assert (cells[b, len(ids) :] == B * G * G).all()
-        for k, cid in enumerate(ids):
-            assert coords[b, k].tolist() == [cid % G, cid // G, 0]
     # decoration of every valid point
     sel = mask.reshape(-1)
     flat_pts = pts.reshape(-1, 3)[sel]

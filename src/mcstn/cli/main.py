@@ -9,6 +9,7 @@ import importlib
 import sys
 
 from mcstn.errors import MCSTNError
+from mcstn.runtime import retain_freed_memory
 
 COMMANDS = (
     "data",
@@ -48,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    retain_freed_memory()  # faster tensor reuse between frames (mcstn.runtime)
     try:
         return int(args.func(args) or 0)
     except MCSTNError as exc:

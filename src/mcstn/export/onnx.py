@@ -30,7 +30,7 @@ from mcstn.errors import MCSTNError
 from mcstn.model.pillars import Pillars, PointAssignment, voxelize
 
 OPSET = 18  # ScatterElements(reduction="max") needs opset >= 18
-BRANCH_INPUTS = ("points", "slot", "coords", "mask", "cells")
+BRANCH_INPUTS = ("points", "slot", "mask", "cells")
 OUTPUTS = ("heatmap", "offset", "z")
 
 
@@ -45,11 +45,11 @@ def _require_onnx() -> None:
 
 
 def pillar_inputs(points: Tensor, cfg: ModelConfig, mask: Tensor | None = None) -> dict:
-    """The pre-step of the graph for one branch: points (B, N, 3) → the graph's five inputs
-    (``points`` (P, 3) float, ``slot`` (P,) int64, ``coords`` (B, M, 3) float, ``mask``
-    (B, M) bool, ``cells`` (B, M) int64) as torch tensors."""
-    a, coords, pmask, cells = voxelize(points.float(), mask, cfg)
-    return {"points": a.points, "slot": a.slot, "coords": coords, "mask": pmask, "cells": cells}
+    """The pre-step of the graph for one branch: points (B, N, 3) → the graph's four inputs
+    (``points`` (P, 3) float, ``slot`` (P,) int64, ``mask`` (B, M) bool, ``cells`` (B, M)
+    int64) as torch tensors."""
+    a, pmask, cells = voxelize(points.float(), mask, cfg)
+    return {"points": a.points, "slot": a.slot, "mask": pmask, "cells": cells}
 
 
 def _decorate(cfg: ModelConfig, a: PointAssignment) -> Tensor:
@@ -79,8 +79,8 @@ def _pool_nonnegative(x: Tensor, slot: Tensor, num_slots: int) -> Tensor:
 class PillarGraph(nn.Module):
     """The exported part of :class:`~mcstn.model.MCSTN`: pillar assignment given as inputs.
 
-    forward(t_points, t_slot, t_coords, t_mask, t_cells, s_points, s_slot, s_coords, s_mask,
-    s_cells) → (heatmap, offset, z) of the last stage (eval mode). Uses the model's own modules,
+    forward(t_points, t_slot, t_mask, t_cells, s_points, s_slot, s_mask, s_cells) →
+    (heatmap, offset, z) of the last stage (eval mode). Uses the model's own modules,
     so it computes exactly what ``model(template, search)`` computes.
     """
 
@@ -88,7 +88,7 @@ class PillarGraph(nn.Module):
         super().__init__()
         self.model = model
 
-    def _encode(self, points, slot, coords, mask, cells) -> Pillars:
+    def _encode(self, points, slot, mask, cells) -> Pillars:
         enc = self.model.encoder
         num_slots = mask.shape[0] * mask.shape[1]
         a = PointAssignment(points, slot, num_slots)
@@ -99,12 +99,13 @@ class PillarGraph(nn.Module):
         h = torch.relu(enc.norm2(enc.linear2(h)))
         feats = _pool_nonnegative(h, slot, num_slots)
         feats = feats.view(mask.shape[0], mask.shape[1], h.shape[1])
-        return Pillars(feats, coords, mask, cells)
+        return Pillars(feats, mask, cells)
 
     def forward(self, *inputs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         m = self.model
-        t = self._encode(*inputs[:5])
-        s = self._encode(*inputs[5:])
+        n = len(BRANCH_INPUTS)
+        t = self._encode(*inputs[:n])
+        s = self._encode(*inputs[n:])
         feats = m.backbone(s, t, all_stages=False)
         out = m.head(m.bev(feats[-1], s.cells))
         return out["heatmap"], out["offset"], out["z"]
@@ -136,7 +137,7 @@ def export_onnx(
         for prefix, tag in (("template", "t"), ("search", "s")):
             dynamic[f"{prefix}_points"] = {0: f"{tag}_points"}
             dynamic[f"{prefix}_slot"] = {0: f"{tag}_points"}
-            for k in ("coords", "mask", "cells"):
+            for k in ("mask", "cells"):
                 dynamic[f"{prefix}_{k}"] = {0: "batch", 1: f"{tag}_pillars"}
         for k in OUTPUTS:
             dynamic[k] = {0: "batch"}

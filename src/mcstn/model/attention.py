@@ -74,16 +74,16 @@ def linear_attention_pair(
 class AttentionModule(nn.Module):
     """LoFTR-style layer with its own positional MLP.
 
-    Self-attention: P = F + E(coords); q, k, v = W·P. Cross-attention: q = W_q(F + E), k, v from
+    Self-attention: P = F + E(cell); q, k, v = W·P. Cross-attention: q = W_q(F + E), k, v from
     the source features with no positional term. msg = LN(W_m·attn); msg = LN(MLP([F ‖ msg]));
     output F + msg, zero on padded tokens.
     """
 
-    def __init__(self, dim: int, num_heads: int):
+    def __init__(self, dim: int, num_heads: int, grid_size: int = 32):
         super().__init__()
         self.dim = dim
         self.num_heads = num_heads
-        self.pos = PositionEncoding(dim)
+        self.pos = PositionEncoding(dim, grid_size)
         self.q_proj = nn.Linear(dim, dim, bias=False)
         self.k_proj = nn.Linear(dim, dim, bias=False)
         self.v_proj = nn.Linear(dim, dim, bias=False)
@@ -120,14 +120,15 @@ class AttentionModule(nn.Module):
     def forward(
         self,
         x: Tensor,
-        coords: Tensor,
+        cells: Tensor,
         mask: Tensor,
         source: Tensor | None = None,
         source_mask: Tensor | None = None,
     ) -> Tensor:
-        """x (B, L, C), coords (B, L, 3), mask (B, L); source (B, S, C) for cross-attention."""
+        """x (B, L, C), cells (B, L) long grid cell iy·G + ix of each token (any cell on
+        padding), mask (B, L); source (B, S, C) for cross-attention."""
         B, L, C = x.shape
-        p = x + self.pos(coords)  # (B, L, C)
+        p = x + self.pos.at_cells(cells)  # (B, L, C)
         if source is None:
             q, k, v = self._qkv(p)
             kv_mask = mask
@@ -140,7 +141,7 @@ class AttentionModule(nn.Module):
         return self._finish(x, attn.reshape(B, L, C), mask)
 
     def forward_siamese(
-        self, x1: Tensor, c1: Tensor, m1: Tensor, x2: Tensor, c2: Tensor, m2: Tensor
+        self, x1: Tensor, cells1: Tensor, m1: Tensor, x2: Tensor, cells2: Tensor, m2: Tensor
     ) -> tuple[Tensor, Tensor]:
         """Self-attention of two token sets (search, template) with the same weights.
 
@@ -150,7 +151,7 @@ class AttentionModule(nn.Module):
         B, L1, C = x1.shape
         x = torch.cat([x1, x2], dim=1)  # (B, L1+L2, C)
         mask = torch.cat([m1, m2], dim=1)
-        p = x + self.pos(torch.cat([c1, c2], dim=1))
+        p = x + self.pos.at_cells(torch.cat([cells1, cells2], dim=1))
         q, k, v = (self._heads(t) for t in self._qkv(p))
         attn = linear_attention_pair(q, k, v, mask, L1)  # (B, L1+L2, H, D)
         out = self._finish(x, attn.reshape(B, x.shape[1], C), mask)

@@ -20,11 +20,15 @@ from mcstn.model.pillars import Pillars
 class Stage(nn.Module):
     """One stage: shared self-attention, optional cross-attention(s)."""
 
-    def __init__(self, dim: int, num_heads: int, cross: bool, two_way: bool):
+    def __init__(self, dim: int, num_heads: int, cross: bool, two_way: bool, grid_size: int = 32):
         super().__init__()
-        self.self_attn = AttentionModule(dim, num_heads)
-        self.cross_attn = AttentionModule(dim, num_heads) if cross else None
-        self.template_cross_attn = AttentionModule(dim, num_heads) if cross and two_way else None
+
+        def attention() -> AttentionModule:
+            return AttentionModule(dim, num_heads, grid_size)
+
+        self.self_attn = attention()
+        self.cross_attn = attention() if cross else None
+        self.template_cross_attn = attention() if cross and two_way else None
 
     @property
     def correlates(self) -> bool:
@@ -33,22 +37,25 @@ class Stage(nn.Module):
     def forward(
         self,
         s: Tensor,
-        s_pos: Tensor,
+        s_cells: Tensor,
         s_mask: Tensor,
         t: Tensor | None,
-        t_pos: Tensor,
+        t_cells: Tensor,
         t_mask: Tensor,
     ) -> tuple[Tensor, Tensor | None]:
-        """s (B, Ms, C), t (B, Mt, C) or None (template not needed) → (S̃, T̂)."""
+        """s (B, Ms, C), t (B, Mt, C) or None (template not needed), *_cells (B, M) grid cells
+        iy·G + ix → (S̃, T̂)."""
         if t is None:
-            s_hat, t_hat = self.self_attn(s, s_pos, s_mask), None
+            s_hat, t_hat = self.self_attn(s, s_cells, s_mask), None
         else:
-            s_hat, t_hat = self.self_attn.forward_siamese(s, s_pos, s_mask, t, t_pos, t_mask)
+            s_hat, t_hat = self.self_attn.forward_siamese(s, s_cells, s_mask, t, t_cells, t_mask)
         if self.cross_attn is None:
             return s_hat, t_hat
         if self.template_cross_attn is not None:
-            t_hat = self.template_cross_attn(t_hat, t_pos, t_mask, source=s_hat, source_mask=s_mask)
-        s_out = self.cross_attn(s_hat, s_pos, s_mask, source=t_hat, source_mask=t_mask)
+            t_hat = self.template_cross_attn(
+                t_hat, t_cells, t_mask, source=s_hat, source_mask=s_mask
+            )
+        s_out = self.cross_attn(s_hat, s_cells, s_mask, source=t_hat, source_mask=t_mask)
         return s_out, t_hat
 
 
@@ -66,6 +73,7 @@ class Backbone(nn.Module):
                 cfg.num_heads,
                 cross=cfg.correlation == "multi" or i == n - 1,
                 two_way=cfg.fusion == "two_way",
+                grid_size=cfg.grid_size,
             )
             for i in range(n)
         )
@@ -83,6 +91,9 @@ class Backbone(nn.Module):
         dense = cfg.dense != "none"
         reread = cfg.template_update == "reread"
         s0, t0 = search.features, template.features
+        # grid cell of each token: Pillars.cells without the sample offset (padding → cell 0)
+        cells_per_sample = cfg.grid_size**2
+        s_cells, t_cells = search.cells % cells_per_sample, template.cells % cells_per_sample
         acc = s0  # S0 + Σ S̃_j (dense)
         s_in, t_in = s0, t0
         outs: list[Tensor] = []
@@ -92,8 +103,7 @@ class Backbone(nn.Module):
             # the template SA output is only needed when this stage correlates or feeds the next
             need_t = stage.correlates or (not reread and not last)
             s_out, t_out = stage(
-                s_in, search.coords, search.mask, t_in if need_t else None,
-                template.coords, template.mask,
+                s_in, s_cells, search.mask, t_in if need_t else None, t_cells, template.mask,
             )  # fmt: skip
             if dense:
                 acc = acc + s_out

@@ -21,18 +21,17 @@ from mcstn.model.fusion import FoldedWeights, linear_bn_relu, use_fused_path
 class Pillars:
     """Padded non-empty pillars of a batch.
 
-    features: (B, M, C) (zero on padded slots); coords: (B, M, 3) float grid indices
-    (ix, iy, 0); mask: (B, M) bool, True = real pillar; cells: (B, M) long flat canvas index
-    b·G·G + iy·G + ix for real pillars and B·G·G (a spare row) for padded ones.
+    features: (B, M, C) (zero on padded slots); mask: (B, M) bool, True = real pillar; cells:
+    (B, M) long flat canvas index b·G·G + iy·G + ix for real pillars and B·G·G (a spare row) for
+    padded ones, so ``cells % (G·G)`` is a pillar's grid cell iy·G + ix (0 on padding).
     """
 
     features: Tensor
-    coords: Tensor
     mask: Tensor
     cells: Tensor
 
     def with_features(self, features: Tensor) -> Pillars:
-        return Pillars(features, self.coords, self.mask, self.cells)
+        return Pillars(features, self.mask, self.cells)
 
 
 @dataclass
@@ -46,10 +45,10 @@ class PointAssignment:
 
 def voxelize(
     points: Tensor, mask: Tensor | None, cfg: ModelConfig
-) -> tuple[PointAssignment, Tensor, Tensor, Tensor]:
+) -> tuple[PointAssignment, Tensor, Tensor]:
     """Assign points (B, N, 3) to pillar slots; no per-pillar cap, no Python loop over samples.
 
-    Returns (assignment, coords (B, M, 3), pillar mask (B, M), cells (B, M)).
+    Returns (assignment, pillar mask (B, M), cells (B, M)).
     """
     B, N, _ = points.shape
     G = cfg.grid_size
@@ -78,19 +77,7 @@ def voxelize(
     cells[pillar_slot] = occ_idx
     cells = cells.view(B, M)
     pmask = torch.arange(M, device=dev)[None, :] < counts[:, None]  # (B, M)
-    local = cells % GG
-    coords = (
-        torch.stack(
-            [
-                (local % G).to(points.dtype),
-                (local // G).to(points.dtype),
-                torch.zeros_like(local, dtype=points.dtype),
-            ],
-            dim=-1,
-        )
-        * pmask[..., None]
-    )  # (B, M, 3)
-    return PointAssignment(pts, point_slot, B * M), coords, pmask, cells
+    return PointAssignment(pts, point_slot, B * M), pmask, cells
 
 
 class PillarEncoder(nn.Module):
@@ -144,9 +131,9 @@ class PillarEncoder(nn.Module):
     def forward(self, points: Tensor, mask: Tensor | None = None) -> Pillars:
         """points (B, N, 3) metres, mask (B, N) bool → Pillars with (B, M, C) features."""
         B = points.shape[0]
-        a, coords, pmask, cells = voxelize(points, mask, self.cfg)
+        a, pmask, cells = voxelize(points, mask, self.cfg)
         feats = self.encode(a).view(B, -1, self.linear2.out_features)  # (B, M, c2)
-        return Pillars(feats, coords, pmask, cells)
+        return Pillars(feats, pmask, cells)
 
     @torch.compiler.disable
     def forward_pair(
@@ -160,8 +147,8 @@ class PillarEncoder(nn.Module):
         """
         if not use_fused_path(self):
             return self(first, first_mask), self(second, second_mask)
-        a1, coords1, mask1, cells1 = voxelize(first, first_mask, self.cfg)
-        a2, coords2, mask2, cells2 = voxelize(second, second_mask, self.cfg)
+        a1, mask1, cells1 = voxelize(first, first_mask, self.cfg)
+        a2, mask2, cells2 = voxelize(second, second_mask, self.cfg)
         joint = PointAssignment(
             torch.cat([a1.points, a2.points]),
             torch.cat([a1.slot, a2.slot + a1.num_slots]),
@@ -171,4 +158,4 @@ class PillarEncoder(nn.Module):
         c = feats.shape[1]
         f1 = feats[: a1.num_slots].view(first.shape[0], -1, c)
         f2 = feats[a1.num_slots :].view(second.shape[0], -1, c)
-        return Pillars(f1, coords1, mask1, cells1), Pillars(f2, coords2, mask2, cells2)
+        return Pillars(f1, mask1, cells1), Pillars(f2, mask2, cells2)
