@@ -239,3 +239,78 @@ def test_model_built_under_inference_mode_runs_uncached(tiny_cfg):
             plain = model(template, search)[-1]
     assert_maps_close(fused, plain)
     assert torch.equal(peak["index"], plain["heatmap"].flatten(1).argmax(1))
+
+
+def _grads(module: torch.nn.Module, loss: torch.Tensor) -> list[torch.Tensor]:
+    params = [p for p in module.parameters() if p.requires_grad]
+    return list(torch.autograd.grad(loss, params, allow_unused=True))
+
+
+def _assert_grads_close(got: list, ref: list) -> None:
+    assert len(got) == len(ref)
+    for a, b in zip(got, ref):
+        if a is None or b is None:
+            assert a is None and b is None
+        else:
+            torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
+
+
+def test_training_merged_output_heads_equal_separate_heads_with_gradients(model):
+    """Training builds the merged conv from each head's weights: same maps, same gradients
+    for every head's own parameters as the three separate heads."""
+    head = model.head.train()
+    x = torch.randn(2, model.cfg.feature_dim, model.cfg.grid_size, model.cfg.grid_size)
+    neck = head.neck(x)
+    merged = head._outputs_merged(neck)
+    separate = {"heatmap": head.heatmap(neck), "offset": head.offset(neck), "z": head.z(neck)}
+    assert_maps_close(merged, separate)
+    weights = {k: torch.randn_like(v) for k, v in separate.items()}
+
+    def loss(maps):
+        return sum((maps[k] * weights[k]).sum() for k in maps)
+
+    outputs = [head.heatmap, head.offset, head.z]
+    got = [g for m in outputs for g in _grads(m, loss(head._outputs_merged(neck.detach())))]
+    ref_maps = {"heatmap": head.heatmap, "offset": head.offset, "z": head.z}
+    ref = [
+        g
+        for m in outputs
+        for g in _grads(m, loss({k: h(neck.detach()) for k, h in ref_maps.items()}))
+    ]
+    _assert_grads_close(got, ref)
+
+
+@pytest.mark.parametrize("training", [True, False])
+def test_attention_mlp_without_concatenation_equals_concatenated_input(model, training):
+    attn = model.backbone.stages[0].self_attn.train(training)
+    C = attn.dim
+    x, msg = torch.randn(2, 7, C), torch.randn(2, 7, C)
+    reference = attn.mlp[0](torch.cat([x, msg], dim=-1))
+    torch.testing.assert_close(attn._mlp_input_layer(x, msg), reference, atol=1e-5, rtol=1e-4)
+    if training:
+        got = _grads(attn.mlp, attn._mlp_input_layer(x, msg).square().sum())
+        ref = _grads(attn.mlp, attn.mlp[0](torch.cat([x, msg], dim=-1)).square().sum())
+        _assert_grads_close(got, ref)
+
+
+@pytest.mark.parametrize("training", [True, False])
+def test_pillar_second_layer_equals_concatenated_features(model, training):
+    """linear2 on [h ‖ pooled[slot]] (the SPEC's form) equals the per-slot split, with the
+    BatchNorm in training mode (batch statistics) and folded at inference."""
+    encoder = model.encoder.train(training)
+    c1 = encoder.linear1.out_features
+    slot = torch.tensor([0, 0, 1, 3, 3, 3, 2])
+    h, pooled = torch.rand(7, c1), torch.rand(4, c1)
+
+    def reference():
+        cat = torch.cat([h, pooled[slot]], dim=1)
+        return torch.relu(encoder.norm2(encoder.linear2(cat)))
+
+    with torch.set_grad_enabled(training):  # eval under no_grad: the folded BatchNorm path
+        got, ref = encoder._second_layer(h, pooled, slot), reference()
+    torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-4)
+    if training:
+        _assert_grads_close(
+            _grads(encoder, encoder._second_layer(h, pooled, slot).square().sum()),
+            _grads(encoder, reference().square().sum()),
+        )

@@ -114,8 +114,16 @@ class AttentionModule(nn.Module):
 
     def _finish(self, x: Tensor, attn: Tensor, mask: Tensor) -> Tensor:
         msg = self.norm1(self.merge(attn))
-        msg = self.norm2(self.mlp(torch.cat([x, msg], dim=-1)))
+        msg = self.norm2(self.mlp[2](self.mlp[1](self._mlp_input_layer(x, msg))))
         return (x + msg) * mask[..., None].to(x.dtype)
+
+    def _mlp_input_layer(self, x: Tensor, msg: Tensor) -> Tensor:
+        """The MLP's first linear layer on [x ‖ msg] (B, L, 2C), without building the
+        concatenation: x·W_xᵀ + msg·W_mᵀ, the second product accumulated in place."""
+        B, L, C = x.shape
+        weight = self.mlp[0].weight  # (2C, 2C): columns [:C] read x, [C:] read msg
+        out = x.reshape(B * L, C) @ weight[:, :C].T
+        return out.addmm_(msg.reshape(B * L, C), weight[:, C:].T).view(B, L, -1)
 
     def forward(
         self,

@@ -113,16 +113,21 @@ class V2BHead(nn.Module):
 
     def forward(self, x: Tensor) -> dict[str, Tensor]:
         x = self.neck(x)
-        if use_fused_path(self):
+        if self.training or use_fused_path(self):
             return self._outputs_merged(x)
         return {"heatmap": self.heatmap(x), "offset": self.offset(x), "z": self.z(x)}
 
     def _outputs_merged(self, x: Tensor) -> dict[str, Tensor]:
         """The three output heads as one k×k conv (3·m channels) and one block-diagonal 1×1
-        conv (inference): the same maps, with two convs instead of six."""
+        conv: the same maps, with two convs instead of six. Training builds the merged
+        weights every call (gradients flow to each head's own parameters); inference caches
+        them."""
         heads = (self.heatmap, self.offset, self.z)
         sources = [t for h in heads for t in (h[0].weight, h[0].bias, h[2].weight, h[2].bias)]
-        conv, project = self._merged.get(_merge_outputs, *sources)
+        if use_fused_path(self):
+            conv, project = self._merged.get(_merge_outputs, *sources)
+        else:
+            conv, project = _merge_outputs(*sources)
         first = self.heatmap[0]
         hidden = F.conv2d(x, conv[0], conv[1], padding=first.padding, dilation=first.dilation)
         out = F.conv2d(hidden.relu_(), project[0], project[1])  # (B, 1 + 3 + 1, G, G)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
@@ -116,13 +117,27 @@ class PillarEncoder(nn.Module):
         out = x.new_zeros(num_slots, x.shape[1])
         return out.scatter_reduce_(0, slot[:, None].expand_as(x), x, "amax", include_self=False)
 
+    def _second_layer(self, h: Tensor, pooled: Tensor, slot: Tensor) -> Tensor:
+        """relu(norm2(linear2([h ‖ pooled[slot]]))) without the (P, 2·c1) concatenation: the
+        pooled half of linear2 runs once per pillar slot and is gathered per point.
+        h (P, c1) point features, pooled (S, c1) per slot, slot (P,) → (P, c2)."""
+        c1 = h.shape[1]
+        if use_fused_path(self):  # BatchNorm folded into the weights
+            weight, bias = self._folded2.fold(self.linear2.weight, self.linear2.bias, self.norm2)
+        else:
+            weight, bias = self.linear2.weight, self.linear2.bias
+        per_slot = pooled @ weight[:, c1:].T  # (S, c2)
+        out = F.linear(h, weight[:, :c1], bias).add_(per_slot.index_select(0, slot))  # (P, c2)
+        if use_fused_path(self):
+            return out.relu_()
+        return torch.relu(self.norm2(out))
+
     def encode(self, a: PointAssignment) -> Tensor:
         """Point features pooled per pillar slot: (num_slots, c2) (zero for empty slots)."""
         x = self.decorate(a)  # (P, 9)
         h = self._layer(x, self.linear1, self.norm1, self._folded1)  # (P, c1)
         pooled = self._pool(h, a.slot, a.num_slots)  # (B*M, c1)
-        h = torch.cat([h, pooled[a.slot]], dim=1)  # (P, 2*c1)
-        h = self._layer(h, self.linear2, self.norm2, self._folded2)  # (P, c2)
+        h = self._second_layer(h, pooled, a.slot)  # (P, c2)
         return self._pool(h, a.slot, a.num_slots)  # (B*M, c2)
 
     # the encoder runs eagerly under torch.compile: its pillar count is data-dependent and
