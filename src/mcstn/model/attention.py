@@ -119,11 +119,11 @@ class AttentionModule(nn.Module):
 
     def _mlp_input_layer(self, x: Tensor, msg: Tensor) -> Tensor:
         """The MLP's first linear layer on [x ‖ msg] (B, L, 2C), without building the
-        concatenation: x·W_xᵀ + msg·W_mᵀ, the second product accumulated in place."""
+        concatenation: x·W_xᵀ + msg·W_mᵀ (one matmul, one addmm; both follow autocast)."""
         B, L, C = x.shape
         weight = self.mlp[0].weight  # (2C, 2C): columns [:C] read x, [C:] read msg
         out = x.reshape(B * L, C) @ weight[:, :C].T
-        return out.addmm_(msg.reshape(B * L, C), weight[:, C:].T).view(B, L, -1)
+        return torch.addmm(out, msg.reshape(B * L, C), weight[:, C:].T).view(B, L, -1)
 
     def forward(
         self,
