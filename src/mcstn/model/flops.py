@@ -29,13 +29,18 @@ def example_inputs(
 def count_flops(
     model: nn.Module, inputs: tuple[Tensor, ...] | None = None, batch_size: int = 1
 ) -> tuple[int, dict[str, int]]:
-    """FLOPs of one eval-mode forward → (total, per-module totals keyed by dotted name)."""
+    """FLOPs of one eval-mode forward → (total, per-module totals keyed by dotted name).
+
+    Counts the steady state: a first, uncounted forward fills the inference caches (folded
+    BatchNorm weights, per-cell position tables), which are computed once per weight change,
+    not once per frame."""
     was_training = model.training
     model.eval()
     if inputs is None:
         dev = next(model.parameters()).device
         inputs = example_inputs(model.cfg, batch_size, dev)
     try:
+        model(*inputs)  # warm the inference caches
         counter = FlopCounterMode(display=False, depth=None)
         with counter:
             model(*inputs)
