@@ -78,3 +78,25 @@ def test_siamese_self_attention_equals_separate_calls():
     a, b = m.forward_siamese(s, cs, ms, t, ct, mt)
     assert torch.allclose(a, m(s, cs, ms), atol=1e-6)
     assert torch.allclose(b, m(t, ct, mt), atol=1e-6)
+
+
+def test_no_mask_equals_all_true_mask():
+    """mask None (no padded token; what the backbone passes then) is the all-True mask."""
+    torch.manual_seed(0)
+    m = AttentionModule(32, 4).eval()
+    s, t = torch.randn(1, 7, 32), torch.randn(1, 4, 32)
+    cs, ct = torch.randint(0, 1024, (1, 7)), torch.randint(0, 1024, (1, 4))
+    ones_s, ones_t = torch.ones(1, 7, dtype=torch.bool), torch.ones(1, 4, dtype=torch.bool)
+    torch.testing.assert_close(m(s, cs, None), m(s, cs, ones_s))
+    torch.testing.assert_close(
+        m(s, cs, None, source=t, source_mask=None), m(s, cs, ones_s, source=t, source_mask=ones_t)
+    )
+    mt = torch.tensor([[True, False, True, True]])
+    for got, ref in zip(
+        m.forward_siamese(s, cs, None, t, ct, mt), (m(s, cs, ones_s), m(t, ct, mt))
+    ):
+        torch.testing.assert_close(got, ref, atol=1e-6, rtol=1e-5)
+    for got, ref in zip(
+        m.forward_siamese(s, cs, None, t, ct, None), (m(s, cs, None), m(t, ct, None))
+    ):
+        torch.testing.assert_close(got, ref, atol=1e-6, rtol=1e-5)

@@ -314,3 +314,21 @@ def test_pillar_second_layer_equals_concatenated_features(model, training):
             _grads(encoder, encoder._second_layer(h, pooled, slot).square().sum()),
             _grads(encoder, reference().square().sum()),
         )
+
+
+def test_pointwise_block_on_parts_equals_conv_of_concatenation():
+    torch.manual_seed(0)
+    block = ConvBNReLU(6, 5, k=1).eval()
+    randomise_batch_norms(block)
+    cl = torch.channels_last
+    a = torch.randn(2, 4, 3, 5).contiguous(memory_format=cl)
+    b = torch.randn(2, 2, 3, 5).contiguous(memory_format=cl)
+    with torch.no_grad():
+        out = block.pointwise([a, b])
+        with fused_inference(False):
+            ref = block(torch.cat([a, b], dim=1))
+        assert out.is_contiguous(memory_format=cl)
+        torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-4)
+        # the conv path (NCHW input) keeps its own folded weights next to the pointwise ones
+        torch.testing.assert_close(block(torch.cat([a, b], 1).contiguous()), ref)
+        torch.testing.assert_close(block(torch.cat([a, b], 1)), ref)

@@ -58,7 +58,7 @@ def linear_attention(
 
 
 def linear_attention_pair(
-    q: Tensor, k: Tensor, v: Tensor, mask: Tensor, split: int, eps: float = 1e-6
+    q: Tensor, k: Tensor, v: Tensor, mask: Tensor | None, split: int, eps: float = 1e-6
 ) -> Tensor:
     """Self-attention of two token sets stored one after the other: tokens [:split] attend
     among themselves, tokens [split:] likewise; equals two ``linear_attention`` calls, with
@@ -112,29 +112,33 @@ class AttentionModule(nn.Module):
         w = self._stacked(self._qkv_weight, self.q_proj, self.k_proj, self.v_proj)  # (3C, C)
         return F.linear(p, w).chunk(3, dim=-1)
 
-    def _finish(self, x: Tensor, attn: Tensor, mask: Tensor) -> Tensor:
+    def _finish(self, x: Tensor, attn: Tensor, mask: Tensor | None) -> Tensor:
         msg = self.norm1(self.merge(attn))
         msg = self.norm2(self.mlp[2](self.mlp[1](self._mlp_input_layer(x, msg))))
+        if mask is None:  # no padded token
+            return x + msg
         return (x + msg) * mask[..., None].to(x.dtype)
 
     def _mlp_input_layer(self, x: Tensor, msg: Tensor) -> Tensor:
         """The MLP's first linear layer on [x ‖ msg] (B, L, 2C), without building the
-        concatenation: x·W_xᵀ + msg·W_mᵀ (one matmul, one addmm; both follow autocast)."""
+        concatenation: x·W_xᵀ + msg·W_mᵀ, the second product accumulated in place."""
         B, L, C = x.shape
         weight = self.mlp[0].weight  # (2C, 2C): columns [:C] read x, [C:] read msg
-        out = x.reshape(B * L, C) @ weight[:, :C].T
-        return torch.addmm(out, msg.reshape(B * L, C), weight[:, C:].T).view(B, L, -1)
+        out = x.reshape(B * L, C) @ weight[:, :C].T  # autocast picks its dtype
+        rest = msg.reshape(B * L, C).to(out.dtype), weight[:, C:].T.to(out.dtype)
+        return out.addmm_(*rest).view(B, L, -1)  # in-place ops do not autocast: cast above
 
     def forward(
         self,
         x: Tensor,
         cells: Tensor,
-        mask: Tensor,
+        mask: Tensor | None,
         source: Tensor | None = None,
         source_mask: Tensor | None = None,
     ) -> Tensor:
         """x (B, L, C), cells (B, L) long grid cell iy·G + ix of each token (any cell on
-        padding), mask (B, L); source (B, S, C) for cross-attention."""
+        padding), mask (B, L) bool or None (no padding); source (B, S, C) for
+        cross-attention, source_mask (B, S) or None."""
         B, L, C = x.shape
         p = x + self.pos.at_cells(cells)  # (B, L, C)
         if source is None:
@@ -149,16 +153,28 @@ class AttentionModule(nn.Module):
         return self._finish(x, attn.reshape(B, L, C), mask)
 
     def forward_siamese(
-        self, x1: Tensor, cells1: Tensor, m1: Tensor, x2: Tensor, cells2: Tensor, m2: Tensor
+        self,
+        x1: Tensor,
+        cells1: Tensor,
+        m1: Tensor | None,
+        x2: Tensor,
+        cells2: Tensor,
+        m2: Tensor | None,
     ) -> tuple[Tensor, Tensor]:
         """Self-attention of two token sets (search, template) with the same weights.
 
         Token-wise layers run once on the concatenated tokens; attention stays per set, so the
-        result equals two separate calls. x1 (B, L1, C), x2 (B, L2, C) → same shapes.
+        result equals two separate calls. x1 (B, L1, C), x2 (B, L2, C) → same shapes; masks
+        (B, L) bool or None (no padding).
         """
         B, L1, C = x1.shape
         x = torch.cat([x1, x2], dim=1)  # (B, L1+L2, C)
-        mask = torch.cat([m1, m2], dim=1)
+        mask = None
+        if m1 is not None or m2 is not None:
+            fill = x.new_ones(B, 1, dtype=torch.bool)
+            m1 = m1 if m1 is not None else fill.expand(B, L1)
+            m2 = m2 if m2 is not None else fill.expand(B, x2.shape[1])
+            mask = torch.cat([m1, m2], dim=1)
         p = x + self.pos.at_cells(torch.cat([cells1, cells2], dim=1))
         q, k, v = (self._heads(t) for t in self._qkv(p))
         attn = linear_attention_pair(q, k, v, mask, L1)  # (B, L1+L2, H, D)

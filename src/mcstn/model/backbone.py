@@ -10,11 +10,21 @@ S0 + Σ_j S̃_j; "none": S_in,i = S̃_{i−1}, localization input S̃_last.
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.model.attention import AttentionModule
 from mcstn.model.pillars import Pillars
+
+
+def _padding_mask(mask: Tensor) -> Tensor | None:
+    """The token mask (B, M), or None where no token is padding (one sample; equal pillar
+    counts), which lets the attention skip its masking. Kept as a tensor while tracing or
+    compiling, where the graph must not depend on the example's padding."""
+    if torch.jit.is_tracing() or torch.compiler.is_compiling() or not bool(mask.all()):
+        return mask
+    return None
 
 
 class Stage(nn.Module):
@@ -38,10 +48,10 @@ class Stage(nn.Module):
         self,
         s: Tensor,
         s_cells: Tensor,
-        s_mask: Tensor,
+        s_mask: Tensor | None,
         t: Tensor | None,
         t_cells: Tensor,
-        t_mask: Tensor,
+        t_mask: Tensor | None,
     ) -> tuple[Tensor, Tensor | None]:
         """s (B, Ms, C), t (B, Mt, C) or None (template not needed), *_cells (B, M) grid cells
         iy·G + ix → (S̃, T̂)."""
@@ -94,6 +104,7 @@ class Backbone(nn.Module):
         # grid cell of each token: Pillars.cells without the sample offset (padding → cell 0)
         cells_per_sample = cfg.grid_size**2
         s_cells, t_cells = search.cells % cells_per_sample, template.cells % cells_per_sample
+        s_mask, t_mask = _padding_mask(search.mask), _padding_mask(template.mask)
         acc = s0  # S0 + Σ S̃_j (dense)
         s_in, t_in = s0, t0
         outs: list[Tensor] = []
@@ -103,7 +114,7 @@ class Backbone(nn.Module):
             # the template SA output is only needed when this stage correlates or feeds the next
             need_t = stage.correlates or (not reread and not last)
             s_out, t_out = stage(
-                s_in, s_cells, search.mask, t_in if need_t else None, t_cells, template.mask,
+                s_in, s_cells, s_mask, t_in if need_t else None, t_cells, t_mask,
             )  # fmt: skip
             if dense:
                 acc = acc + s_out

@@ -117,14 +117,45 @@ class ConvBNReLU(nn.Sequential):
             nn.ReLU(inplace=True),
         )
         self._folded = FoldedWeights()
+        self._folded_pointwise = FoldedWeights()  # the same, laid out as an (in, out) matrix
 
     def forward(self, x: Tensor) -> Tensor:
         if not use_fused_path(self):
             return super().forward(x)
+        if self.is_pointwise and x.is_contiguous(memory_format=torch.channels_last):
+            return self.pointwise([x])
         conv = self[0]
         weight, bias = self._folded.fold(conv.weight, conv.bias, self[1])
         out = F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation, conv.groups)
         return out.relu_()
+
+    @property
+    def is_pointwise(self) -> bool:
+        """A 1×1, stride-1, ungrouped conv: a matrix product per pixel."""
+        conv = self[0]
+        return conv.kernel_size == (1, 1) and conv.stride == (1, 1) and conv.groups == 1
+
+    def pointwise(self, parts: list[Tensor]) -> Tensor:
+        """The 1×1 block (inference) on the channel concatenation of ``parts`` without
+        building it: relu(Σ_i X_i·W_iᵀ + b) over the pixels, W_i the weight columns that read
+        part i. parts: channels-last (B, C_i, H, W), Σ C_i = in_channels → (B, O, H, W)
+        channels-last. On channels-last memory the pixels are a (B·H·W, C) view, so this is
+        one addmm per part and no copy."""
+        conv = self[0]
+        weight, bias = self._folded_pointwise.fold(
+            conv.weight, conv.bias, self[1], prepare=lambda w, b: (w.flatten(1).T, b)
+        )  # (in, out), (out,)
+        B, _, H, W = parts[0].shape
+        out, start = None, 0
+        for part in parts:
+            pixels = part.permute(0, 2, 3, 1).reshape(B * H * W, part.shape[1])
+            rows = weight[start : start + part.shape[1]]
+            if out is None:
+                out = torch.addmm(bias, pixels, rows)  # autocast picks the dtype
+            else:  # in-place ops do not autocast
+                out = out.addmm_(pixels.to(out.dtype), rows.to(out.dtype))
+            start += part.shape[1]
+        return out.relu_().view(B, H, W, -1).permute(0, 3, 1, 2)
 
 
 def deconv_bn_relu(

@@ -109,7 +109,12 @@ class V2BHead(nn.Module):
 
     def neck(self, x: Tensor) -> Tensor:
         """(B, C, G, G) BEV → (B, C, G, G) fused two-branch features."""
-        return self.fuse(torch.cat([self.branch_a(x), self.branch_b(x)], dim=1))
+        branches = [self.branch_a(x), self.branch_b(x)]
+        if use_fused_path(self) and all(
+            b.is_contiguous(memory_format=torch.channels_last) for b in branches
+        ):
+            return self.fuse.pointwise(branches)  # the 1×1 fuse without the concatenation
+        return self.fuse(torch.cat(branches, dim=1))
 
     def forward(self, x: Tensor) -> dict[str, Tensor]:
         x = self.neck(x)
