@@ -332,3 +332,20 @@ def test_pointwise_block_on_parts_equals_conv_of_concatenation():
         # the conv path (NCHW input) keeps its own folded weights next to the pointwise ones
         torch.testing.assert_close(block(torch.cat([a, b], 1).contiguous()), ref)
         torch.testing.assert_close(block(torch.cat([a, b], 1)), ref)
+
+
+def test_training_pointwise_block_equals_conv_of_concatenation_with_gradients():
+    torch.manual_seed(0)
+    block = ConvBNReLU(6, 5, k=1).train()
+    cl = torch.channels_last
+    a = torch.randn(4, 4, 3, 5).contiguous(memory_format=cl).requires_grad_()
+    b = torch.randn(4, 2, 3, 5).contiguous(memory_format=cl).requires_grad_()
+    weights = torch.randn(4, 5, 3, 5)
+    out = block.pointwise([a, b])
+    ref = block(torch.cat([a, b], dim=1))  # batch statistics in both
+    torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-4)
+    got = torch.autograd.grad((out * weights).sum(), [a, b, *block.parameters()])
+    want = torch.autograd.grad((ref * weights).sum(), [a, b, *block.parameters()])
+    _assert_grads_close(list(got), list(want))
+    # the branches' gradients keep their channels-last layout
+    assert got[0].is_contiguous(memory_format=cl) and got[1].is_contiguous(memory_format=cl)

@@ -136,26 +136,34 @@ class ConvBNReLU(nn.Sequential):
         return conv.kernel_size == (1, 1) and conv.stride == (1, 1) and conv.groups == 1
 
     def pointwise(self, parts: list[Tensor]) -> Tensor:
-        """The 1×1 block (inference) on the channel concatenation of ``parts`` without
-        building it: relu(Σ_i X_i·W_iᵀ + b) over the pixels, W_i the weight columns that read
-        part i. parts: channels-last (B, C_i, H, W), Σ C_i = in_channels → (B, O, H, W)
-        channels-last. On channels-last memory the pixels are a (B·H·W, C) view, so this is
-        one addmm per part and no copy."""
+        """The 1×1 block on the channel concatenation of ``parts`` without building it:
+        Σ_i X_i·W_iᵀ over the pixels (W_i: the weight columns that read part i), then
+        BatchNorm and ReLU. On channels-last memory the pixels are a (B·H·W, C) view, so this
+        is one matrix product per part and no copy; in training the parts' gradients come back
+        channels-last too (a concatenation's come back as strided slices, and the ReLU and
+        BatchNorm backward of the branches ran several times slower on them). At inference the
+        BatchNorm is folded in. parts: channels-last (B, C_i, H, W), Σ C_i = in_channels →
+        (B, O, H, W) channels-last."""
         conv = self[0]
-        weight, bias = self._folded_pointwise.fold(
-            conv.weight, conv.bias, self[1], prepare=lambda w, b: (w.flatten(1).T, b)
-        )  # (in, out), (out,)
+        fused = use_fused_path(self)
+        if fused:
+            weight, bias = self._folded_pointwise.fold(
+                conv.weight, conv.bias, self[1], prepare=lambda w, b: (w.flatten(1).T, b)
+            )  # (in, out), (out,)
+        else:
+            weight, bias = conv.weight.flatten(1).T, conv.bias
         B, _, H, W = parts[0].shape
         out, start = None, 0
         for part in parts:
             pixels = part.permute(0, 2, 3, 1).reshape(B * H * W, part.shape[1])
             rows = weight[start : start + part.shape[1]]
-            if out is None:
-                out = torch.addmm(bias, pixels, rows)  # autocast picks the dtype
+            if out is None:  # autocast picks the dtype
+                out = pixels @ rows if bias is None else torch.addmm(bias, pixels, rows)
             else:  # in-place ops do not autocast
                 out = out.addmm_(pixels.to(out.dtype), rows.to(out.dtype))
             start += part.shape[1]
-        return out.relu_().view(B, H, W, -1).permute(0, 3, 1, 2)
+        out = out.view(B, H, W, -1).permute(0, 3, 1, 2)
+        return out.relu_() if fused else self[2](self[1](out))
 
 
 def deconv_bn_relu(

@@ -63,6 +63,17 @@ def _merge_outputs(*sources: Tensor) -> tuple[tuple[Tensor, Tensor], tuple[Tenso
     )
 
 
+def _pointwise_projection(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
+    """A 1×1 conv as a matrix product over the pixels: x (B, C, H, W), weight (O, C, 1, 1)
+    → (B, O, H, W) channels-last. Used in training, where the input gradient then keeps x's
+    channels-last layout: a 1×1 conv returned it in NCHW, and the ReLU backward on the two
+    mixed layouts was several times slower (37 ms vs 3 ms at batch 32, 2 CPU cores)."""
+    B, C, H, W = x.shape
+    pixels = x.permute(0, 2, 3, 1).reshape(B * H * W, C)  # a view for channels-last x
+    out = torch.addmm(bias, pixels, weight.flatten(1).T)  # (B·H·W, O)
+    return out.view(B, H, W, -1).permute(0, 3, 1, 2)
+
+
 class DownUpBranch(nn.Sequential):
     """Stride-2 Conv3×3 → 2 × Conv3×3 (each + BN + ReLU) → 2×2 deconv back to G×G + BN + ReLU.
 
@@ -110,7 +121,7 @@ class V2BHead(nn.Module):
     def neck(self, x: Tensor) -> Tensor:
         """(B, C, G, G) BEV → (B, C, G, G) fused two-branch features."""
         branches = [self.branch_a(x), self.branch_b(x)]
-        if use_fused_path(self) and all(
+        if (self.training or use_fused_path(self)) and all(
             b.is_contiguous(memory_format=torch.channels_last) for b in branches
         ):
             return self.fuse.pointwise(branches)  # the 1×1 fuse without the concatenation
@@ -135,7 +146,11 @@ class V2BHead(nn.Module):
             conv, project = _merge_outputs(*sources)
         first = self.heatmap[0]
         hidden = F.conv2d(x, conv[0], conv[1], padding=first.padding, dilation=first.dilation)
-        out = F.conv2d(hidden.relu_(), project[0], project[1])  # (B, 1 + 3 + 1, G, G)
+        hidden = hidden.relu_()  # (B, 3·m, G, G), channels-last
+        if self.training:
+            out = _pointwise_projection(hidden, *project)
+        else:
+            out = F.conv2d(hidden, project[0], project[1])  # (B, 1 + 3 + 1, G, G)
         heatmap, offset, z = out.split([h[2].out_channels for h in heads], dim=1)
         return {"heatmap": heatmap, "offset": offset, "z": z}
 
