@@ -134,6 +134,48 @@ def measure_rates(cfg, device, results, quick: bool) -> float:
     return rate
 
 
+def rate_probe(cfg, device, results, calls: int = 5):
+    """A quick re-measurement of the floor rate (FLOP/s): the case that set it (matmul at its
+    best size, or the BEV conv at its best batch and layout), fastest of ``calls`` calls."""
+    if results["floor_rate_source"] == "matmul":
+        size = results["matmul_best_size"]
+        a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
+        out = torch.empty(size, size, device=device)
+        flops = 2 * size**3
+
+        def call():
+            torch.mm(a, b, out=out)
+
+    else:
+        c, g = cfg.model.feature_dim, cfg.model.grid_size
+        batch, layout = results["conv_best_case"][1:].split("_", 1)
+        conv = torch.nn.Conv2d(c, c, 3, padding=1, bias=False).to(device).eval()
+        x = torch.randn(int(batch), c, g, g, device=device)
+        if layout == "channels_last":
+            x = x.contiguous(memory_format=torch.channels_last)
+        flops = 2 * int(batch) * c * c * 9 * g * g
+
+        def call():
+            with torch.inference_mode():
+                conv(x)
+
+    return lambda: flops / min(timed(call, calls, 1, device))
+
+
+def paired_with_rate(fn, flops: float, probe, blocks: int, per_block: int, device):
+    """Time ``fn`` in ``blocks`` blocks, each right after a ``probe`` of the floor rate.
+    → (all call times, per block: block median / (flops / rate just measured)). The ratio of
+    two figures measured within the same second does not move with the machine's drift, as
+    a median over minutes against the best rate of another minute does."""
+    times, ratios = [], []
+    for _ in range(blocks):
+        rate = probe()
+        block = timed(fn, per_block, 0, device)
+        times += block
+        ratios.append(statistics.median(block) / (flops / rate))
+    return times, ratios
+
+
 def realistic_scan(rng: np.random.Generator, object_box: np.ndarray, n: int = 120_000):
     """About ``n`` points like a KITTI scan: ground rings falling off with range, walls and
     an object's surface (sensor frame, metres)."""
@@ -184,12 +226,18 @@ def bench_model(cfg, device, runs, results, rate: float) -> MCSTN:
     template, search = example_inputs(cfg.model, 1, device)
     flops, _ = count_flops(model, (template, search))
     with torch.inference_mode():
-        times = timed(lambda: model(template, search), runs, 20, device)
+        timed(lambda: model(template, search), 0, 20, device)  # warm-up
+        blocks = 8 if runs >= 8 else 1
+        probe, per_block = results["_probe"], runs // blocks
+        times, ratios = paired_with_rate(
+            lambda: model(template, search), flops, probe, blocks, per_block, device
+        )
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         for _ in range(20):
             model(template, search)
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
     results["forward_flops"] = flops
+    results["model_vs_floor"] = statistics.median(ratios)  # paired with the rate, per block
     results["model_page_faults"] = faults / 20  # minor faults per forward (mcstn.runtime)
     results["model_latency_ms"] = 1000 * statistics.median(times)
     results["model_latency_min_ms"] = 1000 * min(times)
@@ -235,12 +283,22 @@ def bench_tracking_forward(cfg, model, device, runs, results, scans, boxes) -> N
     template, search = tracking_inputs(cfg, scans, boxes, device)
     with torch.inference_mode(), FlopCounterMode(display=False) as counter:
         model.forward_peak(template, search)
+    flops = counter.get_total_flops()
     with torch.inference_mode():
-        times = timed(lambda: model.forward_peak(template, search), runs, 20, device)
-    results["tracking_forward_flops"] = counter.get_total_flops()
+        timed(lambda: model.forward_peak(template, search), 0, 20, device)  # warm-up
+        blocks = 8 if runs >= 8 else 1
+        times, ratios = paired_with_rate(
+            lambda: model.forward_peak(template, search),
+            flops,
+            results["_probe"],
+            blocks,
+            runs // blocks,
+            device,
+        )
+    results["tracking_forward_flops"] = flops
     results["tracking_forward_ms"] = 1000 * statistics.median(times)
-    results["tracking_floor_ms"] = 1000 * results["tracking_forward_flops"] / results["_rate"]
-    results["tracking_vs_floor"] = results["tracking_forward_ms"] / results["tracking_floor_ms"]
+    results["tracking_floor_ms"] = 1000 * flops / results["_rate"]
+    results["tracking_vs_floor"] = statistics.median(ratios)
     # what is not the network: finite check, crops, sampling, tensor conversion, decoding
     results["end_to_end_overhead_ms"] = results["end_to_end_ms"] - results["tracking_forward_ms"]
 
@@ -321,14 +379,21 @@ def bench_compiled(cfg, model, device, runs, results) -> None:
     network = compile_network(model)
     template, search = example_inputs(cfg.model, 1, device)
     with torch.inference_mode():
-        times = timed(lambda: network(template, search), runs, 3, device)
+        timed(lambda: network(template, search), 0, 3, device)  # warm-up (compiles)
+        blocks = 8 if runs >= 8 else 1
+        times, ratios = paired_with_rate(
+            lambda: network(template, search),
+            results["forward_flops"],
+            results["_probe"],
+            blocks,
+            runs // blocks,
+            device,
+        )
     results["model_latency_compiled_ms"] = 1000 * statistics.median(times)
-    results["model_compiled_vs_floor"] = (
-        results["model_latency_compiled_ms"] / results["flop_floor_ms"]
-    )
+    results["model_compiled_vs_floor"] = statistics.median(ratios)
 
 
-def bench_training(cfg, device, steps, results, rate: float) -> None:
+def bench_training(cfg, device, steps, results, rate: float, probe) -> None:
     torch.manual_seed(0)
     model = MCSTN(cfg.model).to(device).train()
     loss_fn = MCSTNLoss(cfg.model)
@@ -347,17 +412,16 @@ def bench_training(cfg, device, steps, results, rate: float) -> None:
         loss.backward()
         optimizer.step()
 
-    times = timed(step, steps, 2, device)
     with torch.no_grad(), FlopCounterMode(display=False) as counter:
         model(template, search)  # training-mode forward: every supervised stage
     train_flops = counter.get_total_flops()
+    timed(step, 0, 2, device)  # warm-up
+    # forward + backward = 3x the forward FLOPs; each step paired with a rate probe
+    times, ratios = paired_with_rate(step, 3 * train_flops, probe, steps, 1, device)
     results["train_forward_flops_per_sample"] = train_flops / batch
     results["train_samples_per_s"] = batch / statistics.median(times)
-    # forward + backward = 3x the forward FLOPs
     results["train_floor_samples_per_s"] = rate / (3 * train_flops / batch)
-    results["train_vs_floor"] = (
-        results["train_samples_per_s"] / results["train_floor_samples_per_s"]
-    )
+    results["train_vs_floor"] = 1.0 / statistics.median(ratios)
 
 
 def main(argv=None) -> int:
@@ -383,9 +447,9 @@ def main(argv=None) -> int:
     results: dict = {"machine": machine_info(device), "config": "default (release numbers)"}
     rate = measure_rates(cfg, device, results, args.quick)
     results["_rate"] = rate
+    probe = results["_probe"] = rate_probe(cfg, device, results)
     model = bench_model(cfg, device, runs, results, rate)
     results["flop_floor_ms"] = 1000 * results["forward_flops"] / rate
-    results["model_vs_floor"] = results["model_latency_ms"] / results["flop_floor_ms"]
     bench_end_to_end(cfg, model, device, runs, results)
     if not args.no_onnx:
         bench_onnx(cfg, model, device, runs, results)
@@ -395,9 +459,10 @@ def main(argv=None) -> int:
         bench_compiled(cfg, model, device, runs, results)
     results.pop("_scans")
     results.pop("_rate")
+    results.pop("_probe")
     # batched floor: every frame costs one B=1 forward's FLOPs
     results["batched_floor_fps"] = rate / results["forward_flops"]
-    bench_training(cfg, device, 3 if args.quick else 8, results, rate)
+    bench_training(cfg, device, 3 if args.quick else 8, results, rate, probe)
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

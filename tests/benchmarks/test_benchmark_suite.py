@@ -35,17 +35,19 @@ def test_suite_fills_the_report(bench):
     results: dict = {"machine": bench.machine_info(device)}
     rate = bench.measure_rates(cfg, device, results, quick=True)
     results["_rate"] = rate
+    probe = results["_probe"] = bench.rate_probe(cfg, device, results, calls=1)
+    assert probe() > 0
     model = bench.bench_model(cfg, device, 3, results, rate)
     results["flop_floor_ms"] = 1000 * results["forward_flops"] / rate
-    results["model_vs_floor"] = results["model_latency_ms"] / results["flop_floor_ms"]
     bench.bench_end_to_end(cfg, model, device, 3, results)
     bench.bench_batched(cfg, model, device, 4, results)
     bench.bench_bf16(cfg, model, device, 2, 4, results)
     results.pop("_scans")
     results.pop("_rate")
+    results.pop("_probe")
     results["batched_floor_fps"] = rate / results["forward_flops"]
     cfg.train.batch_size = 2
-    bench.bench_training(cfg, device, 1, results, rate)
+    bench.bench_training(cfg, device, 1, results, rate, probe)
     results["peak_rss_mb"] = 1.0
     for key in (
         "end_to_end_fps",
@@ -56,6 +58,9 @@ def test_suite_fills_the_report(bench):
         "train_floor_samples_per_s",
         "tracking_forward_ms",
         "tracking_forward_flops",
+        "model_vs_floor",
+        "tracking_vs_floor",
+        "train_vs_floor",
     ):
         assert results[key] > 0, key
     # the tracking step reads a real search region: fewer pillars than the dense input
@@ -63,3 +68,25 @@ def test_suite_fills_the_report(bench):
     assert 0 < results["tracking_forward_flops"] < flops
     table = bench.format_table(results)
     assert "tracking step" in table and "not measured (--compile)" in table
+
+
+def test_paired_ratio_divides_each_block_by_its_own_rate(bench):
+    """Each block's median time is compared with the rate measured just before it."""
+    rates = iter([100.0, 50.0, 25.0])
+    calls = iter([0.5, 0.5, 1.0, 1.0, 2.0, 2.0])  # "seconds" per call, slowing with the rate
+    clock = [0.0]
+
+    def fn():
+        clock[0] += next(calls)
+
+    original = bench.time.perf_counter
+    bench.time.perf_counter = lambda: clock[0]
+    try:
+        times, ratios = bench.paired_with_rate(
+            fn, 50.0, lambda: next(rates), 3, 2, torch.device("cpu")
+        )
+    finally:
+        bench.time.perf_counter = original
+    assert times == [0.5, 0.5, 1.0, 1.0, 2.0, 2.0]
+    # floor per block: 50 FLOP / rate = 0.5, 1.0, 2.0 s → every block at 1.0x its floor
+    assert ratios == [1.0, 1.0, 1.0]
