@@ -460,8 +460,9 @@ def main(argv=None) -> int:
     results.pop("_scans")
     results.pop("_rate")
     results.pop("_probe")
-    # batched floor: every frame costs one B=1 forward's FLOPs
-    results["batched_floor_fps"] = rate / results["forward_flops"]
+    # batched floor: every frame costs one tracking step's FLOPs (lockstep runs forward_peak
+    # on real search regions; the padding of a batch to its largest pillar count is ignored)
+    results["batched_floor_fps"] = rate / results["tracking_forward_flops"]
     bench_training(cfg, device, 3 if args.quick else 8, results, rate, probe)
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)

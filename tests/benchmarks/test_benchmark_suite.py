@@ -45,7 +45,7 @@ def test_suite_fills_the_report(bench):
     results.pop("_scans")
     results.pop("_rate")
     results.pop("_probe")
-    results["batched_floor_fps"] = rate / results["forward_flops"]
+    results["batched_floor_fps"] = rate / results["tracking_forward_flops"]
     cfg.train.batch_size = 2
     bench.bench_training(cfg, device, 1, results, rate, probe)
     results["peak_rss_mb"] = 1.0
