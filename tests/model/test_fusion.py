@@ -219,7 +219,7 @@ def test_sparse_first_conv_equals_dense_conv(model, dilation_index):
     cells[0, :3] = torch.tensor([0, g - 1, g * g - 1])  # corners
     cells[1, -2:] = B * g * g  # padding slots
     features = torch.randn(B, M, c)
-    features[1, -2:] = 0.0
+    features[1, -2:] = 5.0  # padded slots are ignored, whatever they hold
     block = model.bev.convs[dilation_index]
     with torch.no_grad():
         canvas = scatter_to_bev(features, cells, g).contiguous(memory_format=torch.channels_last)

@@ -51,21 +51,23 @@ def sparse_conv_bn_relu(
     kernel, bias = cache.fold(conv.weight, conv.bias, block[1], prepare=as_kernel)
     B, M, C = features.shape
     G, GG = grid_size, grid_size * grid_size
-    flat_cells = cells.reshape(-1)
-    real = flat_cells < B * GG
-    rows = features.reshape(B * M, C)[real]  # (K, C)
-    cell = flat_cells[real]  # (K,) b·G·G + iy·G + ix
+    cell = cells.reshape(-1)  # (K,) b·G·G + iy·G + ix; B·G·G on padding (K = B·M)
+    rows = features.reshape(B * M, C)  # (K, C)
     taps = torch.arange(k, device=cell.device)
     shift = (taps - k // 2) * conv.dilation[0]  # (k,) cells
     b, local = torch.div(cell, GG, rounding_mode="floor"), cell % GG
     oy = torch.div(local, G, rounding_mode="floor")[:, None] - shift  # (K, k) output rows
     ox = (local % G)[:, None] - shift  # (K, k) output columns
     inside = ((oy >= 0) & (oy < G))[:, :, None] & ((ox >= 0) & (ox < G))[:, None, :]  # (K,k,k)
+    inside &= (cell < B * GG)[:, None, None]  # padded slots contribute nowhere
     target = b[:, None, None] * GG + oy[:, :, None] * G + ox[:, None, :]  # (K, k, k)
-    contributions = (rows @ kernel.to(rows.dtype)).view(-1, k, k, out_ch)  # (K, k, k, O)
-    canvas = rows.new_zeros(B * GG, out_ch)
-    canvas.index_add_(0, target[inside], contributions[inside])
-    canvas = (canvas + bias.to(canvas.dtype)).relu_()
+    # taps that fall off the canvas (or come from padding) go to a spare last row: no
+    # boolean indexing, one index_add over every tap
+    target = torch.where(inside, target, B * GG)
+    contributions = (rows @ kernel.to(rows.dtype)).view(-1, out_ch)  # (K·k·k, O)
+    canvas = rows.new_zeros(B * GG + 1, out_ch)
+    canvas.index_add_(0, target.view(-1), contributions)
+    canvas = canvas[: B * GG].add_(bias.to(canvas.dtype)).relu_()
     return canvas.view(B, G, G, out_ch).permute(0, 3, 1, 2)
 
 
