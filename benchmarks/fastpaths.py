@@ -12,7 +12,8 @@ the machine hits all of them alike, and prints the best block median per variant
   call the Tracker makes.
 
 Inputs: a real search region (the Tracker's crop of a 120k-point synthetic scan), the dense
-random input of ``make bench`` (B = 1) and a batch of 32 of it (ms per frame).
+random input of ``make bench`` (B = 1) and a batch of 32 of it (ms per frame). Then the first
+BEV conv from the pillars against the dense conv, by pillar count (where the sparse form pays).
 """
 
 from __future__ import annotations
@@ -56,6 +57,36 @@ def interleaved(variants: dict, calls: int, blocks: int) -> dict[str, float]:
     return {name: 1000 * min(values) for name, values in medians.items()}
 
 
+def sparse_crossover(model: MCSTN, blocks: int) -> None:
+    """The first BEV conv from the pillars (``sparse_conv_bn_relu``) against the dense conv of
+    the scattered canvas, at several pillar counts of one sample (B = 1)."""
+    from mcstn.model.bev import scatter_to_bev, sparse_conv_bn_relu
+
+    cfg, block = model.cfg, model.bev.convs[0]
+    g, c = cfg.grid_size, cfg.feature_dim
+    print(f"{'pillars (B=1)':>14s} {'sparse':>8s} {'dense':>8s}  (first BEV conv, ms)")
+    generator = torch.Generator().manual_seed(0)
+    for pillars in (128, 256, 384, 512, 640, 768, 896):
+        cells = torch.randperm(g * g, generator=generator)[:pillars].sort().values[None]
+        features = torch.randn(1, pillars, c, generator=generator)
+
+        def dense(features=features, cells=cells):
+            canvas = scatter_to_bev(features, cells, g)
+            block(canvas.contiguous(memory_format=torch.channels_last))
+
+        result = interleaved(
+            {
+                "sparse": lambda f=features, k=cells: sparse_conv_bn_relu(
+                    f, k, block, g, model.bev._sparse_kernel
+                ),
+                "dense": dense,
+            },
+            20,
+            blocks,
+        )
+        print(f"{pillars:14d} {result['sparse']:8.3f} {result['dense']:8.3f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--threads", type=int, default=None)
@@ -95,6 +126,7 @@ def main(argv=None) -> int:
         )
         row = " ".join(f"{result[k] / batch:8.2f}" for k in ("plain", "fused", "tracking"))
         print(f"{name:38s} {row}")
+    sparse_crossover(model, args.blocks)
     return 0
 
 

@@ -103,11 +103,11 @@ class BEVEncoder(nn.Module):
 
     def _sparse_input_pays(self, cells: Tensor) -> bool:
         """Whether the first conv should read the pillars instead of the canvas: one sample
-        with at most a quarter of the cells occupied. The scatter-add of the sparse form grows
-        with the pillar count and is single-threaded, so it loses above that (measured with
-        benchmarks/fastpaths.py on 2 CPU cores: 1.32 → 0.95 ms at 209 pillars, slower at 355
-        and in batches)."""
-        small = cells.shape[0] == 1 and cells.shape[1] <= self.grid_size**2 // 4
+        with at most half of the cells occupied. The sparse form's cost grows with the pillar
+        count and its scatter-add is single-threaded. On 2 CPU cores it broke even with the
+        dense conv at about three quarters of the cells; half leaves a margin
+        (``python benchmarks/fastpaths.py``, benchmarks/RESULTS.md item 15)."""
+        small = cells.shape[0] == 1 and cells.shape[1] <= self.grid_size**2 // 2
         # under autocast the scatter-add would sum in bfloat16; the conv accumulates in float32
         return small and not torch.is_autocast_enabled(cells.device.type)
 
