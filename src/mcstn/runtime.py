@@ -4,8 +4,8 @@ Every frame allocates and frees the same tensors: BEV canvases, conv outputs, at
 buffers. By default, glibc's malloc serves blocks above an adaptive threshold with ``mmap`` and
 unmaps them when freed, and it trims the free top of its heap. The next frame then takes
 page faults on fresh, zeroed pages for the same tensors. On a 2-core VM with torch 2.13
-(``benchmarks/RESULTS.md``) a batch-1 forward took about 600 page faults;
-``retain_freed_memory`` brings that to under 10.
+(``benchmarks/RESULTS.md``, ``benchmarks/page_faults.py``) a batch-64 forward took about 880
+page faults per frame, and ``retain_freed_memory`` brought that to about 120-160.
 """
 
 from __future__ import annotations
