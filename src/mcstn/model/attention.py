@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from mcstn.model.fusion import DerivedWeights, use_fused_path
+from mcstn.model.fusion import DerivedWeights, linear_of_concatenation, use_fused_path
 from mcstn.model.position import PositionEncoding
 
 
@@ -121,12 +121,10 @@ class AttentionModule(nn.Module):
 
     def _mlp_input_layer(self, x: Tensor, msg: Tensor) -> Tensor:
         """The MLP's first linear layer on [x ‖ msg] (B, L, 2C), without building the
-        concatenation: x·W_xᵀ + msg·W_mᵀ, the second product accumulated in place."""
+        concatenation: x·W_xᵀ + msg·W_mᵀ (``linear_of_concatenation``)."""
         B, L, C = x.shape
-        weight = self.mlp[0].weight  # (2C, 2C): columns [:C] read x, [C:] read msg
-        out = x.reshape(B * L, C) @ weight[:, :C].T  # autocast picks its dtype
-        rest = msg.reshape(B * L, C).to(out.dtype), weight[:, C:].T.to(out.dtype)
-        return out.addmm_(*rest).view(B, L, -1)  # in-place ops do not autocast: cast above
+        parts = [x.reshape(B * L, C), msg.reshape(B * L, C)]
+        return linear_of_concatenation(parts, self.mlp[0].weight.T, None).view(B, L, -1)
 
     def forward(
         self,

@@ -153,17 +153,36 @@ class ConvBNReLU(nn.Sequential):
         else:
             weight, bias = conv.weight.flatten(1).T, conv.bias
         B, _, H, W = parts[0].shape
-        out, start = None, 0
-        for part in parts:
-            pixels = part.permute(0, 2, 3, 1).reshape(B * H * W, part.shape[1])
-            rows = weight[start : start + part.shape[1]]
-            if out is None:  # autocast picks the dtype
-                out = pixels @ rows if bias is None else torch.addmm(bias, pixels, rows)
-            else:  # in-place ops do not autocast
-                out = out.addmm_(pixels.to(out.dtype), rows.to(out.dtype))
-            start += part.shape[1]
-        out = out.view(B, H, W, -1).permute(0, 3, 1, 2)
+        out = linear_of_concatenation([pixels(part) for part in parts], weight, bias)
+        out = from_pixels(out, B, H, W)
         return out.relu_() if fused else self[2](self[1](out))
+
+
+def pixels(x: Tensor) -> Tensor:
+    """x (B, C, H, W) as its (B·H·W, C) matrix of pixels: a view for channels-last memory."""
+    B, C, H, W = x.shape
+    return x.permute(0, 2, 3, 1).reshape(B * H * W, C)
+
+
+def from_pixels(rows: Tensor, B: int, H: int, W: int) -> Tensor:
+    """(B·H·W, C) pixel rows → (B, C, H, W) with channels-last memory (a view)."""
+    return rows.view(B, H, W, -1).permute(0, 3, 1, 2)
+
+
+def linear_of_concatenation(parts: list[Tensor], weight: Tensor, bias: Tensor | None) -> Tensor:
+    """[X_1 ‖ X_2 ‖ …]·W + b without building the concatenation: Σ_i X_i·W_i + b, W_i the rows
+    of ``weight`` (in, out) that read part i, the later products accumulated in place.
+    parts (N, C_i) with Σ C_i = in → (N, out). Follows autocast (the first product picks
+    the dtype; the in-place ones, which autocast skips, are cast to it)."""
+    out, start = None, 0
+    for part in parts:
+        rows = weight[start : start + part.shape[1]]
+        if out is None:
+            out = part @ rows if bias is None else torch.addmm(bias, part, rows)
+        else:
+            out = out.addmm_(part.to(out.dtype), rows.to(out.dtype))
+        start += part.shape[1]
+    return out
 
 
 def deconv_bn_relu(
@@ -182,8 +201,7 @@ def deconv_bn_relu(
     kernel, bias = cache.fold(deconv.weight, deconv.bias, bn, dim=1, prepare=prepare)
     B, C, H, W = x.shape
     cout = kernel.shape[1] // 4
-    pixels = x.permute(0, 2, 3, 1).reshape(B * H * W, C)  # a view for channels-last input
-    out = torch.addmm(bias, pixels, kernel)  # (B·H·W, 4·Cout)
+    out = torch.addmm(bias, pixels(x), kernel)  # (B·H·W, 4·Cout)
     out = out.view(B, H, W, 2, 2, cout).permute(0, 1, 3, 2, 4, 5).reshape(B, 2 * H, 2 * W, cout)
     return out.relu_().permute(0, 3, 1, 2)
 
@@ -200,7 +218,10 @@ __all__ = [
     "FoldedWeights",
     "deconv_bn_relu",
     "fold_batch_norm",
+    "from_pixels",
     "fused_inference",
     "linear_bn_relu",
+    "linear_of_concatenation",
+    "pixels",
     "use_fused_path",
 ]

@@ -8,7 +8,14 @@ from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.model.bev import conv_bn_relu
-from mcstn.model.fusion import DerivedWeights, FoldedWeights, deconv_bn_relu, use_fused_path
+from mcstn.model.fusion import (
+    DerivedWeights,
+    FoldedWeights,
+    deconv_bn_relu,
+    from_pixels,
+    pixels,
+    use_fused_path,
+)
 
 
 def _output(cin: int, mid: int, cout: int, bias: float | None = None) -> nn.Sequential:
@@ -68,10 +75,9 @@ def _pointwise_projection(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
     → (B, O, H, W) channels-last. Used in training, where the input gradient then keeps x's
     channels-last layout: a 1×1 conv returned it in NCHW, and the ReLU backward on the two
     mixed layouts was several times slower (37 ms vs 3 ms at batch 32, 2 CPU cores)."""
-    B, C, H, W = x.shape
-    pixels = x.permute(0, 2, 3, 1).reshape(B * H * W, C)  # a view for channels-last x
-    out = torch.addmm(bias, pixels, weight.flatten(1).T)  # (B·H·W, O)
-    return out.view(B, H, W, -1).permute(0, 3, 1, 2)
+    B, _, H, W = x.shape
+    out = torch.addmm(bias, pixels(x), weight.flatten(1).T)  # (B·H·W, O)
+    return from_pixels(out, B, H, W)
 
 
 class DownUpBranch(nn.Sequential):
