@@ -50,3 +50,16 @@ def test_inference_table_is_cached_until_a_weight_changes():
         torch.testing.assert_close(pos.at_cells(cells), pos(coords))
     pos.train()
     assert pos.table() is not updated  # training always recomputes (autograd)
+
+
+def test_table_cached_under_autocast_stays_float32():
+    """A first call under bfloat16 autocast must not leave a bfloat16 table for later
+    float32 calls."""
+    torch.manual_seed(0)
+    pos = PositionEncoding(16, 8).eval()
+    cells, coords = _tokens(8)
+    with torch.no_grad():
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            pos.at_cells(cells)
+        assert pos.table().dtype == torch.float32
+        torch.testing.assert_close(pos.at_cells(cells), pos(coords))

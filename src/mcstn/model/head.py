@@ -73,8 +73,8 @@ def _merge_outputs(*sources: Tensor) -> tuple[tuple[Tensor, Tensor], tuple[Tenso
 def _pointwise_projection(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
     """A 1×1 conv as a matrix product over the pixels: x (B, C, H, W), weight (O, C, 1, 1)
     → (B, O, H, W) channels-last. Used in training, where the input gradient then keeps x's
-    channels-last layout: a 1×1 conv returned it in NCHW, and the ReLU backward on the two
-    mixed layouts was several times slower (37 ms vs 3 ms at batch 32, 2 CPU cores)."""
+    channels-last layout; a 1×1 conv returned it in NCHW. A ReLU backward on mixed layouts
+    measured 18 ms against 2.3 ms on one layout (batch 32, 192 channels, 2 CPU cores)."""
     B, _, H, W = x.shape
     out = torch.addmm(bias, pixels(x), weight.flatten(1).T)  # (B·H·W, O)
     return from_pixels(out, B, H, W)

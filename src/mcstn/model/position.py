@@ -38,8 +38,9 @@ class PositionEncoding(nn.Module):
         """(G², C): the encoding of every grid cell (row iy·G + ix)."""
         weight = self.mlp[0].weight
 
-        def compute(*_):
-            return self.mlp(self.grid_coords(weight.device, weight.dtype))
+        def compute(*_):  # in the weights' dtype also under autocast: the table is cached
+            with torch.autocast(weight.device.type, enabled=False):
+                return self.mlp(self.grid_coords(weight.device, weight.dtype))
 
         if use_fused_path(self):
             return self._table.get(compute, *(p for p in self.mlp.parameters()))
