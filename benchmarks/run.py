@@ -176,6 +176,12 @@ def paired_with_rate(fn, flops: float, probe, blocks: int, per_block: int, devic
     return times, ratios
 
 
+def paired_runs(fn, flops: float, probe, runs: int, device):
+    """``paired_with_rate`` over ``runs`` calls in 8 blocks (1 block below 8 runs)."""
+    blocks = 8 if runs >= 8 else 1
+    return paired_with_rate(fn, flops, probe, blocks, runs // blocks, device)
+
+
 def realistic_scan(rng: np.random.Generator, object_box: np.ndarray, n: int = 120_000):
     """About ``n`` points like a KITTI scan: ground rings falling off with range, walls and
     an object's surface (sensor frame, metres)."""
@@ -227,10 +233,8 @@ def bench_model(cfg, device, runs, results, rate: float) -> MCSTN:
     flops, _ = count_flops(model, (template, search))
     with torch.inference_mode():
         timed(lambda: model(template, search), 0, 20, device)  # warm-up
-        blocks = 8 if runs >= 8 else 1
-        probe, per_block = results["_probe"], runs // blocks
-        times, ratios = paired_with_rate(
-            lambda: model(template, search), flops, probe, blocks, per_block, device
+        times, ratios = paired_runs(
+            lambda: model(template, search), flops, results["_probe"], runs, device
         )
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         for _ in range(20):
@@ -286,14 +290,8 @@ def bench_tracking_forward(cfg, model, device, runs, results, scans, boxes) -> N
     flops = counter.get_total_flops()
     with torch.inference_mode():
         timed(lambda: model.forward_peak(template, search), 0, 20, device)  # warm-up
-        blocks = 8 if runs >= 8 else 1
-        times, ratios = paired_with_rate(
-            lambda: model.forward_peak(template, search),
-            flops,
-            results["_probe"],
-            blocks,
-            runs // blocks,
-            device,
+        times, ratios = paired_runs(
+            lambda: model.forward_peak(template, search), flops, results["_probe"], runs, device
         )
     results["tracking_forward_flops"] = flops
     results["tracking_forward_ms"] = 1000 * statistics.median(times)
@@ -380,13 +378,11 @@ def bench_compiled(cfg, model, device, runs, results) -> None:
     template, search = example_inputs(cfg.model, 1, device)
     with torch.inference_mode():
         timed(lambda: network(template, search), 0, 3, device)  # warm-up (compiles)
-        blocks = 8 if runs >= 8 else 1
-        times, ratios = paired_with_rate(
+        times, ratios = paired_runs(
             lambda: network(template, search),
             results["forward_flops"],
             results["_probe"],
-            blocks,
-            runs // blocks,
+            runs,
             device,
         )
     results["model_latency_compiled_ms"] = 1000 * statistics.median(times)

@@ -122,13 +122,14 @@ class PillarEncoder(nn.Module):
         pooled half of linear2 runs once per pillar slot and is gathered per point.
         h (P, c1) point features, pooled (S, c1) per slot, slot (P,) → (P, c2)."""
         c1 = h.shape[1]
-        if use_fused_path(self):  # BatchNorm folded into the weights
+        fused = use_fused_path(self)
+        if fused:  # BatchNorm folded into the weights
             weight, bias = self._folded2.fold(self.linear2.weight, self.linear2.bias, self.norm2)
         else:
             weight, bias = self.linear2.weight, self.linear2.bias
         per_slot = pooled @ weight[:, c1:].T  # (S, c2)
         out = F.linear(h, weight[:, :c1], bias).add_(per_slot.index_select(0, slot))  # (P, c2)
-        if use_fused_path(self):
+        if fused:
             return out.relu_()
         return torch.relu(self.norm2(out))
 
