@@ -57,34 +57,42 @@ def interleaved(variants: dict, calls: int, blocks: int) -> dict[str, float]:
     return {name: 1000 * min(values) for name, values in medians.items()}
 
 
-def sparse_crossover(model: MCSTN, blocks: int) -> None:
+def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32)) -> None:
     """The first BEV conv from the pillars (``sparse_conv_bn_relu``) against the dense conv of
-    the scattered canvas, at several pillar counts of one sample (B = 1)."""
+    the scattered canvas, at several pillar counts per sample, for one sample and a batch
+    (per-frame times)."""
     from mcstn.model.bev import scatter_to_bev, sparse_conv_bn_relu
 
     cfg, block = model.cfg, model.bev.convs[0]
     g, c = cfg.grid_size, cfg.feature_dim
-    print(f"{'pillars (B=1)':>14s} {'sparse':>8s} {'dense':>8s}  (first BEV conv, ms)")
+    print(f"{'batch':>5s} {'pillars':>8s} {'sparse':>8s} {'dense':>8s}  (first BEV conv, ms/frame)")
     generator = torch.Generator().manual_seed(0)
-    for pillars in (128, 256, 384, 512, 640, 768, 896):
-        cells = torch.randperm(g * g, generator=generator)[:pillars].sort().values[None]
-        features = torch.randn(1, pillars, c, generator=generator)
+    for batch in batches:
+        for pillars in (128, 256, 384, 512, 640, 768, 896):
+            cells = torch.stack(
+                [
+                    torch.randperm(g * g, generator=generator)[:pillars].sort().values + b * g * g
+                    for b in range(batch)
+                ]
+            )  # (batch, pillars) flat canvas cells
+            features = torch.randn(batch, pillars, c, generator=generator)
 
-        def dense(features=features, cells=cells):
-            canvas = scatter_to_bev(features, cells, g)
-            block(canvas.contiguous(memory_format=torch.channels_last))
+            def dense(features=features, cells=cells):
+                canvas = scatter_to_bev(features, cells, g)
+                block(canvas.contiguous(memory_format=torch.channels_last))
 
-        result = interleaved(
-            {
-                "sparse": lambda f=features, k=cells: sparse_conv_bn_relu(
-                    f, k, block, g, model.bev._sparse_kernel
-                ),
-                "dense": dense,
-            },
-            20,
-            blocks,
-        )
-        print(f"{pillars:14d} {result['sparse']:8.3f} {result['dense']:8.3f}")
+            result = interleaved(
+                {
+                    "sparse": lambda f=features, k=cells: sparse_conv_bn_relu(
+                        f, k, block, g, model.bev._sparse_kernel
+                    ),
+                    "dense": dense,
+                },
+                20 if batch == 1 else 2,
+                blocks,
+            )
+            row = f"{result['sparse'] / batch:8.3f} {result['dense'] / batch:8.3f}"
+            print(f"{batch:5d} {pillars:8d} {row}")
 
 
 def main(argv=None) -> int:

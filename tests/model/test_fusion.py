@@ -228,6 +228,33 @@ def test_sparse_first_conv_equals_dense_conv(model, dilation_index):
     torch.testing.assert_close(sparse, dense, atol=1e-5, rtol=1e-4)
 
 
+@pytest.mark.parametrize("batch", [1, 3])
+def test_bev_takes_the_sparse_first_conv_within_its_threshold(model, monkeypatch, batch):
+    """One sample up to half the cells, a batch up to a third per sample (padded slots
+    counted): the BEV reads the pillars for its first conv, and equals the plain modules."""
+    import mcstn.model.bev as bev_module
+
+    g, c = model.cfg.grid_size, model.cfg.feature_dim
+    calls = []
+    real = bev_module.sparse_conv_bn_relu
+    monkeypatch.setattr(
+        bev_module, "sparse_conv_bn_relu", lambda *a, **k: calls.append(1) or real(*a, **k)
+    )
+    limit = g * g // 2 if batch == 1 else g * g // 3
+    for slots, sparse in ((limit, True), (limit + 1, False)):
+        cells = torch.stack([torch.randperm(g * g)[:slots] + b * g * g for b in range(batch)])
+        if batch > 1:
+            cells[-1, -5:] = batch * g * g  # the last sample has fewer pillars: padding
+        features = torch.randn(batch, slots, c)
+        calls.clear()
+        with torch.inference_mode():
+            fused = model.bev(features, cells)
+            with fused_inference(False):
+                plain = model.bev(features, cells)
+        assert bool(calls) == sparse, (slots, calls)
+        torch.testing.assert_close(fused, plain, atol=1e-4, rtol=1e-4)
+
+
 def test_model_built_under_inference_mode_runs_uncached(tiny_cfg):
     """Inference tensors carry no version counter: the fast paths compute without caching."""
     template, search = make_pair(nt=64, ns=128)

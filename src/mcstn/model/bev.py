@@ -102,14 +102,18 @@ class BEVEncoder(nn.Module):
         return y
 
     def _sparse_input_pays(self, cells: Tensor) -> bool:
-        """Whether the first conv should read the pillars instead of the canvas: one sample
-        with at most half of the cells occupied. The sparse form's cost grows with the pillar
+        """Whether the first conv should read the pillars instead of the canvas: at most half
+        of the cells occupied for one sample, a third per sample for a batch (pillar slots
+        padded to the batch's largest count). The sparse form's cost grows with the pillar
         count and its scatter-add is single-threaded. On 2 CPU cores it broke even with the
-        dense conv at about three quarters of the cells; half leaves a margin
-        (``python benchmarks/fastpaths.py``, benchmarks/RESULTS.md item 15)."""
-        small = cells.shape[0] == 1 and cells.shape[1] <= self.grid_size**2 // 2
+        dense conv at about three quarters of the cells for one sample and about two fifths
+        per sample at batch 32; the thresholds leave a margin (``python
+        benchmarks/fastpaths.py``, benchmarks/RESULTS.md items 15 and 16)."""
+        batch, slots = cells.shape
+        cells_per_sample = self.grid_size**2
+        limit = cells_per_sample // 2 if batch == 1 else cells_per_sample // 3
         # under autocast the scatter-add would sum in bfloat16; the conv accumulates in float32
-        return small and not torch.is_autocast_enabled(cells.device.type)
+        return slots <= limit and not torch.is_autocast_enabled(cells.device.type)
 
 
 __all__ = ["BEVEncoder", "conv_bn_relu", "scatter_to_bev"]
