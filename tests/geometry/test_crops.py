@@ -100,3 +100,39 @@ def test_sample_points_too_few_points_gives_zeros_and_flag(n):
     assert empty
     assert out.shape == (1024, 3) and out.dtype == np.float32
     np.testing.assert_array_equal(out, 0.0)
+
+
+def _reference_crop(points: np.ndarray, box: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """The crop by its definition: every point to the box frame, then the strict test."""
+    local = points_to_box_frame(points, box)
+    return local[np.all(np.abs(local) < half, axis=1)]
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_window_crops_equal_full_scan_crops(dtype):
+    """Crops that read a tracking window return the same points, in the same order and with
+    the same values, as crops of the full scan and as the crop's definition; a box whose
+    region leaves the window falls back to the full scan."""
+    from mcstn.geometry.crops import tracking_window
+
+    rng = np.random.default_rng(3)
+    settings = CropSettings()
+    for trial in range(40):
+        reference = CAR.copy()
+        reference[[0, 1, 6]] += rng.normal(0, [3.0, 3.0, 1.0])
+        scan = _scan(rng, reference, n=6000).astype(dtype)
+        window = tracking_window(scan, reference, settings)
+        assert len(window) < len(scan)
+        # new boxes near the reference (covered by the window) and far away (fall back)
+        shift = rng.normal(0, 1.0 if trial % 4 else 12.0, 3)
+        new_box = reference.copy()
+        new_box[:3] += shift
+        new_box[6] += rng.normal(0, 0.5)
+        for crop, box, half in (
+            (crop_search_region, reference, search_half_extent(reference, settings)),
+            (crop_template, new_box, template_half_extent(new_box, settings)),
+        ):
+            full = crop(scan, box, settings)
+            windowed = crop(scan, box, settings, window)
+            np.testing.assert_array_equal(windowed, full)
+            np.testing.assert_array_equal(full, _reference_crop(scan, box, half))

@@ -154,11 +154,28 @@ def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
     assert np.median(gaps) < 0.05 and gaps.max() < 0.5  # metres
 
 
-def test_loader_threads_do_not_change_results(toy_dataset, tiny_config):
+@pytest.mark.parametrize("workers, crop_threads", [(2, 0), (0, 2), (2, 3)])
+def test_loader_and_crop_threads_do_not_change_results(
+    toy_dataset, tiny_config, workers, crop_threads
+):
     model = _model(tiny_config)
     tracklets = toy_dataset.tracklets
-    plain = track_lockstep(model, tiny_config, toy_dataset, tracklets, workers=0, progress=False)
-    threaded = track_lockstep(model, tiny_config, toy_dataset, tracklets, workers=2, progress=False)
+
+    def run(workers, crop_threads):
+        return track_lockstep(
+            model,
+            tiny_config,
+            toy_dataset,
+            tracklets,
+            batch_size=3,  # slots refill as tracklets end: crops of different frames per step
+            workers=workers,
+            crop_threads=crop_threads,
+            progress=False,
+        )
+
+    plain, threaded = run(0, 0), run(workers, crop_threads)
+    assert len(plain.runs) == len(threaded.runs) == len(tracklets)
     for a, b in zip(plain.runs, threaded.runs):
         assert a.tracklet.id == b.tracklet.id
         np.testing.assert_array_equal(np.stack(a.boxes), np.stack(b.boxes))
+        assert a.search_points == b.search_points and a.no_points == b.no_points

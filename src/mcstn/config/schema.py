@@ -172,7 +172,10 @@ class TrackerConfig:
 class EvalConfig:
     iou_mode: Literal["exact", "legacy"] = "exact"
     batch_size: int = 64  # tracklets advanced in lockstep per forward pass
-    workers: int = 0
+    workers: int = 0  # scan-loading threads
+    # threads that crop and sample the tracklets of a lockstep step (None: torch's intra-op
+    # thread count; 0 or 1: the calling thread); results do not depend on it
+    crop_threads: int | None = None
 
 
 @dataclass

@@ -31,14 +31,18 @@ _WINDOW_MARGIN = 1e-3  # metres between a prefilter region and a window edge (>>
 
 @dataclass(frozen=True)
 class ScanWindow:
-    """The rows of a scan strictly inside the sensor-frame box ``lo < xyz < hi`` (axis-aligned),
-    in scan order. A crop whose prefilter region lies inside the window reads the window
-    instead of the full scan and returns exactly the same points (same rows, same order, same
-    arithmetic per point); any other crop falls back to the full scan."""
+    """The scan points strictly inside the sensor-frame box ``lo < xyz < hi`` (axis-aligned),
+    in scan order, held as contiguous coordinate rows. A crop whose prefilter region lies
+    inside the window reads the window instead of the full scan and returns exactly the same
+    points (same points, same order, same arithmetic per point); any other crop falls back to
+    the full scan."""
 
-    points: np.ndarray  # (K, >=3) rows of the scan
+    columns: np.ndarray  # (3, K) x, y, z of the window's points (metres, sensor frame)
     lo: np.ndarray  # (3,) float64
     hi: np.ndarray  # (3,) float64
+
+    def __len__(self) -> int:
+        return self.columns.shape[1]
 
     def covers(self, lo: np.ndarray, hi: np.ndarray) -> bool:
         margin = _WINDOW_MARGIN + 1e-9 * float(np.abs(lo).max(initial=0) + np.abs(hi).max())
@@ -55,8 +59,8 @@ def _float32_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def scan_window(points: np.ndarray, centre: np.ndarray, half: np.ndarray) -> ScanWindow:
-    """Rows of ``points`` (N, >=3) with |xyz − centre| < half per sensor axis (one pass over the
-    scan on contiguous coordinate rows; the window may be slightly larger, never smaller)."""
+    """Points of ``points`` (N, >=3) with |xyz − centre| < half per sensor axis (one pass over
+    the scan on contiguous coordinate rows; the window may be slightly larger, never smaller)."""
     points = np.asarray(points)
     centre = np.asarray(centre, dtype=np.float64)[:3]
     lo, hi = centre - half, centre + half
@@ -70,7 +74,7 @@ def scan_window(points: np.ndarray, centre: np.ndarray, half: np.ndarray) -> Sca
     index = np.flatnonzero((x > lo[0]) & (x < hi[0]))
     y, z = cols[1, index], cols[2, index]
     index = index[(y > lo[1]) & (y < hi[1]) & (z > lo[2]) & (z < hi[2])]
-    return ScanWindow(points[index], np.asarray(lo, np.float64), np.asarray(hi, np.float64))
+    return ScanWindow(cols[:, index], np.asarray(lo, np.float64), np.asarray(hi, np.float64))
 
 
 def _prefilter_bounds(box: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,16 +84,14 @@ def _prefilter_bounds(box: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np
     return box[:3] - extent, box[:3] + extent
 
 
-def _prefilter(points: np.ndarray, box: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Cheap axis-aligned pre-selection in the sensor frame (a superset of the exact crop)."""
+def _prefilter(x: np.ndarray, y: np.ndarray, z: np.ndarray, box: np.ndarray, half: np.ndarray):
+    """Cheap axis-aligned pre-selection in the sensor frame (a superset of the exact crop):
+    the (M, 3) candidate points, in order, from the coordinate arrays x, y, z (N,)."""
     radius = float(np.hypot(half[0], half[1]))
-    xyz = points[:, :3]
-    keep = (
-        (np.abs(xyz[:, 0] - box[0]) < radius)
-        & (np.abs(xyz[:, 1] - box[1]) < radius)
-        & (np.abs(xyz[:, 2] - box[2]) < half[2])
-    )
-    return points[keep]
+    index = np.flatnonzero(np.abs(x - box[0]) < radius)  # most points fail here: test once
+    keep = (np.abs(y[index] - box[1]) < radius) & (np.abs(z[index] - box[2]) < half[2])
+    index = index[keep]
+    return np.stack([x[index], y[index], z[index]], axis=1)
 
 
 def crop_in_box_frame(
@@ -102,13 +104,15 @@ def crop_in_box_frame(
     |x|,|y|,|z| < ``half_extent`` of ``box``'s canonical frame; returned in that frame (M, 3).
 
     ``window``: a :class:`ScanWindow` of the same ``points``; used instead of the full scan
-    when it covers the region (same result, fewer points to test)."""
+    when it covers the region (same result, fewer points to test, contiguous coordinates)."""
     box = as_boxes(box)
     half = np.asarray(half_extent, dtype=np.float64)
     if window is not None and window.covers(*_prefilter_bounds(box, half)):
-        points = window.points
-    candidates = _prefilter(np.asarray(points), box, half)
-    local = points_to_box_frame(candidates, box)
+        x, y, z = window.columns
+    else:
+        xyz = np.asarray(points)[:, :3]
+        x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    local = points_to_box_frame(_prefilter(x, y, z, box, half), box)
     # = np.all(np.abs(local) < half, axis=1), without the slow reduction over a short axis
     inside = np.abs(local[:, 0]) < half[0]
     inside &= np.abs(local[:, 1]) < half[1]

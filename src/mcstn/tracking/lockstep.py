@@ -75,8 +75,14 @@ def track_lockstep(
     batch_size: int | None = None,
     workers: int | None = None,
     progress: bool = True,
+    crop_threads: int | None = None,
 ) -> LockstepOutcome:
-    """Track every tracklet from its first GT box; ``batch_size`` tracklets per forward pass."""
+    """Track every tracklet from its first GT box; ``batch_size`` tracklets per forward pass.
+
+    ``workers`` threads load scans; ``crop_threads`` threads crop and sample the active
+    tracklets between forward passes (default ``cfg.eval.crop_threads``; None there: torch's
+    intra-op thread count, the cores the forward pass uses and the crops would leave idle).
+    Each tracklet owns its state and random generator, so threads do not change results."""
     import time
 
     device = torch.device(device)
@@ -85,6 +91,8 @@ def track_lockstep(
         model = compile_network(model)
     batch_size = batch_size or cfg.eval.batch_size
     workers = cfg.eval.workers if workers is None else workers
+    crop_threads = cfg.eval.crop_threads if crop_threads is None else crop_threads
+    crop_threads = torch.get_num_threads() if crop_threads is None else crop_threads
     settings = crop_settings(cfg.tracker, cfg.model)
     queue = list(tracklets)[::-1]  # pop() from the end keeps the given order
     active: list[tuple[TrackletRun, TrackState]] = []
@@ -92,6 +100,7 @@ def track_lockstep(
     total = sum(len(t.frames) for t in tracklets)
     bar = Progress(total, "tracking", unit="frames", enabled=progress)
     pool = ThreadPoolExecutor(workers) if workers and workers > 0 else None
+    crop_pool = ThreadPoolExecutor(crop_threads) if crop_threads > 1 else None
     start, interrupted = time.perf_counter(), False
 
     def load_many(items: Iterable[tuple]) -> list[tuple[np.ndarray, bool]]:
@@ -99,6 +108,12 @@ def track_lockstep(
         if pool is None:
             return [_load(*job) for job in jobs]
         return list(pool.map(lambda job: _load(*job), jobs))
+
+    def per_tracklet(fn, *columns) -> list:
+        """``fn`` over the active tracklets (numpy crops release the GIL: threads overlap)."""
+        if crop_pool is None or len(columns[0]) < 2:
+            return list(map(fn, *columns))
+        return list(crop_pool.map(fn, *columns))
 
     try:
         while queue or active:
@@ -117,16 +132,21 @@ def track_lockstep(
             if not active:
                 continue
             loaded = load_many((run.tracklet, len(run.boxes)) for run, _ in active)
-            inputs = [
-                step_inputs(state, points, settings, cfg.model, cfg.tracker.min_points)
-                for (run, state), (points, _) in zip(active, loaded)
-            ]
+            states = [state for _, state in active]
+            points = [scan for scan, _ in loaded]
+
+            def crop(state, scan):
+                return step_inputs(state, scan, settings, cfg.model, cfg.tracker.min_points)
+
+            inputs = per_tracklet(crop, states, points)
             boxes, scores = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
+
+            def finish(state, scan, step, box, score):
+                return finish_step(state, scan, step, box, float(score), cfg.tracker, settings)
+
+            results = per_tracklet(finish, states, points, inputs, list(boxes), list(scores))
             still_active = []
-            for k, ((run, state), (points, missing)) in enumerate(zip(active, loaded)):
-                result = finish_step(
-                    state, points, inputs[k], boxes[k], float(scores[k]), cfg.tracker, settings
-                )
+            for (run, state), (_, missing), result in zip(active, loaded, results):
                 run.add(result.box, result.score, result.search_points, result.lost, missing)
                 if run.complete:
                     done.append(run)
@@ -137,8 +157,9 @@ def track_lockstep(
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+        for executor in (pool, crop_pool):
+            if executor is not None:
+                executor.shutdown(wait=False, cancel_futures=True)
         bar.close()
     seconds = time.perf_counter() - start
     return LockstepOutcome(done, interrupted, sum(len(r.boxes) for r in done), seconds)
