@@ -90,3 +90,22 @@ def test_paired_ratio_divides_each_block_by_its_own_rate(bench):
     assert times == [0.5, 0.5, 1.0, 1.0, 2.0, 2.0]
     # floor per block: 50 FLOP / rate = 0.5, 1.0, 2.0 s → every block at 1.0x its floor
     assert ratios == [1.0, 1.0, 1.0]
+
+
+def test_lockstep_breakdown_runs(bench, capsys):
+    """``benchmarks/lockstep.py``: every table prints (tiny model, few tracklets, one round)."""
+    spec = importlib.util.spec_from_file_location("mcstn_bench_lockstep", BENCH / "lockstep.py")
+    lockstep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lockstep)
+    cfg = ExperimentConfig()
+    cfg.model = model_config("mcstn_tiny")
+    cfg.eval.batch_size = 3
+    scans, boxes = lockstep.scans_and_boxes(3)
+    inputs = lockstep.crop_phase(cfg, scans, boxes, tracklets=4, threads=2, rounds=1)
+    assert len(inputs) == 4 and all(s.search.shape == (cfg.model.search_points, 3) for s in inputs)
+    model = MCSTN(cfg.model).eval()
+    lockstep.network(model, inputs, rate=1e11, rounds=1)
+    lockstep.whole_runs(cfg, model, scans, boxes, tracklets=4, rounds=1)
+    out = capsys.readouterr().out
+    for heading in ("1. crop phase", "2. network", "3. track_lockstep"):
+        assert heading in out

@@ -1,0 +1,173 @@
+"""Where a batched (lockstep) evaluation frame goes, measured in one process, interleaved.
+
+``python benchmarks/lockstep.py [--threads N] [--rounds K] [--tracklets T]`` prints, per frame:
+
+1. the crop phase of a step (finite check, tracking window, search crop, sampling, and the
+   template crop that records the prediction) for 64 tracklets on 120k-point scans, in the
+   calling thread and on ``eval.crop_threads`` threads;
+2. the network (``forward_peak``) on those tracklets' real search regions at batch 1, 8 and 64,
+   float32 and bf16 autocast, next to the float32 FLOP floor per frame at the matmul rate
+   measured in the same run;
+3. whole ``track_lockstep`` runs with the crops in the calling thread and on threads.
+
+Each row is the best (minimum over rounds) of the median times; the variants of a table
+alternate round by round so that a slow moment of the machine hits all of them alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from mcstn.runtime import retain_freed_memory
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run import InMemoryDataset, matmul_rate, realistic_scan  # noqa: E402
+
+from mcstn.config import ExperimentConfig  # noqa: E402
+from mcstn.model import MCSTN  # noqa: E402
+from mcstn.tracking.lockstep import track_lockstep  # noqa: E402
+from mcstn.tracking.state import (  # noqa: E402
+    advance,
+    check_points,
+    crop_settings,
+    start_state,
+    step_inputs,
+)
+
+
+def scans_and_boxes(count: int = 10):
+    """Scans of an object moving 0.5 m per frame (sensor frame), as in ``benchmarks/run.py``."""
+    rng = np.random.default_rng(0)
+    box = np.array([12.0, 2.0, -0.98, 1.6, 3.9, 1.5, 0.3])
+    boxes = [box + [0.5 * i, 0, 0, 0, 0, 0, 0] for i in range(count)]
+    return [realistic_scan(rng, b) for b in boxes], np.array(boxes)
+
+
+def best_of_rounds(variants: dict, rounds: int, repeats: int) -> dict[str, float]:
+    """Per variant: min over rounds of the median over ``repeats`` calls (seconds)."""
+    medians: dict[str, list[float]] = {name: [] for name in variants}
+    for fn in variants.values():
+        fn()  # warm-up
+    for _ in range(rounds):
+        for name, fn in variants.items():
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                fn()
+                times.append(time.perf_counter() - start)
+            medians[name].append(statistics.median(times))
+    return {name: min(values) for name, values in medians.items()}
+
+
+def crop_phase(cfg, scans, boxes, tracklets: int, threads: int, rounds: int) -> list:
+    """Table 1; returns the step inputs of the tracklets (for table 2)."""
+    settings = crop_settings(cfg.tracker, cfg.model)
+    states = [
+        start_state(scans[0], boxes[0], settings, np.random.default_rng(k))
+        for k in range(tracklets)
+    ]
+    frames = [1 + k % (len(scans) - 1) for k in range(tracklets)]  # a scan per tracklet
+
+    def crop(k: int):
+        points = check_points(scans[frames[k]])
+        inputs = step_inputs(states[k], points, settings, cfg.model, cfg.tracker.min_points)
+        advance(states[k], points, boxes[frames[k]], settings, inputs.window)
+        states[k].previous_box = boxes[0].copy()  # the same step every call
+        states[k].history.pop()
+        return inputs
+
+    pool = ThreadPoolExecutor(threads)
+    result = best_of_rounds(
+        {
+            "calling thread": lambda: [crop(k) for k in range(tracklets)],
+            f"{threads} threads": lambda: list(pool.map(crop, range(tracklets))),
+        },
+        rounds,
+        3,
+    )
+    pool.shutdown()
+    print(f"1. crop phase, {tracklets} tracklets on {len(scans[0])}-point scans (ms per frame)")
+    for name, seconds in result.items():
+        print(f"   {name:24s} {1000 * seconds / tracklets:7.2f}")
+    return [crop(k) for k in range(tracklets)]
+
+
+def network(model, inputs: list, rate: float, rounds: int) -> None:
+    """Table 2: forward_peak per frame by batch size and precision, and the float32 floor."""
+    print(f"2. network on those search regions (ms per frame; floor at {rate / 1e9:.0f} GFLOP/s)")
+    print(f"   {'batch':>5s} {'float32':>8s} {'bf16':>8s} {'floor':>8s}")
+    for batch in (1, 8, len(inputs)):
+        chunk = inputs[:batch]
+        template = torch.from_numpy(np.stack([s.template for s in chunk]))
+        search = torch.from_numpy(np.stack([s.search for s in chunk]))
+        with torch.inference_mode():
+            with FlopCounterMode(display=False) as counter:
+                model.forward_peak(template, search)
+
+            def bf16(template=template, search=search):
+                with torch.autocast("cpu", dtype=torch.bfloat16):
+                    model.forward_peak(template, search)
+
+            result = best_of_rounds(
+                {
+                    "float32": lambda t=template, s=search: model.forward_peak(t, s),
+                    "bf16": bf16,
+                },
+                rounds,
+                max(2, 32 // batch),
+            )
+        floor = counter.get_total_flops() / rate / batch
+        row = f"{1000 * result['float32'] / batch:8.2f} {1000 * result['bf16'] / batch:8.2f}"
+        print(f"   {batch:5d} {row} {1000 * floor:8.2f}")
+
+
+def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int) -> None:
+    """Table 3: track_lockstep frames/s with the crops in the calling thread and on threads."""
+    dataset = InMemoryDataset(scans, boxes, tracklets)
+    fps: dict[str, list[float]] = {"calling thread": [], "crop threads (default)": []}
+    track_lockstep(model, cfg, dataset, dataset.tracklets[:4], progress=False)  # warm-up
+    for _ in range(rounds):
+        for name, threads in (("calling thread", 0), ("crop threads (default)", None)):
+            outcome = track_lockstep(
+                model, cfg, dataset, dataset.tracklets, progress=False, crop_threads=threads
+            )
+            fps[name].append(outcome.fps)
+    print(f"3. track_lockstep, {tracklets} tracklets, batch {cfg.eval.batch_size} (frames/s)")
+    for name, values in fps.items():
+        print(f"   {name:24s} best {max(values):6.1f}  median {statistics.median(values):6.1f}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--tracklets", type=int, default=64)
+    args = parser.parse_args(argv)
+    retain_freed_memory()  # as the CLI and make bench run
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cfg = ExperimentConfig()
+    threads = torch.get_num_threads()
+    print(f"torch {torch.__version__}, {threads} threads")
+    torch.manual_seed(0)
+    model = MCSTN(cfg.model).eval()
+    rate = matmul_rate(torch.device("cpu"))["rate"]
+    scans, boxes = scans_and_boxes()
+    inputs = crop_phase(cfg, scans, boxes, args.tracklets, max(threads, 2), args.rounds)
+    network(model, inputs, rate, args.rounds)
+    whole_runs(cfg, model, scans, boxes, 2 * args.tracklets, max(2, args.rounds // 2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
