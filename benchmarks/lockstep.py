@@ -8,7 +8,8 @@
 2. the network (``forward_peak``) on those tracklets' real search regions at batch 1, 8 and 64,
    float32 and bf16 autocast, next to the float32 FLOP floor per frame at the matmul rate
    measured in the same run;
-3. whole ``track_lockstep`` runs with the crops in the calling thread and on threads.
+3. whole ``track_lockstep`` runs with the crops in the calling thread and on threads
+   (``--bf16``: also under ``tracker.precision=bf16``).
 
 Each row is the best (minimum over rounds) of the median times; the variants of a table
 alternate round by round so that a slow moment of the machine hits all of them alike.
@@ -17,6 +18,7 @@ alternate round by round so that a slow moment of the machine hits all of them a
 from __future__ import annotations
 
 import argparse
+import copy
 import statistics
 import sys
 import time
@@ -134,15 +136,21 @@ def network(model, inputs: list, rate: float, rounds: int) -> None:
 def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int) -> None:
     """Table 3: track_lockstep frames/s with the crops in the calling thread and on threads."""
     dataset = InMemoryDataset(scans, boxes, tracklets)
-    fps: dict[str, list[float]] = {"calling thread": [], "crop threads (default)": []}
+    threads = max(torch.get_num_threads(), 2)
+    variants = (("calling thread (default)", 0), (f"{threads} crop threads", threads))
+    fps: dict[str, list[float]] = {name: [] for name, _ in variants}
     track_lockstep(model, cfg, dataset, dataset.tracklets[:4], progress=False)  # warm-up
     for _ in range(rounds):
-        for name, threads in (("calling thread", 0), ("crop threads (default)", None)):
+        for name, threads in variants:
             outcome = track_lockstep(
                 model, cfg, dataset, dataset.tracklets, progress=False, crop_threads=threads
             )
             fps[name].append(outcome.fps)
-    print(f"3. track_lockstep, {tracklets} tracklets, batch {cfg.eval.batch_size} (frames/s)")
+    precision = cfg.tracker.precision
+    print(
+        f"3. track_lockstep, {tracklets} tracklets, batch {cfg.eval.batch_size}, {precision}"
+        " (frames/s)"
+    )
     for name, values in fps.items():
         print(f"   {name:24s} best {max(values):6.1f}  median {statistics.median(values):6.1f}")
 
@@ -152,6 +160,7 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--tracklets", type=int, default=64)
+    parser.add_argument("--bf16", action="store_true", help="table 3 also in bf16 autocast")
     args = parser.parse_args(argv)
     retain_freed_memory()  # as the CLI and make bench run
     if args.threads:
@@ -166,6 +175,10 @@ def main(argv=None) -> int:
     inputs = crop_phase(cfg, scans, boxes, args.tracklets, max(threads, 2), args.rounds)
     network(model, inputs, rate, args.rounds)
     whole_runs(cfg, model, scans, boxes, 2 * args.tracklets, max(2, args.rounds // 2))
+    if args.bf16:
+        bf16 = copy.deepcopy(cfg)
+        bf16.tracker.precision = "bf16"
+        whole_runs(bf16, model, scans, boxes, 2 * args.tracklets, max(2, args.rounds // 2))
     return 0
 
 

@@ -80,9 +80,9 @@ def track_lockstep(
     """Track every tracklet from its first GT box; ``batch_size`` tracklets per forward pass.
 
     ``workers`` threads load scans; ``crop_threads`` threads crop and sample the active
-    tracklets between forward passes (default ``cfg.eval.crop_threads``; None there: torch's
-    intra-op thread count, the cores the forward pass uses and the crops would leave idle).
-    Each tracklet owns its state and random generator, so threads do not change results."""
+    tracklets between forward passes (default ``cfg.eval.crop_threads``; None: torch's
+    intra-op thread count, the cores the forward pass uses and the crops leave idle). Each
+    tracklet owns its state and random generator, so threads do not change results."""
     import time
 
     device = torch.device(device)
