@@ -8,8 +8,9 @@
 2. the network (``forward_peak``) on those tracklets' real search regions at batch 1, 8 and 64,
    float32 and bf16 autocast, next to the float32 FLOP floor per frame at the matmul rate
    measured in the same run;
-3. whole ``track_lockstep`` runs with the crops in the calling thread and on threads
-   (``--bf16``: also under ``tracker.precision=bf16``).
+3. whole ``track_lockstep`` runs with the crops in the calling thread and on threads, and
+   what each frame spends outside the network (``--bf16``: also under
+   ``tracker.precision=bf16``).
 
 Each row is the best (minimum over rounds) of the median times; the variants of a table
 alternate round by round so that a slow moment of the machine hits all of them alike.
@@ -139,6 +140,7 @@ def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int) -> None:
     threads = max(torch.get_num_threads(), 2)
     variants = (("calling thread (default)", 0), (f"{threads} crop threads", threads))
     fps: dict[str, list[float]] = {name: [] for name, _ in variants}
+    rest: dict[str, list[float]] = {name: [] for name, _ in variants}  # ms per frame
     track_lockstep(model, cfg, dataset, dataset.tracklets[:4], progress=False)  # warm-up
     for _ in range(rounds):
         for name, threads in variants:
@@ -146,13 +148,19 @@ def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int) -> None:
                 model, cfg, dataset, dataset.tracklets, progress=False, crop_threads=threads
             )
             fps[name].append(outcome.fps)
+            outside = outcome.seconds - outcome.network_seconds  # crops, loading, bookkeeping
+            rest[name].append(1000 * outside / outcome.frames)
     precision = cfg.tracker.precision
     print(
         f"3. track_lockstep, {tracklets} tracklets, batch {cfg.eval.batch_size}, {precision}"
         " (frames/s)"
     )
     for name, values in fps.items():
-        print(f"   {name:24s} best {max(values):6.1f}  median {statistics.median(values):6.1f}")
+        outside = statistics.median(rest[name])
+        print(
+            f"   {name:24s} best {max(values):6.1f}  median {statistics.median(values):6.1f}"
+            f"  (outside the network {outside:.2f} ms/frame, median)"
+        )
 
 
 def main(argv=None) -> int:

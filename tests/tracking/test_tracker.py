@@ -175,6 +175,8 @@ def test_loader_and_crop_threads_do_not_change_results(
 
     plain, threaded = run(0, 0), run(workers, crop_threads)
     assert len(plain.runs) == len(threaded.runs) == len(tracklets)
+    for outcome in (plain, threaded):  # the network's share of the wall time is reported
+        assert 0 < outcome.network_seconds < outcome.seconds
     for a, b in zip(plain.runs, threaded.runs):
         assert a.tracklet.id == b.tracklet.id
         np.testing.assert_array_equal(np.stack(a.boxes), np.stack(b.boxes))

@@ -53,7 +53,8 @@ class LockstepOutcome:
     runs: list[TrackletRun]  # complete runs only
     interrupted: bool = False
     frames: int = 0
-    seconds: float = 0.0
+    seconds: float = 0.0  # wall time of the whole run
+    network_seconds: float = 0.0  # of which in the batched network calls (lockstep only)
 
     @property
     def fps(self) -> float:
@@ -101,7 +102,7 @@ def track_lockstep(
     bar = Progress(total, "tracking", unit="frames", enabled=progress)
     pool = ThreadPoolExecutor(workers) if workers and workers > 0 else None
     crop_pool = ThreadPoolExecutor(crop_threads) if crop_threads > 1 else None
-    start, interrupted = time.perf_counter(), False
+    start, interrupted, network_seconds = time.perf_counter(), False, 0.0
 
     def load_many(items: Iterable[tuple]) -> list[tuple[np.ndarray, bool]]:
         jobs = [(dataset, t, i) for t, i in items]
@@ -139,7 +140,9 @@ def track_lockstep(
                 return step_inputs(state, scan, settings, cfg.model, cfg.tracker.min_points)
 
             inputs = per_tracklet(crop, states, points)
+            network_start = time.perf_counter()
             boxes, scores = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
+            network_seconds += time.perf_counter() - network_start
 
             def finish(state, scan, step, box, score):
                 return finish_step(state, scan, step, box, float(score), cfg.tracker, settings)
@@ -162,7 +165,8 @@ def track_lockstep(
                 executor.shutdown(wait=False, cancel_futures=True)
         bar.close()
     seconds = time.perf_counter() - start
-    return LockstepOutcome(done, interrupted, sum(len(r.boxes) for r in done), seconds)
+    frames = sum(len(r.boxes) for r in done)
+    return LockstepOutcome(done, interrupted, frames, seconds, network_seconds)
 
 
 def track_sequential(
