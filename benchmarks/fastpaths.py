@@ -19,9 +19,7 @@ BEV conv from the pillars against the dense conv, by pillar count (where the spa
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +29,7 @@ from mcstn.runtime import retain_freed_memory
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import realistic_scan, tracking_inputs  # noqa: E402
+from run import best_block_medians, realistic_scan, tracking_inputs  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
@@ -40,21 +38,11 @@ from mcstn.model.fusion import fused_inference  # noqa: E402
 
 
 def interleaved(variants: dict, calls: int, blocks: int) -> dict[str, float]:
-    """Best block median (ms) per variant; blocks alternate between the variants."""
-    medians: dict[str, list[float]] = {name: [] for name in variants}
+    """Best block median (ms) per variant under inference mode; blocks alternate between the
+    variants (``best_block_medians``)."""
     with torch.inference_mode():
-        for fn in variants.values():
-            for _ in range(3):
-                fn()
-        for _ in range(blocks):
-            for name, fn in variants.items():
-                times = []
-                for _ in range(calls):
-                    start = time.perf_counter()
-                    fn()
-                    times.append(time.perf_counter() - start)
-                medians[name].append(statistics.median(times))
-    return {name: 1000 * min(values) for name, values in medians.items()}
+        best = best_block_medians(variants, blocks, calls, warmup=3)
+    return {name: 1000 * seconds for name, seconds in best.items()}
 
 
 def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32)) -> None:

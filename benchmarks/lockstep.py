@@ -22,7 +22,6 @@ import argparse
 import copy
 import statistics
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -34,7 +33,12 @@ from mcstn.runtime import retain_freed_memory
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import InMemoryDataset, matmul_rate, realistic_scan  # noqa: E402
+from run import (  # noqa: E402
+    InMemoryDataset,
+    best_block_medians,
+    matmul_rate,
+    realistic_scan,
+)
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
@@ -56,22 +60,6 @@ def scans_and_boxes(count: int = 10):
     return [realistic_scan(rng, b) for b in boxes], np.array(boxes)
 
 
-def best_of_rounds(variants: dict, rounds: int, repeats: int) -> dict[str, float]:
-    """Per variant: min over rounds of the median over ``repeats`` calls (seconds)."""
-    medians: dict[str, list[float]] = {name: [] for name in variants}
-    for fn in variants.values():
-        fn()  # warm-up
-    for _ in range(rounds):
-        for name, fn in variants.items():
-            times = []
-            for _ in range(repeats):
-                start = time.perf_counter()
-                fn()
-                times.append(time.perf_counter() - start)
-            medians[name].append(statistics.median(times))
-    return {name: min(values) for name, values in medians.items()}
-
-
 def crop_phase(cfg, scans, boxes, tracklets: int, threads: int, rounds: int) -> list:
     """Table 1; returns the step inputs of the tracklets (for table 2)."""
     settings = crop_settings(cfg.tracker, cfg.model)
@@ -90,7 +78,7 @@ def crop_phase(cfg, scans, boxes, tracklets: int, threads: int, rounds: int) -> 
         return inputs
 
     pool = ThreadPoolExecutor(threads)
-    result = best_of_rounds(
+    result = best_block_medians(
         {
             "calling thread": lambda: [crop(k) for k in range(tracklets)],
             f"{threads} threads": lambda: list(pool.map(crop, range(tracklets))),
@@ -121,7 +109,7 @@ def network(model, inputs: list, rate: float, rounds: int) -> None:
                 with torch.autocast("cpu", dtype=torch.bfloat16):
                     model.forward_peak(template, search)
 
-            result = best_of_rounds(
+            result = best_block_medians(
                 {
                     "float32": lambda t=template, s=search: model.forward_peak(t, s),
                     "bf16": bf16,
