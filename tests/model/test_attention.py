@@ -100,3 +100,20 @@ def test_no_mask_equals_all_true_mask():
         m.forward_siamese(s, cs, None, t, ct, None), (m(s, cs, None), m(t, ct, None))
     ):
         torch.testing.assert_close(got, ref, atol=1e-6, rtol=1e-5)
+
+
+def test_feature_map_equals_elu_plus_one_with_and_without_autograd():
+    from mcstn.model.attention import feature_map
+
+    x = torch.cat([torch.linspace(-30, 30, 601), torch.tensor([0.0, -0.0, 1e-30, -1e-30])])
+    exact = torch.where(x > 0, x.double() + 1.0, torch.exp(x.double()))  # elu(x) + 1
+    with torch.no_grad():
+        fast = feature_map(x)
+    assert fast.dtype == torch.float32 and (fast > 0).all()
+    torch.testing.assert_close(fast.double(), exact, rtol=1e-6, atol=0.0)
+    # what ELU computes in float32 (elu + 1 cancels for very negative x: absolute closeness)
+    torch.testing.assert_close(fast, F.elu(x) + 1.0, rtol=0.0, atol=1e-6)
+    leaf = x.clone().requires_grad_()
+    feature_map(leaf).sum().backward()  # autograd keeps ELU and its gradient
+    expected = torch.where(x > 0, torch.ones_like(x), torch.exp(x))
+    torch.testing.assert_close(leaf.grad, expected)

@@ -19,6 +19,19 @@ def _float32(device: torch.device):
     return contextlib.nullcontext()
 
 
+def feature_map(x: Tensor) -> Tensor:
+    """φ(x) = elu(x) + 1, in float32. Without autograd it is computed as
+    exp(min(x, 0)) + max(x, 0), the same function in four vectorised passes: the ELU kernel
+    took 38 µs for 59k values on 2 CPU cores, the four passes 35 µs, and the backbone at
+    batch 1 ran 3–5 % faster (benchmarks/RESULTS.md item 19). Autograd keeps ELU, whose
+    gradient at 0 is the usual one."""
+    x = x.float()
+    if torch.is_grad_enabled() and x.requires_grad:
+        return F.elu(x) + 1.0
+    out = x.clamp_max(0.0).exp_()
+    return out.add_(x.clamp_min(0.0))
+
+
 def _features(q: Tensor, k: Tensor, v: Tensor, kv_mask: Tensor | None):
     """φ(Q), φ(K) with masked keys zeroed, and V with a column of ones appended (float32).
 
@@ -26,8 +39,8 @@ def _features(q: Tensor, k: Tensor, v: Tensor, kv_mask: Tensor | None):
     column makes φ(K)ᵀ[V 1] carry Σ_s φ(K_s) as its last column: numerator and normaliser come
     out of the same two products.
     """
-    Q = F.elu(q.float()) + 1.0
-    K = F.elu(k.float()) + 1.0
+    Q = feature_map(q)
+    K = feature_map(k)
     if kv_mask is not None:
         K = K * kv_mask[:, :, None, None].to(K.dtype)
     V = F.pad(v.float(), (0, 1), value=1.0)  # (B, S, H, Dv + 1)
@@ -35,9 +48,12 @@ def _features(q: Tensor, k: Tensor, v: Tensor, kv_mask: Tensor | None):
 
 
 def _attend(Q: Tensor, K: Tensor, V: Tensor) -> Tensor:
-    """(B, L, H, Dv + 1): φ(Q)·φ(K)ᵀV in the first Dv columns, φ(Q)·Σφ(K) in the last."""
-    KV = torch.einsum("bshd,bshv->bhdv", K, V)  # (B, H, D, Dv + 1)
-    return torch.einsum("blhd,bhdv->blhv", Q, KV)
+    """(B, L, H, Dv + 1): φ(Q)·φ(K)ᵀV in the first Dv columns, φ(Q)·Σφ(K) in the last.
+
+    Batched matrix products over (B, H) on transposed views; the same sums as the einsums
+    "bshd,bshv->bhdv" and "blhd,bhdv->blhv", with less dispatch per call."""
+    KV = torch.matmul(K.permute(0, 2, 3, 1), V.transpose(1, 2))  # (B, H, D, Dv + 1)
+    return torch.matmul(Q.transpose(1, 2), KV).transpose(1, 2)  # (B, L, H, Dv + 1)
 
 
 def _normalise(out: Tensor, eps: float) -> Tensor:
