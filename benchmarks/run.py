@@ -351,17 +351,26 @@ def bench_onnx(cfg, model, device, runs, results) -> None:
     results["onnx_fps"] = 1.0 / statistics.median(times)
 
 
-def bench_batched(cfg, model, device, tracklets, results, key="batched_eval_fps") -> None:
+def bench_batched(
+    cfg, model, device, tracklets, results, key="batched_eval_fps", repeats: int = 3
+) -> None:
+    """``track_lockstep`` over ``tracklets`` tracklets, ``repeats`` whole runs: the median
+    frames/s goes under ``key``, every run's under ``key + "_runs"`` (one run lasts seconds,
+    so a slow phase of the machine can cover it)."""
     scans, boxes = results["_scans"]
     dataset = InMemoryDataset(scans, boxes, tracklets)
     track_lockstep(model, cfg, dataset, dataset.tracklets[:4], device, progress=False)  # warm-up
-    outcome = track_lockstep(model, cfg, dataset, dataset.tracklets, device, progress=False)
-    results[key] = outcome.fps
+    runs = [
+        track_lockstep(model, cfg, dataset, dataset.tracklets, device, progress=False).fps
+        for _ in range(repeats)
+    ]
+    results[key] = statistics.median(runs)
+    results[key + "_runs"] = runs
     results["batched_eval_tracklets"] = tracklets
     results["batched_eval_batch_size"] = cfg.eval.batch_size
 
 
-def bench_bf16(cfg, model, device, runs, tracklets, results) -> None:
+def bench_bf16(cfg, model, device, runs, tracklets, results, repeats: int = 3) -> None:
     """The opt-in ``tracker.precision=bf16`` mode: end to end and batched (bfloat16 autocast)."""
     bf16 = copy.deepcopy(cfg)
     bf16.tracker.precision = "bf16"
@@ -371,7 +380,7 @@ def bench_bf16(cfg, model, device, runs, tracklets, results) -> None:
     index = iter(range(10**9))
     times = timed(lambda: tracker.track(scans[next(index) % 10]), runs, 10, device)
     results["end_to_end_bf16_fps"] = 1.0 / statistics.median(times)
-    bench_batched(bf16, model, device, tracklets, results, key="batched_eval_bf16_fps")
+    bench_batched(bf16, model, device, tracklets, results, "batched_eval_bf16_fps", repeats)
 
 
 def bench_compiled(cfg, model, device, runs, results) -> None:
@@ -468,8 +477,9 @@ def main(argv=None) -> int:
     bench_end_to_end(cfg, model, device, runs, results)
     if not args.no_onnx:
         bench_onnx(cfg, model, device, runs, results)
-    bench_batched(cfg, model, device, 32 if args.quick else 128, results)
-    bench_bf16(cfg, model, device, runs, 32 if args.quick else 128, results)
+    repeats = 1 if args.quick else 3
+    bench_batched(cfg, model, device, 32 if args.quick else 128, results, repeats=repeats)
+    bench_bf16(cfg, model, device, runs, 32 if args.quick else 128, results, repeats)
     if args.compile:
         bench_compiled(cfg, model, device, runs, results)
     results.pop("_scans")
@@ -486,6 +496,14 @@ def main(argv=None) -> int:
     print(format_table(results))
     print(f"wrote {out}")
     return 0
+
+
+def _spread(r: dict, key: str) -> str:
+    """ "median of N runs: lo–hi; " for a key measured over several runs, else ""."""
+    runs = r.get(key + "_runs", [])
+    if len(runs) < 2:
+        return ""
+    return f"median of {len(runs)} runs: {min(runs):.1f}-{max(runs):.1f}; "
 
 
 def format_table(r: dict) -> str:
@@ -531,12 +549,14 @@ def format_table(r: dict) -> str:
         (
             "batched eval",
             f"{r['batched_eval_fps']:.1f} frames/s ({r['batched_eval_tracklets']} tracklets, "
-            f"batch {r['batched_eval_batch_size']}; floor {r['batched_floor_fps']:.0f})",
+            f"batch {r['batched_eval_batch_size']}; {_spread(r, 'batched_eval_fps')}floor "
+            f"{r['batched_floor_fps']:.0f})",
         ),
         (
             "bf16 (opt-in)",
             f"{r['end_to_end_bf16_fps']:.1f} FPS end to end, "
-            f"{r['batched_eval_bf16_fps']:.1f} frames/s batched (tracker.precision=bf16)",
+            f"{r['batched_eval_bf16_fps']:.1f} frames/s batched "
+            f"({_spread(r, 'batched_eval_bf16_fps')}tracker.precision=bf16)",
         ),
         (
             "compiled (opt-in)",

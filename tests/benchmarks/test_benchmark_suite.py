@@ -40,7 +40,7 @@ def test_suite_fills_the_report(bench):
     model = bench.bench_model(cfg, device, 3, results, rate)
     results["flop_floor_ms"] = 1000 * results["forward_flops"] / rate
     bench.bench_end_to_end(cfg, model, device, 3, results)
-    bench.bench_batched(cfg, model, device, 4, results)
+    bench.bench_batched(cfg, model, device, 4, results, repeats=2)
     bench.bench_bf16(cfg, model, device, 2, 4, results)
     results.pop("_scans")
     results.pop("_rate")
@@ -66,8 +66,11 @@ def test_suite_fills_the_report(bench):
     # the tracking step reads a real search region: fewer pillars than the dense input
     flops, _ = count_flops(MCSTN(cfg.model))
     assert 0 < results["tracking_forward_flops"] < flops
+    assert len(results["batched_eval_fps_runs"]) == 2  # the median of whole runs
+    assert min(results["batched_eval_fps_runs"]) <= results["batched_eval_fps"]
     table = bench.format_table(results)
     assert "tracking step" in table and "not measured (--compile)" in table
+    assert "median of 2 runs" in table
 
 
 def test_paired_ratio_divides_each_block_by_its_own_rate(bench):
