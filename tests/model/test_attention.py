@@ -114,6 +114,10 @@ def test_feature_map_equals_elu_plus_one_with_and_without_autograd():
     # what ELU computes in float32 (elu + 1 cancels for very negative x: absolute closeness)
     torch.testing.assert_close(fast, F.elu(x) + 1.0, rtol=0.0, atol=1e-6)
     leaf = x.clone().requires_grad_()
-    feature_map(leaf).sum().backward()  # autograd keeps ELU and its gradient
-    expected = torch.where(x > 0, torch.ones_like(x), torch.exp(x))
-    torch.testing.assert_close(leaf.grad, expected)
+    value = feature_map(leaf)  # ELU under autograd
+    torch.testing.assert_close(value.detach(), F.elu(x) + 1.0, rtol=0.0, atol=0.0)
+    value.sum().backward()
+    elu_leaf = x.clone().requires_grad_()
+    (F.elu(elu_leaf) + 1.0).sum().backward()
+    torch.testing.assert_close(leaf.grad, elu_leaf.grad)
+    torch.testing.assert_close(leaf.grad, torch.where(x >= 0, torch.ones_like(x), torch.exp(x)))

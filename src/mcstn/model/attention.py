@@ -20,16 +20,18 @@ def _float32(device: torch.device):
 
 
 def feature_map(x: Tensor) -> Tensor:
-    """φ(x) = elu(x) + 1, in float32. Without autograd it is computed as
-    exp(min(x, 0)) + max(x, 0), the same function in four vectorised passes: the ELU kernel
-    took 38 µs for 59k values on 2 CPU cores, the four passes 35 µs, and the backbone at
-    batch 1 ran 3–5 % faster (benchmarks/RESULTS.md item 19). Autograd keeps ELU, whose
-    gradient at 0 is the usual one."""
+    """φ(x) = elu(x) + 1 in float32. Without autograd it is computed as exp(m) + (x − m) with
+    m = min(x, 0): the same function (x − m is max(x, 0)), exact where elu + 1 cancels for
+    very negative x. PyTorch's ELU kernel is slow on this CPU at inference sizes: 38–52 µs for
+    59k values on 2 cores against 35 µs for these passes; the batch-1 backbone ran 3–5 %
+    faster (benchmarks/RESULTS.md item 19). With autograd it is ELU, whose fused forward and
+    backward were the faster pair in a training step."""
     x = x.float()
     if torch.is_grad_enabled() and x.requires_grad:
         return F.elu(x) + 1.0
-    out = x.clamp_max(0.0).exp_()
-    return out.add_(x.clamp_min(0.0))
+    m = x.clamp_max(0.0)
+    out = x - m
+    return out.add_(m.exp_())
 
 
 def _features(q: Tensor, k: Tensor, v: Tensor, kv_mask: Tensor | None):
