@@ -175,7 +175,7 @@ class EvalConfig:
     workers: int = 0  # scan-loading threads
     # threads that crop and sample the tracklets of a lockstep step (0 or 1: the calling
     # thread; None: torch's intra-op thread count). Results do not depend on it. On the
-    # 2-core CPU benchmark the crops ran 1.3x faster on 2 threads but whole lockstep runs
+    # 2-core CPU benchmark the crops ran 1.2-1.4x faster on 2 threads but whole lockstep runs
     # did not (benchmarks/RESULTS.md item 17), so the default is the calling thread
     crop_threads: int | None = 0
 

@@ -59,8 +59,9 @@ def _float32_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def scan_window(points: np.ndarray, centre: np.ndarray, half: np.ndarray) -> ScanWindow:
-    """Points of ``points`` (N, >=3) with |xyz − centre| < half per sensor axis (one pass over
-    the scan on contiguous coordinate rows; the window may be slightly larger, never smaller)."""
+    """The window of ``points`` (N, >=3) with |xyz − centre| < half per sensor axis (one pass
+    over the scan on contiguous coordinate rows; the window may be slightly larger, never
+    smaller)."""
     points = np.asarray(points)
     centre = np.asarray(centre, dtype=np.float64)[:3]
     lo, hi = centre - half, centre + half

@@ -110,6 +110,12 @@ def track_lockstep(
             return [_load(*job) for job in jobs]
         return list(pool.map(lambda job: _load(*job), jobs))
 
+    def crop(state, scan):
+        return step_inputs(state, scan, settings, cfg.model, cfg.tracker.min_points)
+
+    def finish(state, scan, step, box, score):
+        return finish_step(state, scan, step, box, float(score), cfg.tracker, settings)
+
     def per_tracklet(fn, *columns) -> list:
         """``fn`` over the active tracklets (numpy crops release the GIL: threads overlap)."""
         if crop_pool is None or len(columns[0]) < 2:
@@ -134,20 +140,12 @@ def track_lockstep(
                 continue
             loaded = load_many((run.tracklet, len(run.boxes)) for run, _ in active)
             states = [state for _, state in active]
-            points = [scan for scan, _ in loaded]
-
-            def crop(state, scan):
-                return step_inputs(state, scan, settings, cfg.model, cfg.tracker.min_points)
-
-            inputs = per_tracklet(crop, states, points)
+            scans = [scan for scan, _ in loaded]
+            inputs = per_tracklet(crop, states, scans)
             network_start = time.perf_counter()
             boxes, scores = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
             network_seconds += time.perf_counter() - network_start
-
-            def finish(state, scan, step, box, score):
-                return finish_step(state, scan, step, box, float(score), cfg.tracker, settings)
-
-            results = per_tracklet(finish, states, points, inputs, list(boxes), list(scores))
+            results = per_tracklet(finish, states, scans, inputs, list(boxes), list(scores))
             still_active = []
             for (run, state), (_, missing), result in zip(active, loaded, results):
                 run.add(result.box, result.score, result.search_points, result.lost, missing)
