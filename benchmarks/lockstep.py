@@ -1,6 +1,7 @@
 """Where a batched (lockstep) evaluation frame goes, measured in one process, interleaved.
 
-``python benchmarks/lockstep.py [--threads N] [--rounds K] [--tracklets T]`` prints, per frame:
+``python benchmarks/lockstep.py [--device cuda] [--threads N] [--rounds K] [--tracklets T]
+[--bf16]`` prints, per frame:
 
 1. the crop phase of a step (finite check, tracking window, search crop, sampling, and the
    template crop that records the prediction) for 64 tracklets on 120k-point scans, in the
@@ -38,6 +39,7 @@ from run import (  # noqa: E402
     best_block_medians,
     matmul_rate,
     realistic_scan,
+    sync,
 )
 
 from mcstn.config import ExperimentConfig  # noqa: E402
@@ -93,47 +95,48 @@ def crop_phase(cfg, scans, boxes, tracklets: int, threads: int, rounds: int) -> 
     return [crop(k) for k in range(tracklets)]
 
 
-def network(model, inputs: list, rate: float, rounds: int) -> None:
+def network(model, inputs: list, rate: float, rounds: int, device="cpu") -> None:
     """Table 2: forward_peak per frame by batch size and precision, and the float32 floor."""
+    device = torch.device(device)
     print(f"2. network on those search regions (ms per frame; floor at {rate / 1e9:.0f} GFLOP/s)")
     print(f"   {'batch':>5s} {'float32':>8s} {'bf16':>8s} {'floor':>8s}")
-    for batch in (1, 8, len(inputs)):
+    for batch in sorted({1, min(8, len(inputs)), len(inputs)}):
         chunk = inputs[:batch]
-        template = torch.from_numpy(np.stack([s.template for s in chunk]))
-        search = torch.from_numpy(np.stack([s.search for s in chunk]))
+        template = torch.from_numpy(np.stack([s.template for s in chunk])).to(device)
+        search = torch.from_numpy(np.stack([s.search for s in chunk])).to(device)
         with torch.inference_mode():
             with FlopCounterMode(display=False) as counter:
                 model.forward_peak(template, search)
 
+            def float32(template=template, search=search):
+                model.forward_peak(template, search)
+                sync(device)
+
             def bf16(template=template, search=search):
-                with torch.autocast("cpu", dtype=torch.bfloat16):
+                with torch.autocast(device.type, dtype=torch.bfloat16):
                     model.forward_peak(template, search)
+                sync(device)
 
             result = best_block_medians(
-                {
-                    "float32": lambda t=template, s=search: model.forward_peak(t, s),
-                    "bf16": bf16,
-                },
-                rounds,
-                max(2, 32 // batch),
+                {"float32": float32, "bf16": bf16}, rounds, max(2, 32 // batch)
             )
         floor = counter.get_total_flops() / rate / batch
         row = f"{1000 * result['float32'] / batch:8.2f} {1000 * result['bf16'] / batch:8.2f}"
         print(f"   {batch:5d} {row} {1000 * floor:8.2f}")
 
 
-def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int) -> None:
+def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int, device="cpu") -> None:
     """Table 3: track_lockstep frames/s with the crops in the calling thread and on threads."""
     dataset = InMemoryDataset(scans, boxes, tracklets)
     threads = max(torch.get_num_threads(), 2)
     variants = (("calling thread (default)", 0), (f"{threads} crop threads", threads))
     fps: dict[str, list[float]] = {name: [] for name, _ in variants}
     rest: dict[str, list[float]] = {name: [] for name, _ in variants}  # ms per frame
-    track_lockstep(model, cfg, dataset, dataset.tracklets[:4], progress=False)  # warm-up
+    track_lockstep(model, cfg, dataset, dataset.tracklets[:4], device, progress=False)  # warm-up
     for _ in range(rounds):
         for name, threads in variants:
             outcome = track_lockstep(
-                model, cfg, dataset, dataset.tracklets, progress=False, crop_threads=threads
+                model, cfg, dataset, dataset.tracklets, device, progress=False, crop_threads=threads
             )
             fps[name].append(outcome.fps)
             outside = outcome.seconds - outcome.network_seconds  # crops, loading, bookkeeping
@@ -153,6 +156,7 @@ def whole_runs(cfg, model, scans, boxes, tracklets: int, rounds: int) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--tracklets", type=int, default=64)
@@ -162,19 +166,21 @@ def main(argv=None) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     cfg = ExperimentConfig()
+    device = torch.device(args.device)
     threads = torch.get_num_threads()
-    print(f"torch {torch.__version__}, {threads} threads")
+    print(f"torch {torch.__version__}, {threads} threads, device {device}")
     torch.manual_seed(0)
-    model = MCSTN(cfg.model).eval()
-    rate = matmul_rate(torch.device("cpu"))["rate"]
+    model = MCSTN(cfg.model).to(device).eval()
+    rate = matmul_rate(device)["rate"]
     scans, boxes = scans_and_boxes()
     inputs = crop_phase(cfg, scans, boxes, args.tracklets, max(threads, 2), args.rounds)
-    network(model, inputs, rate, args.rounds)
-    whole_runs(cfg, model, scans, boxes, 2 * args.tracklets, max(2, args.rounds // 2))
+    network(model, inputs, rate, args.rounds, device)
+    rounds = max(2, args.rounds // 2)
+    whole_runs(cfg, model, scans, boxes, 2 * args.tracklets, rounds, device)
     if args.bf16:
         bf16 = copy.deepcopy(cfg)
         bf16.tracker.precision = "bf16"
-        whole_runs(bf16, model, scans, boxes, 2 * args.tracklets, max(2, args.rounds // 2))
+        whole_runs(bf16, model, scans, boxes, 2 * args.tracklets, rounds, device)
     return 0
 
 
