@@ -1,8 +1,9 @@
 """Before/after of the inference fast paths, measured in one process, interleaved.
 
-``python benchmarks/fastpaths.py [--threads N] [--blocks K]`` times the network three ways on
-the same weights and inputs, alternating the variants block by block so that a slow moment of
-the machine hits all of them alike, and prints the best block median per variant (ms):
+``python benchmarks/fastpaths.py [--device cuda] [--threads N] [--blocks K]`` times the
+network three ways on the same weights and inputs, alternating the variants block by block so
+that a slow moment of the machine hits all of them alike, and prints the best block median per
+variant (ms):
 
 - ``plain``: every fast path off (``fused_inference(False)``), full forward: BatchNorm as
   separate ops, ConvTranspose2d, three output heads, two encoder passes;
@@ -29,7 +30,7 @@ from mcstn.runtime import retain_freed_memory
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import best_block_medians, realistic_scan, tracking_inputs  # noqa: E402
+from run import best_block_medians, realistic_scan, sync, tracking_inputs  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
@@ -37,15 +38,25 @@ from mcstn.model.flops import example_inputs  # noqa: E402
 from mcstn.model.fusion import fused_inference  # noqa: E402
 
 
-def interleaved(variants: dict, calls: int, blocks: int) -> dict[str, float]:
+def interleaved(variants: dict, calls: int, blocks: int, device="cpu") -> dict[str, float]:
     """Best block median (ms) per variant under inference mode; blocks alternate between the
-    variants (``best_block_medians``)."""
+    variants (``best_block_medians``). On CUDA each call is followed by a sync."""
+    device = torch.device(device)
+
+    def synced(fn):
+        def call():
+            fn()
+            sync(device)
+
+        return call
+
     with torch.inference_mode():
-        best = best_block_medians(variants, blocks, calls, warmup=3)
+        timed_variants = {name: synced(fn) for name, fn in variants.items()}
+        best = best_block_medians(timed_variants, blocks, calls, warmup=3)
     return {name: 1000 * seconds for name, seconds in best.items()}
 
 
-def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32)) -> None:
+def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32), device="cpu") -> None:
     """The first BEV conv from the pillars (``sparse_conv_bn_relu``) against the dense conv of
     the scattered canvas, at several pillar counts per sample, for one sample and a batch
     (per-frame times)."""
@@ -63,7 +74,8 @@ def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32)) -> None:
                     for b in range(batch)
                 ]
             )  # (batch, pillars) flat canvas cells
-            features = torch.randn(batch, pillars, c, generator=generator)
+            features = torch.randn(batch, pillars, c, generator=generator).to(device)
+            cells = cells.to(device)
 
             def dense(features=features, cells=cells):
                 canvas = scatter_to_bev(features, cells, g)
@@ -78,6 +90,7 @@ def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32)) -> None:
                 },
                 20 if batch == 1 else 2,
                 blocks,
+                device,
             )
             row = f"{result['sparse'] / batch:8.3f} {result['dense'] / batch:8.3f}"
             print(f"{batch:5d} {pillars:8d} {row}")
@@ -85,6 +98,7 @@ def sparse_crossover(model: MCSTN, blocks: int, batches=(1, 32)) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--blocks", type=int, default=8)
     args = parser.parse_args(argv)
@@ -92,18 +106,20 @@ def main(argv=None) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     cfg = ExperimentConfig()
+    device = torch.device(args.device)
     torch.manual_seed(0)
-    model = MCSTN(cfg.model).eval()
+    model = MCSTN(cfg.model).to(device).eval()
     rng = np.random.default_rng(0)
     box = np.array([12.0, 2.0, -0.98, 1.6, 3.9, 1.5, 0.3])
     scans = [realistic_scan(rng, box + [0.5 * i, 0, 0, 0, 0, 0, 0]) for i in range(2)]
     boxes = [box + [0.5 * i, 0, 0, 0, 0, 0, 0] for i in range(2)]
     cases = {
-        "real search region (B=1)": (tracking_inputs(cfg, scans, boxes, "cpu"), 1, 20),
-        "dense random input (B=1)": (example_inputs(cfg.model, 1), 1, 20),
-        "dense random input (B=32, per frame)": (example_inputs(cfg.model, 32), 32, 2),
+        "real search region (B=1)": (tracking_inputs(cfg, scans, boxes, device), 1, 20),
+        "dense random input (B=1)": (example_inputs(cfg.model, 1, device), 1, 20),
+        "dense random input (B=32, per frame)": (example_inputs(cfg.model, 32, device), 32, 2),
     }
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; best block median, ms")
+    threads = torch.get_num_threads()
+    print(f"torch {torch.__version__}, {threads} threads, device {device}; best block median, ms")
     print(f"{'input':38s} {'plain':>8s} {'fused':>8s} {'tracking':>8s}")
     for name, (inputs, batch, calls) in cases.items():
 
@@ -119,10 +135,11 @@ def main(argv=None) -> int:
             },
             calls,
             args.blocks,
+            device,
         )
         row = " ".join(f"{result[k] / batch:8.2f}" for k in ("plain", "fused", "tracking"))
         print(f"{name:38s} {row}")
-    sparse_crossover(model, args.blocks)
+    sparse_crossover(model, args.blocks, device=device)
     return 0
 
 
