@@ -356,7 +356,9 @@ def bench_batched(
 ) -> None:
     """``track_lockstep`` over ``tracklets`` tracklets, ``repeats`` whole runs: the median
     frames/s goes under ``key``, every run's under ``key + "_runs"`` (one run lasts seconds,
-    so a slow phase of the machine can cover it)."""
+    so a slow phase of the machine can cover it). For float32, one more, untimed run counts
+    the FLOPs the network executes per frame on those batches (their real search regions,
+    padded to each batch's largest pillar count): ``batched_eval_flops_per_frame``."""
     scans, boxes = results["_scans"]
     dataset = InMemoryDataset(scans, boxes, tracklets)
     track_lockstep(model, cfg, dataset, dataset.tracklets[:4], device, progress=False)  # warm-up
@@ -368,6 +370,12 @@ def bench_batched(
     results[key + "_runs"] = runs
     results["batched_eval_tracklets"] = tracklets
     results["batched_eval_batch_size"] = cfg.eval.batch_size
+    if cfg.tracker.precision == "fp32":
+        with FlopCounterMode(display=False) as counter:
+            outcome = track_lockstep(model, cfg, dataset, dataset.tracklets, device, progress=False)
+        # frame 0 of each tracklet is the given box: no network call
+        network_frames = outcome.frames - len(outcome.runs)
+        results["batched_eval_flops_per_frame"] = counter.get_total_flops() / network_frames
 
 
 def bench_bf16(cfg, model, device, runs, tracklets, results, repeats: int = 3) -> None:
@@ -485,9 +493,9 @@ def main(argv=None) -> int:
     results.pop("_scans")
     results.pop("_rate")
     results.pop("_probe")
-    # batched floor: every frame costs one tracking step's FLOPs (lockstep runs forward_peak
-    # on real search regions; the padding of a batch to its largest pillar count is ignored)
-    results["batched_floor_fps"] = rate / results["tracking_forward_flops"]
+    # batched floor: the FLOPs the network executed per frame in lockstep (real search
+    # regions along the runs' tracks, padded per batch), at the floor rate
+    results["batched_floor_fps"] = rate / results["batched_eval_flops_per_frame"]
     bench_training(cfg, device, 3 if args.quick else 8, results, rate, probe)
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)

@@ -45,7 +45,7 @@ def test_suite_fills_the_report(bench):
     results.pop("_scans")
     results.pop("_rate")
     results.pop("_probe")
-    results["batched_floor_fps"] = rate / results["tracking_forward_flops"]
+    results["batched_floor_fps"] = rate / results["batched_eval_flops_per_frame"]
     cfg.train.batch_size = 2
     bench.bench_training(cfg, device, 1, results, rate, probe)
     results["peak_rss_mb"] = 1.0
@@ -67,6 +67,9 @@ def test_suite_fills_the_report(bench):
     flops, _ = count_flops(MCSTN(cfg.model))
     assert 0 < results["tracking_forward_flops"] < flops
     assert len(results["batched_eval_fps_runs"]) == 2  # the median of whole runs
+    # counted over real lockstep batches: at least one tracking step's FLOPs per frame (the
+    # batches carry padding), and the bf16 run does not overwrite it
+    assert results["batched_eval_flops_per_frame"] >= 0.9 * results["tracking_forward_flops"]
     assert min(results["batched_eval_fps_runs"]) <= results["batched_eval_fps"]
     table = bench.format_table(results)
     assert "tracking step" in table and "not measured (--compile)" in table
