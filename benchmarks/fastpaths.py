@@ -26,11 +26,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mcstn.runtime import retain_freed_memory
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import best_block_medians, realistic_scan, sync, tracking_inputs  # noqa: E402
+from run import (  # noqa: E402
+    best_block_medians,
+    prepare_process,
+    realistic_scan,
+    sync,
+    tracking_inputs,
+)
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
@@ -102,11 +106,8 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--blocks", type=int, default=8)
     args = parser.parse_args(argv)
-    retain_freed_memory()  # as the CLI and make bench run
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    device = prepare_process(parser, args)  # as the CLI and make bench run
     cfg = ExperimentConfig()
-    device = torch.device(args.device)
     torch.manual_seed(0)
     model = MCSTN(cfg.model).to(device).eval()
     rng = np.random.default_rng(0)

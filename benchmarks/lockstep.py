@@ -30,14 +30,13 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from mcstn.runtime import retain_freed_memory
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from run import (  # noqa: E402
     InMemoryDataset,
     best_block_medians,
     matmul_rate,
+    prepare_process,
     realistic_scan,
     sync,
 )
@@ -162,11 +161,8 @@ def main(argv=None) -> int:
     parser.add_argument("--tracklets", type=int, default=64)
     parser.add_argument("--bf16", action="store_true", help="table 3 also in bf16 autocast")
     args = parser.parse_args(argv)
-    retain_freed_memory()  # as the CLI and make bench run
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    device = prepare_process(parser, args)  # as the CLI and make bench run
     cfg = ExperimentConfig()
-    device = torch.device(args.device)
     threads = torch.get_num_threads()
     print(f"torch {torch.__version__}, {threads} threads, device {device}")
     torch.manual_seed(0)

@@ -57,6 +57,19 @@ def machine_info(device: torch.device) -> dict:
     return info
 
 
+def prepare_process(parser: argparse.ArgumentParser, args: argparse.Namespace) -> torch.device:
+    """What each benchmark script does first: the runtime the ``mcstn`` command sets up (freed
+    memory retained, ``mcstn.runtime``), ``--threads`` torch threads if given, and the
+    ``--device`` (an argument error where CUDA is asked for and missing)."""
+    retain_freed_memory()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        parser.error("--device cuda: no CUDA device is available")
+    return device
+
+
 def sync(device: torch.device) -> None:
     if device.type == "cuda":
         torch.cuda.synchronize(device)
@@ -469,11 +482,7 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--out", default=str(RESULTS / "latest.json"))
     args = parser.parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    device = torch.device(args.device)
-    if device.type == "cuda" and not torch.cuda.is_available():
-        parser.error("--device cuda: no CUDA device is available")
+    device = prepare_process(parser, args)
     cfg = ExperimentConfig()
     runs = 50 if args.quick else 200
     results: dict = {"machine": machine_info(device), "config": "default (release numbers)"}
