@@ -32,7 +32,6 @@ from run import (  # noqa: E402
     best_block_medians,
     prepare_process,
     realistic_scan,
-    sync,
     tracking_inputs,
 )
 
@@ -44,19 +43,9 @@ from mcstn.model.fusion import fused_inference  # noqa: E402
 
 def interleaved(variants: dict, calls: int, blocks: int, device="cpu") -> dict[str, float]:
     """Best block median (ms) per variant under inference mode; blocks alternate between the
-    variants (``best_block_medians``). On CUDA each call is followed by a sync."""
-    device = torch.device(device)
-
-    def synced(fn):
-        def call():
-            fn()
-            sync(device)
-
-        return call
-
+    variants (``best_block_medians``)."""
     with torch.inference_mode():
-        timed_variants = {name: synced(fn) for name, fn in variants.items()}
-        best = best_block_medians(timed_variants, blocks, calls, warmup=3)
+        best = best_block_medians(variants, blocks, calls, 3, torch.device(device))
     return {name: 1000 * seconds for name, seconds in best.items()}
 
 

@@ -38,7 +38,6 @@ from run import (  # noqa: E402
     matmul_rate,
     prepare_process,
     realistic_scan,
-    sync,
 )
 
 from mcstn.config import ExperimentConfig  # noqa: E402
@@ -109,15 +108,13 @@ def network(model, inputs: list, rate: float, rounds: int, device="cpu") -> None
 
             def float32(template=template, search=search):
                 model.forward_peak(template, search)
-                sync(device)
 
             def bf16(template=template, search=search):
                 with torch.autocast(device.type, dtype=torch.bfloat16):
                     model.forward_peak(template, search)
-                sync(device)
 
             result = best_block_medians(
-                {"float32": float32, "bf16": bf16}, rounds, max(2, 32 // batch)
+                {"float32": float32, "bf16": bf16}, rounds, max(2, 32 // batch), device=device
             )
         floor = counter.get_total_flops() / rate / batch
         row = f"{1000 * result['float32'] / batch:8.2f} {1000 * result['bf16'] / batch:8.2f}"

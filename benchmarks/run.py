@@ -89,22 +89,19 @@ def timed(fn, runs: int, warmup: int, device: torch.device) -> list[float]:
     return times
 
 
-def best_block_medians(variants: dict, blocks: int, calls: int, warmup: int = 1) -> dict:
-    """Per variant: the best (min) over ``blocks`` of the median of ``calls`` timed calls, in
-    seconds. Blocks alternate between the variants, so a slow moment of the machine hits all
-    of them alike (CPU only: no device sync)."""
+def best_block_medians(
+    variants: dict, blocks: int, calls: int, warmup: int = 1, device="cpu"
+) -> dict:
+    """Per variant: the best (min) over ``blocks`` of the median of ``calls`` timed calls
+    (``timed``, which syncs on CUDA), in seconds. Blocks alternate between the variants, so a
+    slow moment of the machine hits all of them alike."""
+    device = torch.device(device)
     medians: dict[str, list[float]] = {name: [] for name in variants}
     for fn in variants.values():
-        for _ in range(warmup):
-            fn()
+        timed(fn, 0, warmup, device)
     for _ in range(blocks):
         for name, fn in variants.items():
-            times = []
-            for _ in range(calls):
-                start = time.perf_counter()
-                fn()
-                times.append(time.perf_counter() - start)
-            medians[name].append(statistics.median(times))
+            medians[name].append(statistics.median(timed(fn, calls, 0, device)))
     return {name: min(values) for name, values in medians.items()}
 
 
