@@ -115,3 +115,23 @@ def test_lockstep_breakdown_runs(bench, capsys):
     out = capsys.readouterr().out
     for heading in ("1. crop phase", "2. network", "3. track_lockstep"):
         assert heading in out
+
+
+def test_parts_breakdown_adds_up_to_the_forward(bench):
+    """``benchmarks/parts.py``: the parts' FLOPs add up to the whole forward's, and the
+    'between the parts' row is the whole forward's time less the parts' (tiny model)."""
+    spec = importlib.util.spec_from_file_location("mcstn_bench_parts", BENCH / "parts.py")
+    parts = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(parts)
+    torch.manual_seed(0)
+    model = MCSTN(model_config("mcstn_tiny")).eval()
+    rows = parts.measure(model, batch=2, rate=1e11, rounds=1, device=torch.device("cpu"))
+    whole = rows["whole forward"]
+    assert sum(rows[name]["flops"] for name in parts.PARTS) == whole["flops"] > 0
+    between = whole["seconds"] - sum(rows[name]["seconds"] for name in parts.PARTS)
+    assert rows["between the parts"]["seconds"] == pytest.approx(between)
+    assert whole["share"] == pytest.approx(1.0)
+    assert 0 < rows["backbone, 8 + 4 tokens"]["flops"] < rows["backbone"]["flops"]
+    table = parts.format_rows(rows, 2, 1e11)
+    for name in rows:
+        assert name in table

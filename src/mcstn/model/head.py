@@ -72,9 +72,11 @@ def _merge_outputs(*sources: Tensor) -> tuple[tuple[Tensor, Tensor], tuple[Tenso
 
 def _pointwise_projection(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
     """A 1×1 conv as a matrix product over the pixels: x (B, C, H, W), weight (O, C, 1, 1)
-    → (B, O, H, W) channels-last. Used in training, where the input gradient then keeps x's
-    channels-last layout; a 1×1 conv returned it in NCHW. A ReLU backward on mixed layouts
-    measured 18 ms against 2.3 ms on one layout (batch 32, 192 channels, 2 CPU cores)."""
+    → (B, O, H, W) channels-last. In training the input gradient then keeps x's channels-last
+    layout; a 1×1 conv returned it in NCHW, and a ReLU backward on mixed layouts measured
+    18 ms against 2.3 ms on one layout (batch 32, 192 channels, 2 CPU cores). At inference the
+    product took 52 µs against the conv's 76 µs for 192 → 5 channels and 13 µs against 47 µs
+    for 64 → 1 (one 32 × 32 canvas; benchmarks/RESULTS.md item 20)."""
     B, _, H, W = x.shape
     out = torch.addmm(bias, pixels(x), weight.flatten(1).T)  # (B·H·W, O)
     return from_pixels(out, B, H, W)
@@ -134,7 +136,10 @@ class V2BHead(nn.Module):
         return self.fuse(torch.cat(branches, dim=1))
 
     def forward(self, x: Tensor) -> dict[str, Tensor]:
-        x = self.neck(x)
+        return self.outputs(self.neck(x))
+
+    def outputs(self, x: Tensor) -> dict[str, Tensor]:
+        """(B, C, G, G) neck features → the three output maps (see the class docstring)."""
         if self.training or use_fused_path(self):
             return self._outputs_merged(x)
         return {"heatmap": self.heatmap(x), "offset": self.offset(x), "z": self.z(x)}
@@ -153,10 +158,7 @@ class V2BHead(nn.Module):
         first = self.heatmap[0]
         hidden = F.conv2d(x, conv[0], conv[1], padding=first.padding, dilation=first.dilation)
         hidden = hidden.relu_()  # (B, 3·m, G, G), channels-last
-        if self.training:
-            out = _pointwise_projection(hidden, *project)
-        else:
-            out = F.conv2d(hidden, project[0], project[1])  # (B, 1 + 3 + 1, G, G)
+        out = _pointwise_projection(hidden, *project)  # (B, 1 + 3 + 1, G, G)
         heatmap, offset, z = out.split([h[2].out_channels for h in heads], dim=1)
         return {"heatmap": heatmap, "offset": offset, "z": z}
 
@@ -168,7 +170,8 @@ class V2BHead(nn.Module):
         the values equal the full maps' at that cell; the offset and z maps are never built.
         """
         x = self.neck(x)
-        heatmap = self.heatmap(x)
+        conv, _, project = self.heatmap
+        heatmap = _pointwise_projection(conv(x).relu_(), project.weight, project.bias)
         index = heatmap.flatten(1).argmax(dim=1)  # (B,)
         return {
             "heatmap": heatmap,
