@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
@@ -119,16 +118,22 @@ class PillarEncoder(nn.Module):
 
     def _second_layer(self, h: Tensor, pooled: Tensor, slot: Tensor) -> Tensor:
         """relu(norm2(linear2([h ‖ pooled[slot]]))) without the (P, 2·c1) concatenation: the
-        pooled half of linear2 runs once per pillar slot and is gathered per point.
-        h (P, c1) point features, pooled (S, c1) per slot, slot (P,) → (P, c2)."""
+        pooled half of linear2 (and its bias) runs once per pillar slot, is gathered per
+        point, and the point half accumulates into the gathered rows in place (no broadcast
+        copy of the bias, no separate add: the encoder ran 7 % faster, benchmarks/RESULTS.md
+        item 21). h (P, c1) point features, pooled (S, c1) per slot, slot (P,) → (P, c2)."""
         c1 = h.shape[1]
         fused = use_fused_path(self)
         if fused:  # BatchNorm folded into the weights
             weight, bias = self._folded2.fold(self.linear2.weight, self.linear2.bias, self.norm2)
         else:
             weight, bias = self.linear2.weight, self.linear2.bias
-        per_slot = pooled @ weight[:, c1:].T  # (S, c2)
-        out = F.linear(h, weight[:, :c1], bias).add_(per_slot.index_select(0, slot))  # (P, c2)
+        pooled_half = weight[:, c1:].T  # (c1, c2)
+        if bias is None:
+            per_slot = pooled @ pooled_half  # (S, c2)
+        else:
+            per_slot = torch.addmm(bias, pooled, pooled_half)
+        out = per_slot.index_select(0, slot).addmm_(h, weight[:, :c1].T)  # (P, c2)
         if fused:
             return out.relu_()
         return torch.relu(self.norm2(out))
