@@ -133,7 +133,9 @@ class PillarEncoder(nn.Module):
             per_slot = pooled @ pooled_half  # (S, c2)
         else:
             per_slot = torch.addmm(bias, pooled, pooled_half)
-        out = per_slot.index_select(0, slot).addmm_(h, weight[:, :c1].T)  # (P, c2)
+        out = per_slot.index_select(0, slot)  # (P, c2)
+        # in place, so autocast skips it: the operands follow the per-slot product's dtype
+        out = out.addmm_(h.to(out.dtype), weight[:, :c1].T.to(out.dtype))
         if fused:
             return out.relu_()
         return torch.relu(self.norm2(out))
