@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -42,6 +41,7 @@ from run import (  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
+from mcstn.model.flops import flop_counter  # noqa: E402
 from mcstn.tracking.lockstep import track_lockstep  # noqa: E402
 from mcstn.tracking.state import (  # noqa: E402
     advance,
@@ -103,7 +103,7 @@ def network(model, inputs: list, rate: float, rounds: int, device="cpu") -> None
         template = torch.from_numpy(np.stack([s.template for s in chunk])).to(device)
         search = torch.from_numpy(np.stack([s.search for s in chunk])).to(device)
         with torch.inference_mode():
-            with FlopCounterMode(display=False) as counter:
+            with flop_counter() as counter:
                 model.forward_peak(template, search)
 
             def float32(template=template, search=search):

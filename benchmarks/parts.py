@@ -24,7 +24,6 @@ import sys
 from pathlib import Path
 
 import torch
-from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -32,13 +31,13 @@ from run import best_block_medians, machine_info, matmul_rate, prepare_process  
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
-from mcstn.model.flops import example_inputs  # noqa: E402
+from mcstn.model.flops import example_inputs, flop_counter  # noqa: E402
 from mcstn.model.pillars import Pillars  # noqa: E402
 
 
 def count(fn) -> int:
-    """FLOPs of one call of ``fn`` (torch's FlopCounterMode: matmuls and convolutions)."""
-    with FlopCounterMode(display=False) as counter:
+    """FLOPs of one call of ``fn`` (``flop_counter``: matmuls and convolutions)."""
+    with flop_counter() as counter:
         fn()
     return counter.get_total_flops()
 

@@ -21,12 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.flop_counter import FlopCounterMode
 
 from mcstn.config import ExperimentConfig
 from mcstn.data.tracklets import Tracklet
 from mcstn.model import MCSTN, MCSTNLoss, count_flops, encode_targets
-from mcstn.model.flops import example_inputs
+from mcstn.model.flops import example_inputs, flop_counter
 from mcstn.runtime import retain_freed_memory
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep
@@ -314,7 +313,7 @@ def bench_tracking_forward(cfg, model, device, runs, results, scans, boxes) -> N
     """The network call of one tracking step (``forward_peak`` on a real search region, as
     the Tracker makes it), its FLOPs and what the rest of a frame costs."""
     template, search = tracking_inputs(cfg, scans, boxes, device)
-    with torch.inference_mode(), FlopCounterMode(display=False) as counter:
+    with torch.inference_mode(), flop_counter() as counter:
         model.forward_peak(template, search)
     flops = counter.get_total_flops()
     with torch.inference_mode():
@@ -381,7 +380,7 @@ def bench_batched(
     results["batched_eval_tracklets"] = tracklets
     results["batched_eval_batch_size"] = cfg.eval.batch_size
     if cfg.tracker.precision == "fp32":
-        with FlopCounterMode(display=False) as counter:
+        with flop_counter() as counter:
             outcome = track_lockstep(model, cfg, dataset, dataset.tracklets, device, progress=False)
         # frame 0 of each tracklet is the given box: no network call
         network_frames = outcome.frames - len(outcome.runs)
@@ -454,7 +453,7 @@ def bench_training(cfg, device, steps, results, rate: float, probe) -> None:
         loss.backward()
         optimizer.step()
 
-    with torch.no_grad(), FlopCounterMode(display=False) as counter:
+    with torch.no_grad(), flop_counter() as counter:
         model(template, search)  # training-mode forward: every supervised stage
     train_flops = counter.get_total_flops()
     timed(step, 0, 2, device)  # warm-up

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import torch
-from torch.utils.flop_counter import FlopCounterMode
 
 from mcstn.model import MCSTN, count_flops
-from mcstn.model.flops import example_inputs
+from mcstn.model.flops import example_inputs, flop_counter
 
 
 def _counted(model, inputs) -> int:
-    with torch.no_grad(), FlopCounterMode(display=False) as counter:
+    with torch.no_grad(), flop_counter() as counter:
         model(*inputs)
     return counter.get_total_flops()
 
@@ -27,3 +26,25 @@ def test_count_flops_skips_the_cache_fill(tiny_cfg):
     total, per_module = count_flops(MCSTN(tiny_cfg), inputs)  # a fresh model: cold caches
     assert total == warm
     assert per_module["head"] > 0 and per_module["bev"] > 0
+
+
+def test_flop_counter_counts_in_place_products():
+    """addmm_ / baddbmm_ (torch's counter skips them) count as their out-of-place forms, so a
+    linear layer on a concatenation counts the same whichever way it is computed."""
+    from mcstn.model.fusion import linear_of_concatenation
+
+    a, b = torch.randn(10, 3), torch.randn(10, 5)
+    weight, bias = torch.randn(8, 4), torch.randn(4)
+
+    def counted(fn) -> int:
+        with flop_counter() as counter:
+            fn()
+        return counter.get_total_flops()
+
+    split = counted(lambda: linear_of_concatenation([a, b], weight, bias))
+    joint = counted(lambda: torch.addmm(bias, torch.cat([a, b], dim=1), weight))
+    assert split == joint == 2 * 10 * 8 * 4
+    batched = counted(
+        lambda: torch.zeros(2, 10, 4).baddbmm_(torch.randn(2, 10, 8), torch.randn(2, 8, 4))
+    )
+    assert batched == 2 * 2 * 10 * 8 * 4

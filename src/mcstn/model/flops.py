@@ -1,9 +1,14 @@
 """FLOP counting of one forward pass (torch.utils.flop_counter; 1 multiply-add = 2 FLOPs).
 
 Counts matmul/conv/einsum FLOPs only (element-wise ops, scatters and norms are not counted).
+torch's counter has no formula for the in-place products ``addmm_`` and ``baddbmm_``, which
+the inference paths use to accumulate into an existing result (``linear_of_concatenation``,
+the pillar encoder): ``flop_counter`` adds them, so every count here includes them.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from torch import Tensor, nn
@@ -25,6 +30,23 @@ def example_inputs(
     return t.to(device), s.to(device)
 
 
+def _in_place_product_flops(self_shape, a_shape, b_shape, out_shape=None, **kwargs) -> int:
+    """``addmm_`` / ``baddbmm_``: the FLOPs of their out-of-place forms, 2·(batch)·m·k·n."""
+    *batch, m, k = a_shape
+    return 2 * math.prod(batch) * m * k * b_shape[-1]
+
+
+IN_PLACE_PRODUCTS = {
+    torch.ops.aten.addmm_: _in_place_product_flops,
+    torch.ops.aten.baddbmm_: _in_place_product_flops,
+}
+
+
+def flop_counter(depth: int | None = 2) -> FlopCounterMode:
+    """torch's ``FlopCounterMode`` (no display) that also counts the in-place products."""
+    return FlopCounterMode(display=False, depth=depth, custom_mapping=IN_PLACE_PRODUCTS)
+
+
 @torch.no_grad()
 def count_flops(
     model: nn.Module, inputs: tuple[Tensor, ...] | None = None, batch_size: int = 1
@@ -41,7 +63,7 @@ def count_flops(
         inputs = example_inputs(model.cfg, batch_size, dev)
     try:
         model(*inputs)  # warm the inference caches
-        counter = FlopCounterMode(display=False, depth=None)
+        counter = flop_counter(depth=None)
         with counter:
             model(*inputs)
     finally:
