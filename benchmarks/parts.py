@@ -1,6 +1,6 @@
 """Where one forward pass goes: each part of the network against its own FLOP floor.
 
-``python benchmarks/parts.py [--batch B] [--device cuda] [--threads N] [--rounds K]
+``python benchmarks/parts.py [--batch B] [--device cuda] [--threads N] [--rounds K] [--cold]
 [--out FILE]`` times, on the inputs of the ``make bench`` model row (``example_inputs``: the
 default config, a dense car-sized blob):
 
@@ -13,7 +13,9 @@ default config, a dense car-sized blob):
 Each row gives its FLOPs, its time (the best over rounds of a block median; the rows alternate
 block by block so a slow moment of the machine hits all of them alike), its floor at the
 matrix-multiply rate measured in the same run, the ratio to the floor and its share of the
-whole forward. ``--out`` also writes the table as JSON.
+whole forward. ``--cold`` adds each part after its caches are flushed (a 16 MiB buffer
+written just before the call, the buffer's own time subtracted), as in a forward, where the
+other parts evict a part's weights and activations. ``--out`` also writes the table as JSON.
 """
 
 from __future__ import annotations
@@ -81,15 +83,43 @@ def part_calls(model: MCSTN, batch: int, device) -> dict:
 PARTS = ("pillar encoder", "backbone", "BEV encoder", "head neck", "head outputs")
 
 
-def measure(model: MCSTN, batch: int, rate: float, rounds: int, device) -> dict:
-    """Per row: FLOPs, seconds (best block median), floor seconds, ratio, share of the whole."""
+FLUSH_BYTES = 16 * 2**20  # more than this CPU's L2 (2 MiB per core) and the model's weights
+
+
+def with_cold_caches(calls: dict, device) -> dict:
+    """Each part after a flush of the caches, plus the flush alone (to subtract)."""
+    buffer = torch.zeros(FLUSH_BYTES // 4, device=device)
+
+    def flush():
+        buffer.add_(1.0)
+
+    def cold(fn):
+        def call():
+            flush()
+            fn()
+
+        return call
+
+    return {**{f"{name}, cold": cold(calls[name]) for name in PARTS}, "cache flush": flush}
+
+
+def measure(model: MCSTN, batch: int, rate: float, rounds: int, device, cold: bool = False) -> dict:
+    """Per row: FLOPs, seconds (best block median), floor seconds, ratio, share of the whole;
+    ``cold``: also each part after a cache flush (flush time subtracted)."""
     with torch.inference_mode():
         calls = part_calls(model, batch, device)
         flops = {name: count(fn) for name, fn in calls.items()}
-        seconds = best_block_medians(calls, rounds, max(3, 60 // batch), warmup=3, device=device)
+        timed_calls = {**calls, **with_cold_caches(calls, device)} if cold else calls
+        calls_per_block = max(3, 60 // batch)
+        seconds = best_block_medians(timed_calls, rounds, calls_per_block, 3, device)
+    if cold:
+        flush = seconds.pop("cache flush")
+        for name in PARTS:
+            seconds[f"{name}, cold"] -= flush
+            flops[f"{name}, cold"] = flops[name]
     rows = {}
     whole = seconds["whole forward"]
-    for name in calls:
+    for name in seconds:
         rows[name] = {
             "flops": flops[name],
             "seconds": seconds[name],
@@ -123,6 +153,7 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--batch", type=int, default=1)
     parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--cold", action="store_true", help="also each part with cold caches")
     parser.add_argument("--out", default=None, help="also write the rows as JSON here")
     args = parser.parse_args(argv)
     device = prepare_process(parser, args)  # as the CLI and make bench run
@@ -131,7 +162,7 @@ def main(argv=None) -> int:
     torch.manual_seed(0)
     model = MCSTN(ExperimentConfig().model).to(device).eval()
     rate = matmul_rate(device)["rate"]
-    rows = measure(model, args.batch, rate, args.rounds, device)
+    rows = measure(model, args.batch, rate, args.rounds, device, args.cold)
     print(format_rows(rows, args.batch, rate))
     if args.out:
         report = {"machine": info, "batch": args.batch, "rate": rate, "rows": rows}

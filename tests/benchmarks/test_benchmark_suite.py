@@ -125,13 +125,15 @@ def test_parts_breakdown_adds_up_to_the_forward(bench):
     spec.loader.exec_module(parts)
     torch.manual_seed(0)
     model = MCSTN(model_config("mcstn_tiny")).eval()
-    rows = parts.measure(model, batch=2, rate=1e11, rounds=1, device=torch.device("cpu"))
+    rows = parts.measure(model, 2, rate=1e11, rounds=1, device=torch.device("cpu"), cold=True)
     whole = rows["whole forward"]
     assert sum(rows[name]["flops"] for name in parts.PARTS) == whole["flops"] > 0
     between = whole["seconds"] - sum(rows[name]["seconds"] for name in parts.PARTS)
     assert rows["between the parts"]["seconds"] == pytest.approx(between)
     assert whole["share"] == pytest.approx(1.0)
     assert 0 < rows["backbone, 8 + 4 tokens"]["flops"] < rows["backbone"]["flops"]
+    for name in parts.PARTS:  # the same work after a cache flush
+        assert rows[f"{name}, cold"]["flops"] == rows[name]["flops"]
     table = parts.format_rows(rows, 2, 1e11)
     for name in rows:
         assert name in table
