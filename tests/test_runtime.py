@@ -51,23 +51,30 @@ def _probe(mode: str, env: dict | None = None, batch: int = BATCH) -> tuple[bool
     return out[0] == "True", float(out[1])
 
 
+# glibc's initial mmap threshold, fixed: blocks above 128 KiB are mmap-ed and unmapped when
+# freed. By default glibc raises the threshold as it sees large blocks freed, so how many of a
+# forward's canvases and conv outputs go back to the kernel depends on the heap's history:
+# 150-7,100 faults per forward were seen here from run to run. Fixing the threshold makes the
+# allocator's worst case reproducible (about 60,000 faults per forward here).
+FIXED_THRESHOLD = {"MALLOC_MMAP_THRESHOLD_": "131072"}
+
+
 @glibc
 def test_freed_tensor_memory_is_reused_without_page_faults():
-    applied, faults = _probe("retain")
+    _, default_faults = _probe("default", FIXED_THRESHOLD)
+    assert default_faults > 5000  # every freed canvas faulted in again, 4 KiB at a time
+    # the mallopt settings override the environment's: 0.5-180 faults seen here
+    applied, faults = _probe("retain", FIXED_THRESHOLD)
     assert applied
-    # by default the canvases and conv outputs freed after a forward go back to the kernel
-    # and are faulted in again, 4 KiB at a time, by the next one: 1,300-7,100 faults per
-    # forward seen here, 0.6-180 retained (the heap's layout differs from run to run)
-    _, default_faults = _probe("default")
-    assert default_faults > 500
-    assert faults < default_faults / 4
+    assert faults < default_faults / 20
 
 
 @glibc
 def test_environment_switch_keeps_allocator_defaults():
-    applied, faults = _probe("retain", {"MCSTN_RETAIN_FREED_MEMORY": "0"})
+    env = {**FIXED_THRESHOLD, "MCSTN_RETAIN_FREED_MEMORY": "0"}
+    applied, faults = _probe("retain", env)
     assert not applied
-    assert faults > 500
+    assert faults > 5000
 
 
 def test_returns_a_bool_and_is_idempotent():
