@@ -10,9 +10,17 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from mcstn.model import MCSTN, decode_peak, decode_predictions
+from mcstn.model import MCSTN, decode_peak, decode_predictions, fusion
 from mcstn.model.attention import linear_attention, linear_attention_pair
-from mcstn.model.fusion import ConvBNReLU, fold_batch_norm, fused_inference, use_fused_path
+from mcstn.model.fusion import (
+    ConvBNReLU,
+    conv_relu,
+    fold_batch_norm,
+    fused_inference,
+    pack_conv_weight,
+    packed_conv_applies,
+    use_fused_path,
+)
 from mcstn.model.head import neighbourhood, output_at
 
 from .conftest import make_pair
@@ -376,3 +384,56 @@ def test_training_pointwise_block_equals_conv_of_concatenation_with_gradients():
     _assert_grads_close(list(got), list(want))
     # the branches' gradients keep their channels-last layout
     assert got[0].is_contiguous(memory_format=cl) and got[1].is_contiguous(memory_format=cl)
+
+
+onednn = pytest.mark.skipif(not fusion._ONEDNN_CONV, reason="torch built without oneDNN")
+
+
+@onednn
+@pytest.mark.parametrize("stride, dilation", [(1, 1), (1, 2), (2, 1)])
+def test_packed_conv_equals_plain_conv_at_any_batch(stride, dilation):
+    """A weight packed for batch 1 gives relu(conv2d) at batch 1 and at other batch sizes."""
+    torch.manual_seed(0)
+    conv = torch.nn.Conv2d(6, 10, 3, stride=stride, padding=dilation, dilation=dilation)
+    packed = pack_conv_weight(conv.weight.detach(), conv, (6, 12, 12))
+    assert packed.layout == torch._mkldnn
+    with torch.inference_mode():
+        for batch in (1, 3):
+            x = torch.randn(batch, 6, 12, 12).contiguous(memory_format=torch.channels_last)
+            ref = torch.relu(conv(x))
+            got = conv_relu(x, conv, packed, conv.bias)
+            torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-5)
+            assert torch.equal(conv_relu(x, conv, conv.weight, conv.bias), ref)  # plain weight
+
+
+@onednn
+def test_packed_conv_applies_only_to_float32_channels_last_outside_autocast():
+    x = torch.randn(1, 4, 8, 8)
+    weight = torch.randn(4, 4, 3, 3)
+    assert not packed_conv_applies(x, weight)  # NCHW
+    x = x.contiguous(memory_format=torch.channels_last)
+    assert packed_conv_applies(x, weight)
+    assert not packed_conv_applies(x.double(), weight)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        assert not packed_conv_applies(x, weight)
+    with torch.inference_mode():
+        frozen = torch.randn(4, 4, 3, 3)
+    assert not packed_conv_applies(x, frozen)  # no version counter to cache on
+
+
+@onednn
+def test_forward_caches_packed_convs_that_copies_and_pickles_drop(model):
+    """The packed weights live in the inference caches: a deep copy or a pickle of the model
+    starts with empty caches (oneDNN tensors do not copy or pickle) and computes the same."""
+    import copy
+    import pickle
+
+    template, search = make_pair(batch=2)
+    with torch.inference_mode():
+        out = model(template, search)[-1]
+    weight, _ = model.bev.convs[1]._folded._value
+    assert weight.layout == torch._mkldnn  # the forward took the packed conv
+    for clone in (copy.deepcopy(model), pickle.loads(pickle.dumps(model))):
+        assert clone.bev.convs[1]._folded._value is None
+        with torch.inference_mode():
+            assert_maps_close(clone(template, search)[-1], out)

@@ -10,6 +10,11 @@ The fused path runs only where it computes the same function as the plain module
 autograd off (``torch.no_grad`` / ``torch.inference_mode``; with autograd on, gradients must reach
 the BatchNorm parameters), and not while tracing (ONNX export) or compiling (``torch.compile``
 folds on its own). ``fused_inference(False)`` turns it off, e.g. to compare both paths.
+
+On a float32 CPU input in channels-last memory the fused 3×3 convs also keep their folded
+weight in oneDNN's own blocked layout (``pack_conv_weight``, cached like the folding) and run
+oneDNN's conv with the ReLU fused (``conv_relu``); the plain call re-lays the weight out every
+time. The caches never travel: a deep copy or a pickle of a model starts with them empty.
 """
 
 from __future__ import annotations
@@ -69,6 +74,12 @@ class DerivedWeights:
         self._key: tuple | None = None
         self._value = None
 
+    def __deepcopy__(self, memo) -> DerivedWeights:  # a copy recomputes on first use
+        return type(self)()
+
+    def __getstate__(self) -> dict:
+        return {"_key": None, "_value": None}
+
     def get(self, compute, *sources: Tensor | None, extra: tuple = ()):
         """``compute(*sources)``, from the cache while no source has changed."""
         try:
@@ -92,17 +103,77 @@ class DerivedWeights:
 class FoldedWeights(DerivedWeights):
     """Cache of one layer's BatchNorm-folded (weight, bias)."""
 
-    def fold(self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0, prepare=None):
+    def fold(
+        self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0, prepare=None, extra=()
+    ):
         """``fold_batch_norm(weight, bias, bn, dim)``, then ``prepare(weight, bias)`` if given
-        (a re-layout done once instead of every call). The key does not hold ``prepare``:
-        one cache serves one call site."""
+        (a re-layout done once instead of every call). The key does not hold ``prepare``
+        (one cache serves one call site), only what ``extra`` adds to it."""
 
         def compute(weight, bias, *_):
             folded = fold_batch_norm(weight, bias, bn, dim)
             return prepare(*folded) if prepare is not None else folded
 
         stats = (bn.weight, bn.bias, bn.running_mean, bn.running_var)
-        return self.get(compute, weight, bias, *stats, extra=(bn.eps, dim))
+        return self.get(compute, weight, bias, *stats, extra=(bn.eps, dim, *extra))
+
+
+_ONEDNN_CONV = (
+    torch.backends.mkldnn.is_available()
+    and hasattr(torch.ops.mkldnn, "_convolution_pointwise")
+    and hasattr(torch.ops.mkldnn, "_reorder_convolution_weight")
+)
+
+
+def packed_conv_applies(x: Tensor, *sources: Tensor | None) -> bool:
+    """Whether ``conv_relu`` runs oneDNN's conv with a packed weight: a float32 CPU input in
+    channels-last memory, outside autocast, on a torch built with oneDNN, with sources that
+    can be cached (not inference tensors, which would need a re-pack every call)."""
+    return (
+        _ONEDNN_CONV
+        and x.device.type == "cpu"
+        and x.dtype == torch.float32
+        and x.dim() == 4
+        and x.is_contiguous(memory_format=torch.channels_last)
+        and not torch.is_autocast_enabled("cpu")
+        and not any(t is not None and t.is_inference() for t in sources)
+    )
+
+
+def pack_conv_weight(weight: Tensor, conv: nn.Conv2d, input_shape: tuple[int, ...]) -> Tensor:
+    """``weight`` (O, C, k, k) float32 in oneDNN's own blocked layout for ``conv``'s geometry
+    on inputs (C, H, W) = ``input_shape``, packed for batch 1 (oneDNN runs it at any batch)."""
+    return torch.ops.mkldnn._reorder_convolution_weight(
+        weight.contiguous(memory_format=torch.channels_last),
+        list(conv.padding),
+        list(conv.stride),
+        list(conv.dilation),
+        conv.groups,
+        [1, *input_shape],
+    )
+
+
+def conv_relu(x: Tensor, conv: nn.Conv2d, weight: Tensor, bias: Tensor | None) -> Tensor:
+    """relu(conv2d(x, weight, bias)) with ``conv``'s stride, padding, dilation and groups.
+    ``weight`` is either a plain (O, C, k, k) tensor or one from ``pack_conv_weight``, which
+    runs oneDNN's conv with the ReLU fused and without re-laying the weight out every call
+    (the plain call does that re-layout: a batch-1 forward ran 0.5-0.7 ms faster packed,
+    benchmarks/RESULTS.md item 24)."""
+    if weight.layout == torch._mkldnn:
+        return torch.ops.mkldnn._convolution_pointwise(
+            x,
+            weight,
+            bias,
+            list(conv.padding),
+            list(conv.stride),
+            list(conv.dilation),
+            conv.groups,
+            "relu",
+            [],
+            "",
+        )
+    out = F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation, conv.groups)
+    return out.relu_()
 
 
 class ConvBNReLU(nn.Sequential):
@@ -125,9 +196,18 @@ class ConvBNReLU(nn.Sequential):
         if self.is_pointwise and x.is_contiguous(memory_format=torch.channels_last):
             return self.pointwise([x])
         conv = self[0]
-        weight, bias = self._folded.fold(conv.weight, conv.bias, self[1])
-        out = F.conv2d(x, weight, bias, conv.stride, conv.padding, conv.dilation, conv.groups)
-        return out.relu_()
+        if packed_conv_applies(x, conv.weight):
+            shape = tuple(x.shape[1:])
+
+            def pack(weight, bias):
+                return pack_conv_weight(weight, conv, shape), bias
+
+            weight, bias = self._folded.fold(
+                conv.weight, conv.bias, self[1], prepare=pack, extra=("packed", shape)
+            )
+        else:
+            weight, bias = self._folded.fold(conv.weight, conv.bias, self[1])
+        return conv_relu(x, conv, weight, bias)
 
     @property
     def is_pointwise(self) -> bool:
@@ -214,6 +294,7 @@ def linear_bn_relu(x: Tensor, linear: nn.Linear, bn: nn.BatchNorm1d, cache: Fold
 
 __all__ = [
     "ConvBNReLU",
+    "conv_relu",
     "DerivedWeights",
     "FoldedWeights",
     "deconv_bn_relu",
@@ -222,6 +303,8 @@ __all__ = [
     "fused_inference",
     "linear_bn_relu",
     "linear_of_concatenation",
+    "pack_conv_weight",
+    "packed_conv_applies",
     "pixels",
     "use_fused_path",
 ]

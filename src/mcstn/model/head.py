@@ -11,8 +11,11 @@ from mcstn.model.bev import conv_bn_relu
 from mcstn.model.fusion import (
     DerivedWeights,
     FoldedWeights,
+    conv_relu,
     deconv_bn_relu,
     from_pixels,
+    pack_conv_weight,
+    packed_conv_applies,
     pixels,
     use_fused_path,
 )
@@ -125,6 +128,7 @@ class V2BHead(nn.Module):
         self.offset = _output(c, m, 3)
         self.z = _output(c, m, 1)
         self._merged = DerivedWeights()  # inference cache of the merged output convs
+        self._heatmap_conv = DerivedWeights()  # inference cache of forward_peak's packed conv
 
     def neck(self, x: Tensor) -> Tensor:
         """(B, C, G, G) BEV → (B, C, G, G) fused two-branch features."""
@@ -151,13 +155,20 @@ class V2BHead(nn.Module):
         them."""
         heads = (self.heatmap, self.offset, self.z)
         sources = [t for h in heads for t in (h[0].weight, h[0].bias, h[2].weight, h[2].bias)]
-        if use_fused_path(self):
-            conv, project = self._merged.get(_merge_outputs, *sources)
-        else:
+        first = self.heatmap[0]  # the heads' k×k convs share its geometry
+        if not use_fused_path(self):
             conv, project = _merge_outputs(*sources)
-        first = self.heatmap[0]
-        hidden = F.conv2d(x, conv[0], conv[1], padding=first.padding, dilation=first.dilation)
-        hidden = hidden.relu_()  # (B, 3·m, G, G), channels-last
+        elif packed_conv_applies(x, *sources):
+            shape = tuple(x.shape[1:])
+
+            def merge_and_pack(*sources):
+                (weight, bias), project = _merge_outputs(*sources)
+                return (pack_conv_weight(weight, first, shape), bias), project
+
+            conv, project = self._merged.get(merge_and_pack, *sources, extra=("packed", shape))
+        else:
+            conv, project = self._merged.get(_merge_outputs, *sources)
+        hidden = conv_relu(x, first, *conv)  # (B, 3·m, G, G), channels-last
         out = _pointwise_projection(hidden, *project)  # (B, 1 + 3 + 1, G, G)
         heatmap, offset, z = out.split([h[2].out_channels for h in heads], dim=1)
         return {"heatmap": heatmap, "offset": offset, "z": z}
@@ -171,7 +182,14 @@ class V2BHead(nn.Module):
         """
         x = self.neck(x)
         conv, _, project = self.heatmap
-        heatmap = _pointwise_projection(conv(x).relu_(), project.weight, project.bias)
+        weight = conv.weight
+        if use_fused_path(self) and packed_conv_applies(x, weight):
+            shape = tuple(x.shape[1:])
+            weight = self._heatmap_conv.get(
+                lambda w: pack_conv_weight(w, conv, shape), weight, extra=(shape,)
+            )
+        hidden = conv_relu(x, conv, weight, conv.bias)  # (B, m, G, G)
+        heatmap = _pointwise_projection(hidden, project.weight, project.bias)
         index = heatmap.flatten(1).argmax(dim=1)  # (B,)
         return {
             "heatmap": heatmap,
