@@ -103,9 +103,7 @@ class DerivedWeights:
 class FoldedWeights(DerivedWeights):
     """Cache of one layer's BatchNorm-folded (weight, bias)."""
 
-    def fold(
-        self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0, prepare=None, extra=()
-    ):
+    def fold(self, weight: Tensor, bias: Tensor | None, bn, dim: int = 0, prepare=None, extra=()):
         """``fold_batch_norm(weight, bias, bn, dim)``, then ``prepare(weight, bias)`` if given
         (a re-layout done once instead of every call). The key does not hold ``prepare``
         (one cache serves one call site), only what ``extra`` adds to it."""
