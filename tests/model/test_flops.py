@@ -48,3 +48,17 @@ def test_flop_counter_counts_in_place_products():
         lambda: torch.zeros(2, 10, 4).baddbmm_(torch.randn(2, 10, 8), torch.randn(2, 8, 4))
     )
     assert batched == 2 * 2 * 10 * 8 * 4
+
+
+def test_packed_convs_count_as_the_plain_convs(tiny_cfg, monkeypatch):
+    """oneDNN's fused conv (no formula in torch's counter) counts as the convolution."""
+    from mcstn.model import fusion
+
+    model = MCSTN(tiny_cfg).eval()
+    inputs = example_inputs(tiny_cfg, 2)
+    packed, _ = count_flops(model, inputs)
+    if fusion._ONEDNN_CONV:  # the count ran through the packed convs
+        assert model.bev.convs[-1]._folded._value[0].layout == torch._mkldnn
+    monkeypatch.setattr(fusion, "_ONEDNN_CONV", False)
+    plain, _ = count_flops(model, inputs)
+    assert packed == plain > 0

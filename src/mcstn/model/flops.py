@@ -3,7 +3,8 @@
 Counts matmul/conv/einsum FLOPs only (element-wise ops, scatters and norms are not counted).
 torch's counter has no formula for the in-place products ``addmm_`` and ``baddbmm_``, which
 the inference paths use to accumulate into an existing result (``linear_of_concatenation``,
-the pillar encoder): ``flop_counter`` adds them, so every count here includes them.
+the pillar encoder), nor for oneDNN's fused conv (``mcstn.model.fusion.conv_relu``):
+``flop_counter`` adds them, so every count here includes them.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 
 import torch
 from torch import Tensor, nn
-from torch.utils.flop_counter import FlopCounterMode
+from torch.utils.flop_counter import FlopCounterMode, conv_flop_count
 
 
 def example_inputs(
@@ -36,15 +37,24 @@ def _in_place_product_flops(self_shape, a_shape, b_shape, out_shape=None, **kwar
     return 2 * math.prod(batch) * m * k * b_shape[-1]
 
 
-IN_PLACE_PRODUCTS = {
+def _onednn_conv_flops(x_shape, w_shape, *args, out_shape=None, **kwargs) -> int:
+    """oneDNN's fused conv (``torch.ops.mkldnn._convolution_pointwise``, a packed weight of
+    logical shape (O, C/groups, k, k)): the FLOPs of the plain convolution."""
+    return conv_flop_count(list(x_shape), list(w_shape), list(out_shape), transposed=False)
+
+
+EXTRA_FORMULAS = {
     torch.ops.aten.addmm_: _in_place_product_flops,
     torch.ops.aten.baddbmm_: _in_place_product_flops,
 }
+if hasattr(torch.ops.mkldnn, "_convolution_pointwise"):
+    EXTRA_FORMULAS[torch.ops.mkldnn._convolution_pointwise] = _onednn_conv_flops
 
 
 def flop_counter(depth: int | None = 2) -> FlopCounterMode:
-    """torch's ``FlopCounterMode`` (no display) that also counts the in-place products."""
-    return FlopCounterMode(display=False, depth=depth, custom_mapping=IN_PLACE_PRODUCTS)
+    """torch's ``FlopCounterMode`` (no display) that also counts the in-place products and
+    oneDNN's fused conv."""
+    return FlopCounterMode(display=False, depth=depth, custom_mapping=EXTRA_FORMULAS)
 
 
 @torch.no_grad()
