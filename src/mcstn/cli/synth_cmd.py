@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from mcstn.data.convert import register_format_options, run_format
@@ -41,6 +42,20 @@ def register(subparsers) -> None:
     p.add_argument("--first-scene", type=int, default=0, help="id of the first scene written")
     p.add_argument("--azimuth-columns", type=int, default=2000, help="LiDAR columns per turn")
     p.add_argument("--beams", type=int, default=64, help="LiDAR beams (default 64)")
+    p.add_argument(
+        "--sensor",
+        default=None,
+        metavar="NAME",
+        help="LiDAR model: hdl64 (default), pandar64, hdl32, vlp32c, os1-64 (at "
+        "--azimuth-columns), or random (model, mounting height 1.6-2.1 m and noise drawn per "
+        "scene; resolution scaled by --azimuth-columns / 2000)",
+    )
+    p.add_argument(
+        "--label-view",
+        choices=("camera", "all"),
+        default="camera",
+        help="label what camera 2 sees (KITTI, default) or every object within 60 m",
+    )
     p.add_argument("--preview", default=None, metavar="PNG", help="also render a BEV PNG")
     p.add_argument("--preview-frame", type=int, default=0, help="frame shown by --preview")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -48,13 +63,20 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.data.synthetic import LidarSensor, generate_world
+    from mcstn.data.synthetic import LidarSensor, RandomSensor, generate_world, sensor_preset
 
     if args.scenes < 1:
         raise DataError("--scenes must be >= 1")
     if args.azimuth_columns < 16 or args.beams < 1:
         raise DataError("--azimuth-columns must be >= 16 and --beams >= 1")
     sensor = LidarSensor(n_beams=args.beams, n_azimuth=args.azimuth_columns)
+    if args.sensor == "random":
+        sensor = RandomSensor(args.azimuth_columns)
+    elif args.sensor is not None:
+        try:
+            sensor = replace(sensor_preset(args.sensor), n_azimuth=args.azimuth_columns)
+        except ValueError as exc:
+            raise DataError(str(exc)) from None
     frames = args.frames if args.frames is not None or args.trajectories else 100
     start = time.perf_counter()
 
@@ -73,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         sensor=sensor,
         first_scene=args.first_scene,
         progress=progress,
+        label_view=args.label_view,
     )
     for s in stats:
         tracks = ", ".join(f"{k} {v}" for k, v in s.tracks.items()) or "none"

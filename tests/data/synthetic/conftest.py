@@ -14,7 +14,7 @@ def small_sensor() -> LidarSensor:
 
 @pytest.fixture(scope="session")
 def modest_world(tmp_path_factory, small_sensor):
-    """2 scenes x 120 frames, reduced azimuth resolution: (root, stats)."""
+    """2 scenes x 120 frames (seed 6), reduced azimuth resolution: (root, stats)."""
     root = tmp_path_factory.mktemp("synth_modest")
-    stats = generate_world(root, scenes=2, frames=120, seed=5, sensor=small_sensor)
+    stats = generate_world(root, scenes=2, frames=120, seed=6, sensor=small_sensor)
     return root, stats

@@ -39,7 +39,7 @@ def test_occlusion_reduces_points_and_full_occlusion_gives_none():
     target = _car(20.0, 0.0)
     alone = render_scan(scene_from_boxes([("Car", target)]), 0, sensor)
     n_alone = points_in_box(alone.points, target).sum()
-    blocker = _car(10.0, 0.8)
+    blocker = _car(10.0, 0.4)  # half across the line of sight (its windows let some rays by)
     both = render_scan(scene_from_boxes([("Car", target), ("Car", blocker)]), 0, sensor)
     n_behind = points_in_box(both.points, target).sum()
     assert n_alone > 100 and n_behind < 0.7 * n_alone

@@ -26,7 +26,7 @@ def test_reader_reads_tree_and_boxes_round_trip(modest_world):
     ds = KittiTracking(root, split=[0, 1], category="all")
     assert len(ds.tracklets) == sum(sum(s.tracks.values()) for s in stats)
     for scene_id in (0, 1):
-        scene = generate_scene(np.random.default_rng([5, scene_id]), 120, CLASSES)
+        scene = generate_scene(np.random.default_rng([6, scene_id]), 120, CLASSES)
         for tracklet in (t for t in ds.tracklets if t.scene == scene_id):
             for frame, box in zip(tracklet.frames, tracklet.boxes):
                 _, truth = scene.boxes_at(frame)

@@ -16,6 +16,12 @@ import numpy as np
 
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.synthetic.sensor import Ground, LidarSensor, Primitives, Scan
+from mcstn.data.synthetic.sensors import (
+    SENSOR_PRESETS,
+    RandomSensor,
+    random_sensor,
+    sensor_preset,
+)
 from mcstn.data.synthetic.shapes import CLASSES, object_parts, sample_size
 from mcstn.data.synthetic.world import (
     DT,
@@ -36,6 +42,8 @@ __all__ = [
     "Ground",
     "LidarSensor",
     "Primitives",
+    "RandomSensor",
+    "SENSOR_PRESETS",
     "Scan",
     "Scene",
     "SceneStats",
@@ -44,10 +52,12 @@ __all__ = [
     "generate_scene",
     "generate_world",
     "object_parts",
+    "random_sensor",
     "render_scan",
     "sample_size",
     "scene_from_boxes",
     "scene_from_labels",
+    "sensor_preset",
     "write_scene",
 ]
 
@@ -79,6 +89,25 @@ def _resolve_classes(classes) -> tuple[str, ...]:
     return tuple(out)
 
 
+def _sensor_chooser(
+    sensor: LidarSensor | RandomSensor | str | None, seed: int
+) -> Callable[[int], LidarSensor]:
+    """scene id -> the sensor that scans it."""
+    if sensor is None or isinstance(sensor, LidarSensor):
+        fixed = sensor or LidarSensor()
+        return lambda scene_id: fixed
+    if sensor == "random":
+        sensor = RandomSensor()
+    if isinstance(sensor, RandomSensor):
+        drawn = sensor
+        return lambda scene_id: drawn.draw(np.random.default_rng([seed, scene_id, 3]))
+    try:
+        named = sensor_preset(str(sensor))
+    except ValueError as exc:
+        raise DataError(str(exc)) from None
+    return lambda scene_id: named
+
+
 def generate_world(
     out_dir: str | Path,
     scenes: int = 1,
@@ -86,10 +115,11 @@ def generate_world(
     seed: int = 0,
     classes: Sequence[str] | str = CLASSES,
     trajectories: str | Path | None = None,
-    sensor: LidarSensor | None = None,
+    sensor: LidarSensor | RandomSensor | str | None = None,
     settings: WorldSettings | None = None,
     first_scene: int = 0,
     progress: Callable[[int, int, int], None] | None = None,
+    label_view: str = "camera",
 ) -> list[SceneStats]:
     """Write ``scenes`` synthetic scenes of ``frames`` 10 Hz frames to ``out_dir`` (a KITTI
     tracking tree; scene ids from ``first_scene``) with objects of ``classes``. Same seed ->
@@ -99,9 +129,14 @@ def generate_world(
     ``scenes`` sequences there are replayed (real boxes, real calibration, static ego, at most
     ``frames`` frames; ``frames=None`` keeps all) with simulated shapes and scans; their
     scene ids are kept. Returns one :class:`SceneStats` per scene.
+
+    ``sensor``: a :class:`LidarSensor`, a preset name (``SENSOR_PRESETS``), or ``"random"``
+    / a :class:`RandomSensor` (model, mounting height and noise drawn per scene).
+    ``label_view``: ``"camera"`` labels what KITTI's camera 2 sees, ``"all"`` every object
+    within 60 m all around (generated scenes only; replayed labels are written unchanged).
     """
     classes = _resolve_classes(classes)
-    sensor = sensor or LidarSensor()
+    sensor_for = _sensor_chooser(sensor, seed)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stats = []
@@ -111,9 +146,20 @@ def generate_world(
         for k in range(int(scenes)):
             scene_id = first_scene + k
             rng = np.random.default_rng([seed, scene_id])
+            sensor = sensor_for(scene_id)
             cfg = settings or WorldSettings(sensor_height=sensor.height)
             scene = generate_scene(rng, int(frames), classes, cfg)
-            stats.append(write_scene(scene, out_dir, scene_id, sensor, seed, progress=progress))
+            stats.append(
+                write_scene(
+                    scene,
+                    out_dir,
+                    scene_id,
+                    sensor,
+                    seed,
+                    progress=progress,
+                    label_view=label_view,
+                )
+            )
         return stats
     from mcstn.data.labels import read_labels
 
@@ -130,6 +176,7 @@ def generate_world(
         calib = KittiCalibration.read(calib_path)
         labels = read_labels(path)
         rng = np.random.default_rng([seed, scene_id])
+        sensor = sensor_for(scene_id)
         scene, kept = scene_from_labels(labels, calib, frames, classes, rng, sensor.height)
         stats.append(
             write_scene(

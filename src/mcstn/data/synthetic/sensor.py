@@ -128,6 +128,7 @@ class LidarSensor:
     range_noise: float = 0.02
     dropout: float = 0.03
     intensity_noise: float = 0.05
+    elevation_table: tuple[float, ...] | None = None  # degrees, one per beam (overrides top/bottom)
     chunk: int = 1 << 15  # rays per block in the ground solve (bounds temporary memory)
 
     def __post_init__(self) -> None:
@@ -146,6 +147,11 @@ class LidarSensor:
         return self.n_beams * self.n_azimuth
 
     def _elevations(self) -> np.ndarray:
+        if self.elevation_table is not None:
+            table = np.sort(np.asarray(self.elevation_table, dtype=np.float64))[::-1]
+            if len(table) != self.n_beams:
+                raise ValueError(f"{len(table)} elevations for {self.n_beams} beams")
+            return np.deg2rad(table)
         top, bottom = self.elevation_top, self.elevation_bottom
         if self.n_beams >= 8:
             upper = self.n_beams // 2
@@ -330,7 +336,12 @@ class LidarSensor:
         inten *= 1.0 + self.intensity_noise * rng.standard_normal(len(idx))
         inten = np.clip(inten, 0.0, 0.99)
         # dropout: base rate, more at long range and on dark surfaces
-        p_drop = self.dropout + 0.25 * (t / self.max_range) ** 2 + 0.3 * (inten < 0.03)
+        # dark surfaces (tyres, black paint, glass) return weakly: most such returns are lost
+        p_drop = (
+            self.dropout
+            + 0.25 * (t / self.max_range) ** 2
+            + 0.8 * np.clip(1.0 - inten / 0.03, 0.0, 1.0)
+        )
         keep = rng.random(len(idx)) >= p_drop
         t_noisy = t + self.range_noise * rng.standard_normal(len(idx))
         pts = d * t_noisy[:, None]

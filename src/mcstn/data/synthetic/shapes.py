@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from mcstn.data.synthetic.sensor import Primitives
+from mcstn.data.synthetic.vehicles import rot_y, vehicle_parts
 from mcstn.geometry.boxes import rotation_z
 
 CLASSES = ("Car", "Van", "Pedestrian", "Cyclist")
@@ -29,12 +30,6 @@ def sample_size(cls: str, rng: np.random.Generator) -> np.ndarray:
     for mean, std, lo, hi in SIZE_STATS[cls]:
         out.append(float(np.clip(rng.normal(mean, std), lo, hi)))
     return np.array(out)
-
-
-def rot_y(angle: float) -> np.ndarray:
-    """Rotation about +y (pitch, radians); positive tips +x towards -z."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rot_x(angle: float) -> np.ndarray:
@@ -89,46 +84,10 @@ def object_parts(
     colours (``paint`` albedo) and per-object shape ratios."""
     w, l, h = (float(v) for v in size)
     style = style or {}
-    paint = style.get("paint", 0.35)
     parts = PartList()
     z0 = -h / 2.0  # ground level in the canonical frame
     if cls in ("Car", "Van"):
-        van = cls == "Van"
-        r_wheel = min(0.33 if not van else 0.36, 0.25 * h)
-        wheel_w = 0.22
-        x_wheel = l / 2.0 - max(0.18 * l, r_wheel + 0.25)
-        body_lo = z0 + 0.6 * r_wheel
-        body_hi = z0 + style.get("belt", 0.60 if not van else 0.5) * h
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                parts.add(
-                    (sx * x_wheel, sy * (w / 2 - wheel_w / 2 - 0.02), z0 + r_wheel),
-                    (2 * r_wheel, wheel_w, 2 * r_wheel),
-                    0.04,
-                )
-        # lower body: the full footprint (bumper to bumper, mirror-less width)
-        parts.add((0.0, 0.0, 0.5 * (body_lo + body_hi)), (l, w, body_hi - body_lo), paint)
-        # cabin (glass house): narrower, shorter, a little to the rear; partly transparent
-        cab_l = style.get("cabin", 0.52 if not van else 0.78) * l
-        cab_x = (-0.06 * l) if not van else (-l / 2 + cab_l / 2 + 0.02)
-        cab_w = 0.9 * w
-        parts.add(
-            (cab_x, 0.0, 0.5 * (body_hi + h / 2)),
-            (cab_l, cab_w, h / 2 - body_hi),
-            0.08,
-            porosity=0.25,
-        )
-        # roof panel (opaque) so the top returns are dense, and the hood/bonnet slope
-        parts.add((cab_x, 0.0, h / 2 - 0.03), (cab_l * 0.85, cab_w * 0.95, 0.06), paint)
-        if not van:
-            hood_l = l / 2 - (cab_x + cab_l / 2)
-            pitch = np.arctan2(0.12 * h, max(hood_l, 0.3))
-            parts.add(
-                (cab_x + cab_l / 2 + hood_l / 2 - 0.05, 0.0, body_hi - 0.03),
-                (hood_l * 0.95, w * 0.98, 0.06),
-                paint,
-                rot=rot_y(pitch),
-            )
+        vehicle_parts(parts, cls, (w, l, h), style)
     elif cls == "Pedestrian":
         skin, cloth, trousers = 0.3, style.get("paint", 0.25), style.get("trousers", 0.15)
         leg_len = 0.47 * h

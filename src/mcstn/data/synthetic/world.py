@@ -10,6 +10,7 @@ objects' boxes and primitives in the sensor (velodyne) frame.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +28,7 @@ from mcstn.data.synthetic.shapes import (
     tree,
     wall,
 )
+from mcstn.data.synthetic.vehicles import vehicle_style
 from mcstn.geometry.boxes import bev_corners, normalize_angle, rotation_z
 
 DT = 0.1  # seconds between frames (10 Hz)
@@ -274,16 +276,7 @@ def _replayed_agent(cls: str, boxes: np.ndarray, style: dict, labelled=True) -> 
 
 def _style(cls: str, rng: np.random.Generator) -> dict:
     if cls in ("Car", "Van"):
-        paint = float(rng.choice([0.08, 0.15, 0.3, 0.45, 0.6]) * rng.uniform(0.8, 1.2))
-        return {
-            "paint": paint,
-            "belt": float(rng.uniform(0.55, 0.64))
-            if cls == "Car"
-            else float(rng.uniform(0.45, 0.55)),
-            "cabin": float(rng.uniform(0.48, 0.58))
-            if cls == "Car"
-            else float(rng.uniform(0.72, 0.82)),
-        }
+        return vehicle_style(cls, rng)
     return {
         "paint": float(rng.uniform(0.1, 0.5)),
         "trousers": float(rng.uniform(0.08, 0.3)),
@@ -567,8 +560,21 @@ def generate_scene(
     )
     albedo = _GroundAlbedo(ground.albedo, waves)
     return Scene(
-        n_frames, ground, static.build(-1), agents, ego, albedo, {"intersections": len(inters)}
+        n_frames,
+        _below_labels(ground, rng),
+        static.build(-1),
+        agents,
+        ego,
+        albedo,
+        {"intersections": len(inters)},
     )
+
+
+def _below_labels(ground: Ground, rng: np.random.Generator) -> Ground:
+    """The rendered ground, 2-10 cm below the label boxes' bottoms: like real labels, whose
+    boxes start above the road surface, the boxes then hold almost no ground points (the
+    objects float by as much, which no ray can see)."""
+    return dataclasses.replace(ground, z0=ground.z0 - float(rng.uniform(0.02, 0.1)))
 
 
 class _GroundAlbedo:
@@ -974,6 +980,7 @@ def scene_from_labels(
         _replay_scenery(parts, boxes_all, ground, rng)
     ego = np.zeros((n_frames, 4))
     albedo = _GroundAlbedo(0.2, np.array([[0.04, 0.4, 0.1, 0.0], [0.03, -0.1, 0.3, 1.0]]))
+    ground = _below_labels(ground, rng)
     scene = Scene(n_frames, ground, parts.build(-1), agents, ego, albedo, {"replay": True})
     return scene, kept
 

@@ -110,16 +110,32 @@ def occlusion_level(visible: int, occluded: int) -> int:
     return 0 if frac < 0.15 else (1 if frac < 0.6 else 2)
 
 
+LABEL_VIEWS = ("camera", "all")
+
+
 def frame_labels(
-    scene: Scene, t: int, scan: Scan, sensor: LidarSensor, calib: KittiCalibration, max_range=60.0
+    scene: Scene,
+    t: int,
+    scan: Scan,
+    sensor: LidarSensor,
+    calib: KittiCalibration,
+    max_range=60.0,
+    label_view: str = "camera",
 ) -> list[tuple[int, KittiLabel]]:
-    """(agent index, label with track_id -1) of the objects labelled in frame ``t``."""
+    """(agent index, label with track_id -1) of the objects labelled in frame ``t``:
+    ``label_view="camera"`` those camera 2 sees (KITTI), ``"all"`` every object within
+    ``max_range`` m all around the sensor (nuScenes, Waymo, PandaSet; the 2D box of an
+    object outside the image is written as zeros)."""
     idx, boxes = scene.boxes_at(t)
     if not len(idx):
         return []
-    keep = np.array([scene.agents[i].labelled for i in idx]) & in_camera_view(
-        calib, boxes, max_range
-    )
+    if label_view == "camera":
+        in_view = in_camera_view(calib, boxes, max_range)
+    elif label_view == "all":
+        in_view = np.hypot(boxes[:, 0], boxes[:, 1]) < max_range
+    else:
+        raise ValueError(f"label_view must be one of {LABEL_VIEWS}, got {label_view!r}")
+    keep = np.array([scene.agents[i].labelled for i in idx]) & in_view
     idx, boxes = idx[keep], boxes[keep]
     if not len(idx):
         return []
@@ -127,9 +143,9 @@ def frame_labels(
     out = []
     for k, (i, box) in enumerate(zip(idx, boxes)):
         proj = project_bbox(calib, box)
-        if proj is None:
+        if proj is None and label_view == "camera":
             continue
-        bbox, trunc = proj
+        bbox, trunc = proj if proj is not None else ((0.0, 0.0, 0.0, 0.0), 0.0)
         vis, occ = sensor.box_visibility(box, int(i), scan)
         alpha = float(normalize_angle(ry[k] - np.arctan2(loc[k, 0], loc[k, 2])))
         label = KittiLabel(
@@ -190,6 +206,7 @@ def write_scene(
     max_label_range: float = 60.0,
     min_track_frames: int = 3,
     progress=None,
+    label_view: str = "camera",
 ) -> SceneStats:
     """Ray-cast every frame of ``scene`` and write it under ``root`` as scene ``scene_id``.
     Scans go to disk one by one (memory does not grow with the sequence length). With
@@ -214,7 +231,7 @@ def write_scene(
         write_bin(velo_dir / f"{t:06d}.bin", scan.points)
         n_points += len(scan.points)
         if replay_labels is None:
-            pending.extend(frame_labels(scene, t, scan, sensor, calib, max_label_range))
+            pending.extend(frame_labels(scene, t, scan, sensor, calib, max_label_range, label_view))
         if progress is not None:
             progress(scene_id, t, scene.n_frames)
     seconds = time.perf_counter() - start
