@@ -1,23 +1,30 @@
-# MCSTN on the synthetic world (mcstn synth), class Car: the full release model with a
-# training budget for 2 CPU cores (fewer steps, not a smaller network). This is the config
-# of the shipped `synthetic-car` weights; see MODEL_CARD.md for the exact commands.
-#   mcstn synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1
+# MCSTN, class Car: the config of the shipped `synthetic-car` weights (stage 2). Fine-tunes
+# stage 1 (synthetic_car_base.yaml) on the realistic world: real KITTI trajectories of scenes
+# 0-18 replayed with simulated points (real ranges, layouts and speeds), plus generated streets
+# labelled all around; cars with sills, rounded ends and see-through glass; a LiDAR model,
+# mounting height and noise drawn per scene; point augmentation. See MODEL_CARD.md.
+#   mcstn synth --out data/realistic_train --trajectories KITTI/label_02 --scenes 19 \
+#       --frames 200 --seed 2 --sensor random
+#   mcstn synth --out data/realistic_train --scenes 12 --first-scene 100 --frames 150 \
+#       --seed 2 --sensor random --label-view all
 #   mcstn train --config configs/synthetic_car.yaml
-_base_: kitti_car.yaml
+_base_: synthetic_car_base.yaml
 data:
-  root: data/synthetic_train   # written by the mcstn synth command above
-  category: Car
-  train_split: "0-13"
-  val_split: "14-15"
-  test_split: "14-15"          # the demo tests on a fresh world with another seed
+  root: data/realistic_train
+  train_split: "0-16,100-111"   # replayed KITTI training scenes + generated streets
+  val_split: "17-18"            # replayed KITTI validation scenes (checkpoint selection)
+  test_split: "17-18"           # tested on fresh worlds and real scans, never selected on
+samples:
+  augment:
+    enabled: true
+    dropout: 0.3
+    jitter: 0.02
+    scale: 0.05
 train:
-  epochs: 8
-  lr_step_epochs: 3
-  workers: 0
-  threads: 1                   # two classes train side by side on 2 cores
+  init_weights: runs/synthetic_car_base/best.pt
+  epochs: 6
+  lr: 3.0e-4
+  lr_step_epochs: 2
+  lr_decay: 0.3
   out_dir: runs/synthetic_car
-  val_tracklets: 10
-  val_samples: 256
-  checkpoint_every_steps: 25
-  max_steps_per_epoch: 110     # 3520 samples per epoch, drawn anew each epoch
-  log_every_s: 30.0
+  val_tracklets: 20

@@ -1,7 +1,9 @@
-# MCSTN on the synthetic world, class Pedestrian (shipped `synthetic-pedestrian` weights).
+# MCSTN, class Pedestrian: the config of the shipped `synthetic-pedestrian` weights (stage 2,
+# see synthetic_car.yaml and MODEL_CARD.md).
 #   mcstn train --config configs/synthetic_pedestrian.yaml
 _base_: synthetic_car.yaml
 data:
   category: Pedestrian
 train:
+  init_weights: runs/synthetic_pedestrian_base/best.pt
   out_dir: runs/synthetic_pedestrian

@@ -64,7 +64,7 @@ def world(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def base_file(world, tmp_path_factory) -> Path:
     """The tiny base config as a YAML file (what ``--base-config`` reads)."""
-    cfg = load_experiment(CONFIGS / "synthetic_car.yaml", tiny_overrides(world))
+    cfg = load_experiment(CONFIGS / "synthetic_car_base.yaml", tiny_overrides(world))
     path = tmp_path_factory.mktemp("ablation_cfg") / "base.yaml"
     save_config(cfg, path)
     return path

@@ -48,7 +48,7 @@ def setup(tmp_path_factory):
         "train.log_every_s=1000",
         f"train.out_dir={tmp / 'train'}",
     ]
-    cfg = load_experiment(REPO / "configs" / "synthetic_car.yaml", sets)
+    cfg = load_experiment(REPO / "configs" / "synthetic_car_base.yaml", sets)
     base = tmp / "kitti.yaml"
     save_config(cfg, base)
     train(cfg, log=lambda msg: None)

@@ -14,6 +14,7 @@ EXPECTED = {
     "kitti_car", "kitti_pedestrian", "kitti_van", "kitti_cyclist",
     "nuscenes_car", "nuscenes_pedestrian", "nuscenes_truck", "nuscenes_bicycle",
     "waymo_vehicle", "waymo_pedestrian", "synthetic_car", "synthetic_pedestrian",
+    "synthetic_car_base", "synthetic_pedestrian_base",
 }  # fmt: skip
 
 
@@ -26,7 +27,13 @@ def test_config_loads(path):
     cfg = load_experiment(path)
     assert cfg.train.out_dir.endswith(path.stem)
     assert cfg.model.search_points == 1024 and cfg.model.template_points == 512
-    assert cfg.train.batch_size == 32 and cfg.train.lr == 1e-3
+    assert cfg.train.batch_size == 32
+    # stage 2 of the shipped weights fine-tunes stage 1 at a lower rate; all else: SPEC §4
+    finetune = path.stem in ("synthetic_car", "synthetic_pedestrian")
+    assert cfg.train.lr == (3e-4 if finetune else 1e-3)
+    assert bool(cfg.train.init_weights) == finetune
+    # point augmentation is for the simulator's worlds only: the paper's recipes stay as they are
+    assert cfg.samples.augment.enabled == finetune
     if path.stem.startswith("kitti_"):
         assert cfg.data.dataset == "kitti" and cfg.train.epochs == 40
         assert cfg.train.lr_step_epochs == 6

@@ -57,7 +57,7 @@ def ddp_run(kitti_world, make_overrides, tmp_path_factory):
         str(HERE / "ddp_worker.py"),
         str(out),
         str(kitti_world),
-        str(HERE.parents[1] / "configs" / "synthetic_car.yaml"),
+        str(HERE.parents[1] / "configs" / "synthetic_car_base.yaml"),
     ]
     for o in overrides:
         cmd += ["--set", o]

@@ -13,7 +13,7 @@ from pathlib import Path
 from mcstn.training.checkpoint import load_checkpoint
 from mcstn.training.trainer import Trainer
 
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "synthetic_car.yaml"
+CONFIG = Path(__file__).resolve().parents[2] / "configs" / "synthetic_car_base.yaml"
 
 
 def _losses(out_dir: Path) -> list[tuple[int, float]]:

@@ -7,7 +7,7 @@ from pathlib import Path
 from mcstn.cli.main import main
 from mcstn.training.checkpoint import load_checkpoint
 
-CONFIG = str(Path(__file__).resolve().parents[2] / "configs" / "synthetic_car.yaml")
+CONFIG = str(Path(__file__).resolve().parents[2] / "configs" / "synthetic_car_base.yaml")
 
 
 def args_for(overrides: list[str]) -> list[str]:

@@ -140,3 +140,24 @@ def test_tensorboard_is_optional(make_config, tmp_path):
         assert any("tensorboard is not installed" in m for m in messages)
     else:
         assert (tmp_path / "tb").is_dir()
+
+
+def test_init_weights_start_from_a_checkpoint(reference, make_config, tmp_path):
+    """Fine-tuning: the model starts from the given weights, not from SPEC §2's init."""
+    ref_out, _ = reference
+    cfg = make_config(tmp_path / "ft", f"train.init_weights={ref_out / 'last.pt'}")
+    trainer = Trainer(cfg)
+    start = trainer.model.state_dict()
+    for k, v in load_checkpoint(ref_out / "last.pt")["model"].items():
+        assert torch.equal(start[k], v), k
+    fresh = Trainer(make_config(tmp_path / "fresh")).model.state_dict()
+    assert any(not torch.equal(start[k], fresh[k]) for k in start)
+
+
+def test_init_weights_of_another_model_config_is_clear_error(reference, make_config, tmp_path):
+    ref_out, _ = reference
+    cfg = make_config(
+        tmp_path / "bad", f"train.init_weights={ref_out / 'last.pt'}", "model.num_heads=2"
+    )
+    with pytest.raises(CheckpointError, match="num_heads"):
+        Trainer(cfg)

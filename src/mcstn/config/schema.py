@@ -115,6 +115,24 @@ class DataConfig:
 
 
 @dataclass
+class AugmentConfig:
+    """Point augmentation of training samples (not in the paper: off in the KITTI configs).
+    Each sample draws its own values; the search region and the template are augmented with
+    one scale and independent dropout and jitter."""
+
+    enabled: bool = False
+    dropout: float = 0.3  # drop a fraction U(0, dropout) of each crop's points
+    jitter: float = 0.02  # metres, std of Gaussian noise on every coordinate
+    scale: float = 0.05  # points, target and box size scaled by U(1 - scale, 1 + scale)
+
+    def validate(self) -> None:
+        if not 0.0 <= self.dropout < 1.0:
+            raise ConfigError(f"augment.dropout must be in [0, 1), got {self.dropout}")
+        if self.jitter < 0 or not 0.0 <= self.scale < 0.5:
+            raise ConfigError("augment.jitter must be >= 0 and augment.scale in [0, 0.5)")
+
+
+@dataclass
 class SampleConfig:
     """Training samples of SPEC §4 (metres, degrees)."""
 
@@ -124,6 +142,7 @@ class SampleConfig:
     previous_shift: tuple[float, float] = (0.3, 1.5)  # U(±m) in x, y, z and U(±°) yaw
     min_points: int = 20  # samples with <= this many template or search points are redrawn
     max_redraws: int = 10
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
 
 
 @dataclass
@@ -148,6 +167,9 @@ class TrainConfig:
     val_samples: int | None = 2048  # val-split samples for the val loss (None = all), fixed set
     sync_bn: bool = True  # SyncBatchNorm under multi-GPU DDP (CUDA only)
     log_every_s: float = 10.0  # seconds between progress lines (stderr)
+    # start from these weights (checkpoint, weights file or shipped model name; the model
+    # config must match): fine-tuning. None = the initialisation of SPEC §2
+    init_weights: str | None = None
 
 
 @dataclass

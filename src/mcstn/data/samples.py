@@ -34,6 +34,7 @@ from torch.utils.data import Dataset
 
 from mcstn.atomic import atomic_write
 from mcstn.config.schema import ExperimentConfig, SampleConfig
+from mcstn.data.augment import augment_points, draw_augmentation
 from mcstn.errors import DataError
 from mcstn.geometry.boxes import apply_offset, as_boxes, boxes_to_box_frame
 from mcstn.geometry.crops import (
@@ -231,11 +232,17 @@ def make_sample(
         if len(search) <= cfg.min_points or n_template <= cfg.min_points:
             continue
         template = np.concatenate([first_part, part], axis=0)
-        search_xyz, _ = sample_points(search, settings.search_points, rng)
-        template_xyz, _ = sample_points(template, settings.template_points, rng)
         local = boxes_to_box_frame(gt, reference)
         target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
         size = np.array([gt[3], gt[4], gt[5]], dtype=np.float32)
+        if cfg.augment.enabled:
+            aug = draw_augmentation(rng, cfg.augment)
+            search = augment_points(search, aug.keep_search, aug, rng)
+            template = augment_points(template, aug.keep_template, aug, rng)
+            target[:3] *= aug.scale
+            size *= aug.scale
+        search_xyz, _ = sample_points(search, settings.search_points, rng)
+        template_xyz, _ = sample_points(template, settings.template_points, rng)
         return Sample(template_xyz, search_xyz, target, size, reference, attempts), attempts
     return None, attempts
 

@@ -112,7 +112,10 @@ class Trainer:
 
         self._encode_targets = encode_targets
         torch.manual_seed(tc.seed)
-        model = MCSTN(cfg.model).to(self.device)
+        model = MCSTN(cfg.model)
+        if tc.init_weights:
+            self._load_init_weights(model, tc.init_weights)
+        model = model.to(self.device)
         if self.dist.enabled and self.device.type == "cuda" and tc.sync_bn:
             model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(model)
         self.model = model
@@ -145,6 +148,16 @@ class Trainer:
         self._tb = None
 
     # ------------------------------------------------------------------ setup
+    def _load_init_weights(self, model, source: str) -> None:
+        """Fine-tuning: start from the weights of ``source`` (a resumed run then restores
+        its own checkpoint over them)."""
+        from mcstn.model.io import load_checkpoint, load_model_weights
+        from mcstn.tracking.weights import resolve_source
+
+        path = resolve_source(source)
+        load_model_weights(model, load_checkpoint(path), self.cfg)
+        self.log(f"initial weights from {path}")
+
     def _prepare_data(self) -> None:
         cfg = self.cfg
         cache_dir = Path(cfg.data.cache_dir) if cfg.data.cache_dir else self.out_dir / "cache"

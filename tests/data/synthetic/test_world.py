@@ -96,3 +96,17 @@ def test_scan_statistics_full_resolution(tmp_path):
     # ground around the car ~1.73 m below the sensor
     near = (rng > 4) & (rng < 10)
     assert abs(np.median(points[near, 2]) + 1.73) < 0.25
+
+
+def test_label_boxes_start_a_few_centimetres_above_the_rendered_ground():
+    """Like real labels: the boxes hold (almost) no road points."""
+    scene = generate_scene(np.random.default_rng([6, 0]), 20, CLASSES)
+    gaps = []
+    for agent in scene.agents:
+        box = agent.boxes[0]
+        if np.isfinite(box[0]):
+            bottom = box[2] - box[5] / 2
+            gaps.append(bottom - float(scene.ground.height(box[:1], box[1:2])[0]))
+    gaps = np.array(gaps)
+    assert len(gaps) > 5
+    assert np.all((gaps >= 0.02 - 1e-6) & (gaps <= 0.1 + 1e-6)) and np.ptp(gaps) < 1e-6
