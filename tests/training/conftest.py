@@ -101,7 +101,9 @@ def tiny_overrides(root: Path, out_dir: Path, *extra: str) -> list[str]:
 
 def tiny_config(root: Path, out_dir: Path, *extra: str) -> ExperimentConfig:
     """configs/synthetic_car_base.yaml with a tiny model on the tiny world (7 batches / epoch)."""
-    return load_experiment(CONFIGS / "synthetic_car_base.yaml", tiny_overrides(root, out_dir, *extra))
+    return load_experiment(
+        CONFIGS / "synthetic_car_base.yaml", tiny_overrides(root, out_dir, *extra)
+    )
 
 
 @pytest.fixture(scope="session")
