@@ -33,12 +33,27 @@ format: $(DEVSTAMP)
 	$(VENV)/bin/ruff format src tests benchmarks scripts
 	$(VENV)/bin/ruff check --fix src tests benchmarks scripts
 
-# Re-train the shipped weights (MODEL_CARD.md): synthetic world, Car and Pedestrian side by
-# side on 2 cores (one thread each, about 70 min), then copy best.pt into the package.
+# Re-train the shipped weights (MODEL_CARD.md), Car and Pedestrian side by side on 2 cores
+# (one thread each). Stage 1: the classic synthetic world. Stage 2: fine-tuning on the
+# realistic world (real KITTI trajectories of scenes 0-18 replayed with simulated points, plus
+# generated streets labelled all around, a random LiDAR per scene). Then copy best.pt into
+# the package. KITTI_LABELS: a KITTI tracking label_02 folder (labels and calib only).
+KITTI_LABELS ?= ../shared/data/kitti_tracking/label_02
+MCSTN := $(VENV)/bin/mcstn
+
 weights: $(STAMP)
-	$(VENV)/bin/mcstn synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1 --quiet
-	$(VENV)/bin/mcstn train --config configs/synthetic_car.yaml & \
-	$(VENV)/bin/mcstn train --config configs/synthetic_pedestrian.yaml & \
+	test -d $(KITTI_LABELS) || (echo "KITTI_LABELS=$(KITTI_LABELS) is not a label_02 folder" && false)
+	$(MCSTN) synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1 --quiet
+	$(MCSTN) train --config configs/synthetic_car_base.yaml & \
+	$(MCSTN) train --config configs/synthetic_pedestrian_base.yaml & \
+	wait
+	$(MCSTN) synth --out data/realistic_train --trajectories $(KITTI_LABELS) --scenes 19 \
+		--frames 200 --seed 2 --sensor random --quiet & \
+	$(MCSTN) synth --out data/realistic_train --scenes 12 --first-scene 100 --frames 150 \
+		--seed 2 --sensor random --label-view all --quiet & \
+	wait
+	$(MCSTN) train --config configs/synthetic_car.yaml & \
+	$(MCSTN) train --config configs/synthetic_pedestrian.yaml & \
 	wait
 	$(PY) scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car
 	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian

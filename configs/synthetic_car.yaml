@@ -22,7 +22,7 @@ samples:
     scale: 0.05
 train:
   init_weights: runs/synthetic_car_base/best.pt
-  epochs: 6
+  epochs: 5
   lr: 3.0e-4
   lr_step_epochs: 2
   lr_decay: 0.3
