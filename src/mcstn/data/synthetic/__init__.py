@@ -1,10 +1,18 @@
 """Synthetic LiDAR world written as a KITTI tracking tree (the embedded default data).
 
 ``generate_world(out_dir, scenes, frames, seed)`` simulates streets with a moving ego vehicle
-carrying an HDL-64E-like LiDAR (see :mod:`.sensor`), traffic, pedestrians and cyclists (see
-:mod:`.world`, :mod:`.shapes`) and writes ``velodyne/``, ``label_02/`` and ``calib/`` so that
-:class:`mcstn.data.kitti.KittiTracking` reads it like real KITTI. Deterministic for a seed.
-With ``trajectories=PATH/label_02`` it replays real KITTI object motion instead.
+carrying an HDL-64E-like LiDAR, traffic, pedestrians and cyclists and writes ``velodyne/``,
+``label_02/`` and ``calib/`` so that :class:`mcstn.data.kitti.KittiTracking` reads it like
+real KITTI. Deterministic for a seed. With ``trajectories=PATH/label_02`` it replays real
+KITTI object motion instead.
+
+Modules: :mod:`.world` (``WorldSettings``, ``generate_scene``: the order of the random draws),
+:mod:`.roads` (paths, main road, lanes, intersections, traffic lights, turns), :mod:`.traffic`
+(plans, their 10 Hz simulation, overlap removal), :mod:`.ego` (the ego's plan and sensor
+poses), :mod:`.scenery` (ground, buildings, poles, trees), :mod:`.scene` (``Agent``,
+``Scene``, ``scene_from_boxes``), :mod:`.replay` (``scene_from_labels``), :mod:`.shapes` and
+:mod:`.vehicles` (object parts), :mod:`.primitives` (boxes and ground the rays hit),
+:mod:`.sensor` / :mod:`.sensors` (the LiDAR and its presets), :mod:`.writer` (KITTI files).
 """
 
 from __future__ import annotations
@@ -15,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from mcstn.data.calibration import KittiCalibration
-from mcstn.data.synthetic.sensor import Ground, LidarSensor, Primitives, Scan
+from mcstn.data.synthetic.primitives import Ground, Primitives
+from mcstn.data.synthetic.sensor import LidarSensor, Scan
 from mcstn.data.synthetic.sensors import (
     SENSOR_PRESETS,
     RandomSensor,

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.data.synthetic.primitives import Ground
 from mcstn.data.synthetic.roads import Path
 from mcstn.data.synthetic.scene import Agent
-from mcstn.data.synthetic.sensor import Ground
 from mcstn.data.synthetic.traffic import Plan
 
 

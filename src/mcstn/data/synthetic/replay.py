@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.data.synthetic.primitives import Ground
 from mcstn.data.synthetic.scene import Scene, agent_style, below_labels, replayed_agent
 from mcstn.data.synthetic.scenery import GroundAlbedo, replay_scenery
-from mcstn.data.synthetic.sensor import Ground
 from mcstn.data.synthetic.shapes import CLASSES, PartList
 
 

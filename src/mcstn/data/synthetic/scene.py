@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcstn.data.synthetic.sensor import Ground, Primitives
+from mcstn.data.synthetic.primitives import Ground, Primitives
 from mcstn.data.synthetic.shapes import object_parts, place
 from mcstn.data.synthetic.vehicles import vehicle_style
 from mcstn.geometry.boxes import normalize_angle, rotation_z

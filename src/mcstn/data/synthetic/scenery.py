@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.data.synthetic.primitives import Ground
 from mcstn.data.synthetic.roads import Path
-from mcstn.data.synthetic.sensor import Ground
 from mcstn.data.synthetic.shapes import PartList, building, bush, pole, tree, wall
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcstn.data.synthetic.sensor import Primitives
+from mcstn.data.synthetic.primitives import Primitives
 from mcstn.data.synthetic.vehicles import rot_y, vehicle_parts
 from mcstn.geometry.boxes import rotation_z
 

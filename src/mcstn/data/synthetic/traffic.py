@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mcstn.data.synthetic.primitives import Ground
 from mcstn.data.synthetic.roads import Path
 from mcstn.data.synthetic.scene import DT, Agent, agent_style
-from mcstn.data.synthetic.sensor import Ground
 from mcstn.data.synthetic.shapes import sample_size
 from mcstn.geometry.boxes import bev_corners, normalize_angle
 
