@@ -85,84 +85,12 @@ def object_parts(
     w, l, h = (float(v) for v in size)
     style = style or {}
     parts = PartList()
-    z0 = -h / 2.0  # ground level in the canonical frame
     if cls in ("Car", "Van"):
         vehicle_parts(parts, cls, (w, l, h), style)
     elif cls == "Pedestrian":
-        skin, cloth, trousers = 0.3, style.get("paint", 0.25), style.get("trousers", 0.15)
-        leg_len = 0.47 * h
-        hip = np.array([0.0, 0.0, z0 + leg_len])
-        amp = style.get("stride", 0.45) * min(1.0, max(speed, 0.0) / 1.0)  # radians
-        swing = amp * np.sin(phase)
-        max_swing = np.arcsin(min(0.95, (l / 2 - 0.09) / leg_len))
-        swing = float(np.clip(swing, -max_swing, max_swing))
-        leg_w = min(0.15, w / 4)
-        for sy, sgn in ((0.1, 1.0), (-0.1, -1.0)):
-            parts.add_limb(
-                hip + (0.0, sy * w / 0.6, 0.0), leg_len, leg_w, 0.15, sgn * swing, trousers
-            )
-        torso_lo, torso_hi = z0 + leg_len, z0 + 0.82 * h
-        torso_w = min(0.4, w - 2 * 0.09)
-        parts.add(
-            (0.0, 0.0, 0.5 * (torso_lo + torso_hi)), (0.24, torso_w, torso_hi - torso_lo), cloth
-        )
-        head = 0.2 if h > 1.6 else 0.17
-        parts.add((0.02, 0.0, h / 2 - head / 2), (head, head * 0.8, h - 0.82 * h), skin)
-        shoulder = z0 + 0.8 * h
-        arm_len = 0.34 * h
-        arm_y = torso_w / 2 + 0.045
-        arm_swing = float(np.clip(0.6 * swing, -0.5, 0.5))
-        for sy, sgn in ((arm_y, -1.0), (-arm_y, 1.0)):
-            parts.add_limb((0.0, sy, shoulder), arm_len, 0.08, 0.09, sgn * arm_swing, cloth)
+        _pedestrian_parts(parts, (w, l, h), phase, style, speed)
     elif cls == "Cyclist":
-        frame_a, rider = style.get("paint", 0.3), style.get("trousers", 0.2)
-        r_wheel = min(0.34, 0.2 * h)
-        x_wheel = l / 2 - r_wheel
-        for sx in (-1, 1):
-            parts.add(
-                (sx * x_wheel, 0.0, z0 + r_wheel),
-                (2 * r_wheel, 0.05, 2 * r_wheel),
-                0.08,
-                porosity=0.35,
-            )
-        # frame tube and seat post
-        parts.add((0.0, 0.0, z0 + 1.2 * r_wheel), (2 * x_wheel - 0.25, 0.06, 0.08), frame_a)
-        seat_z = z0 + 0.5 * h
-        parts.add(
-            (-0.25 * x_wheel, 0.0, z0 + 0.5 * (1.2 * r_wheel + 0.5 * h)),
-            (0.05, 0.05, seat_z - z0 - 1.2 * r_wheel),
-            frame_a,
-        )
-        # handlebar
-        parts.add((0.75 * x_wheel, 0.0, z0 + 0.58 * h), (0.06, w * 0.9, 0.05), 0.1)
-        # rider: legs pedalling, torso leaning forward, head, arms to the bar
-        crank = np.array([0.05 * x_wheel, 0.0, z0 + 1.2 * r_wheel])
-        hip = np.array([-0.25 * x_wheel, 0.0, seat_z + 0.03])
-        for sy, ph in ((0.12, phase), (-0.12, phase + np.pi)):
-            foot = crank + np.array([0.17 * np.cos(ph), sy, 0.17 * np.sin(ph)])
-            vec = foot - np.array([hip[0], sy, hip[2]])
-            length = float(np.linalg.norm(vec))
-            ang = float(np.arctan2(vec[0], -vec[2]))
-            parts.add_limb((hip[0], sy, hip[2]), length, 0.13, 0.14, -ang, rider)
-        lean = 0.45
-        head = 0.2
-        torso_len = (h / 2 - head - 0.02 - hip[2]) / np.cos(lean)
-        top = hip + rot_y(lean) @ np.array([0.0, 0.0, torso_len])
-        torso_c = 0.5 * (hip + top)
-        parts.add(
-            torso_c,
-            (0.22, min(0.38, w - 0.1), torso_len),
-            style.get("jacket", 0.3),
-            rot=rot_y(lean),
-        )
-        parts.add((top[0] + 0.05, 0.0, h / 2 - head / 2), (head, head * 0.85, head), 0.3)
-        for sy in (0.17, -0.17):
-            shoulder = top + np.array([0.0, sy, -0.04])
-            bar = np.array([0.75 * x_wheel, sy * 0.9, z0 + 0.58 * h])
-            vec = bar - shoulder
-            length = float(np.linalg.norm(vec))
-            ang = float(np.arctan2(vec[0], -vec[2]))
-            parts.add_limb(shoulder, length, 0.07, 0.07, -ang, 0.3)
+        _cyclist_parts(parts, (w, l, h), phase, style)
     else:
         raise ValueError(f"no shape for class {cls!r}")
     # a few cm of slack on the sides and top (like KITTI's boxes: range noise stays inside)
@@ -171,6 +99,89 @@ def object_parts(
     prims = clip_to_box(parts.build(), half_box)
     prims.centres[:, 2] -= inset[2]  # keep the wheels / feet on the ground
     return prims
+
+
+def _pedestrian_parts(parts: PartList, size, phase: float, style: dict, speed: float) -> None:
+    """Legs swinging with ``phase`` (amplitude scaled by ``speed`` m/s), torso, head and arms of
+    a pedestrian of label size ``size`` = (w, l, h) m, canonical frame."""
+    w, l, h = size
+    z0 = -h / 2.0  # ground level in the canonical frame
+    skin, cloth, trousers = 0.3, style.get("paint", 0.25), style.get("trousers", 0.15)
+    leg_len = 0.47 * h
+    hip = np.array([0.0, 0.0, z0 + leg_len])
+    amp = style.get("stride", 0.45) * min(1.0, max(speed, 0.0) / 1.0)  # radians
+    swing = amp * np.sin(phase)
+    max_swing = np.arcsin(min(0.95, (l / 2 - 0.09) / leg_len))
+    swing = float(np.clip(swing, -max_swing, max_swing))
+    leg_w = min(0.15, w / 4)
+    for sy, sgn in ((0.1, 1.0), (-0.1, -1.0)):
+        parts.add_limb(hip + (0.0, sy * w / 0.6, 0.0), leg_len, leg_w, 0.15, sgn * swing, trousers)
+    torso_lo, torso_hi = z0 + leg_len, z0 + 0.82 * h
+    torso_w = min(0.4, w - 2 * 0.09)
+    parts.add((0.0, 0.0, 0.5 * (torso_lo + torso_hi)), (0.24, torso_w, torso_hi - torso_lo), cloth)
+    head = 0.2 if h > 1.6 else 0.17
+    parts.add((0.02, 0.0, h / 2 - head / 2), (head, head * 0.8, h - 0.82 * h), skin)
+    shoulder = z0 + 0.8 * h
+    arm_len = 0.34 * h
+    arm_y = torso_w / 2 + 0.045
+    arm_swing = float(np.clip(0.6 * swing, -0.5, 0.5))
+    for sy, sgn in ((arm_y, -1.0), (-arm_y, 1.0)):
+        parts.add_limb((0.0, sy, shoulder), arm_len, 0.08, 0.09, sgn * arm_swing, cloth)
+
+
+def _cyclist_parts(parts: PartList, size, phase: float, style: dict) -> None:
+    """Bike (wheels, frame, seat post, handlebar) and a rider pedalling with ``phase``,
+    leaning forward, of label size ``size`` = (w, l, h) m, canonical frame."""
+    w, l, h = size
+    z0 = -h / 2.0  # ground level in the canonical frame
+    frame_a, rider = style.get("paint", 0.3), style.get("trousers", 0.2)
+    r_wheel = min(0.34, 0.2 * h)
+    x_wheel = l / 2 - r_wheel
+    for sx in (-1, 1):
+        parts.add(
+            (sx * x_wheel, 0.0, z0 + r_wheel),
+            (2 * r_wheel, 0.05, 2 * r_wheel),
+            0.08,
+            porosity=0.35,
+        )
+    # frame tube and seat post
+    parts.add((0.0, 0.0, z0 + 1.2 * r_wheel), (2 * x_wheel - 0.25, 0.06, 0.08), frame_a)
+    seat_z = z0 + 0.5 * h
+    parts.add(
+        (-0.25 * x_wheel, 0.0, z0 + 0.5 * (1.2 * r_wheel + 0.5 * h)),
+        (0.05, 0.05, seat_z - z0 - 1.2 * r_wheel),
+        frame_a,
+    )
+    # handlebar
+    parts.add((0.75 * x_wheel, 0.0, z0 + 0.58 * h), (0.06, w * 0.9, 0.05), 0.1)
+    # rider: legs pedalling, torso leaning forward, head, arms to the bar
+    crank = np.array([0.05 * x_wheel, 0.0, z0 + 1.2 * r_wheel])
+    hip = np.array([-0.25 * x_wheel, 0.0, seat_z + 0.03])
+    for sy, ph in ((0.12, phase), (-0.12, phase + np.pi)):
+        foot = crank + np.array([0.17 * np.cos(ph), sy, 0.17 * np.sin(ph)])
+        vec = foot - np.array([hip[0], sy, hip[2]])
+        length = float(np.linalg.norm(vec))
+        ang = float(np.arctan2(vec[0], -vec[2]))
+        parts.add_limb((hip[0], sy, hip[2]), length, 0.13, 0.14, -ang, rider)
+    lean = 0.45
+    head = 0.2
+    torso_len = (h / 2 - head - 0.02 - hip[2]) / np.cos(lean)
+    top = hip + rot_y(lean) @ np.array([0.0, 0.0, torso_len])
+    torso_c = 0.5 * (hip + top)
+    parts.add(
+        torso_c,
+        (0.22, min(0.38, w - 0.1), torso_len),
+        style.get("jacket", 0.3),
+        rot=rot_y(lean),
+    )
+    parts.add((top[0] + 0.05, 0.0, h / 2 - head / 2), (head, head * 0.85, head), 0.3)
+    for sy in (0.17, -0.17):
+        shoulder = top + np.array([0.0, sy, -0.04])
+        bar = np.array([0.75 * x_wheel, sy * 0.9, z0 + 0.58 * h])
+        vec = bar - shoulder
+        length = float(np.linalg.norm(vec))
+        ang = float(np.arctan2(vec[0], -vec[2]))
+        parts.add_limb(shoulder, length, 0.07, 0.07, -ang, 0.3)
 
 
 def clip_to_box(prims: Primitives, half_box: np.ndarray) -> Primitives:
