@@ -76,7 +76,9 @@ def generate_scene(
     classes=CLASSES,
     settings: WorldSettings | None = None,
 ) -> Scene:
-    """Generate one scene of ``n_frames`` 10 Hz frames with objects of ``classes``."""
+    """Generate one scene of ``n_frames`` 10 Hz frames with objects of ``classes``. The steps
+    below draw from ``rng`` in a fixed order: reordering them changes every scene of a seed
+    (``tests/data/synthetic/test_scene_digest.py`` pins them)."""
     cfg = settings or WorldSettings()
     classes = tuple(classes)
     duration = n_frames * DT
