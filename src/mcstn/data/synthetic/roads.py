@@ -103,8 +103,8 @@ def road_centreline(rng: np.random.Generator, length: float) -> Path:
 
 @dataclass
 class Light:
-    """A traffic light: red for the main road when ``(t - t0) mod period < red`` (seconds);
-    the cross road and its pedestrians get green inside that window, 2 s margins."""
+    """A traffic light: red for the main road while ``(t - t0) mod period < red + 1`` (seconds);
+    the cross road has green inside (2, red - 2), its crosswalks inside (2, red - 7)."""
 
     t0: float
     period: float
