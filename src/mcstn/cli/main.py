@@ -17,6 +17,7 @@ COMMANDS = (
     "model",
     "train",
     "eval",
+    "diagnose",
     "track",
     "viz",
     "demo",

@@ -19,6 +19,10 @@ class PreviousBoxTracker:
         check_points(points)
         self.box = check_box(box).copy()
 
+    def restart_from(self, box: np.ndarray) -> None:
+        """Take ``box`` as the last prediction (the template stays): a displaced start."""
+        self.box = check_box(box).copy()
+
     def track(self, points: np.ndarray) -> TrackResult:
         check_points(points)
         return TrackResult(self.box.copy(), 0.0, 0, False)
@@ -64,6 +68,11 @@ class KalmanTracker:
         g = np.vstack([0.5 * np.eye(3), np.eye(3)])
         self.Q = self.q * g @ g.T
 
+    def restart_from(self, box: np.ndarray) -> None:
+        """Take ``box`` as the last prediction, at rest (the filter's covariance stays)."""
+        self.box = check_box(box).copy()
+        self.x = np.concatenate([self.box[:3], np.zeros(3)])
+
     def _measure(self, points: np.ndarray, box: np.ndarray) -> tuple[np.ndarray | None, int]:
         half = np.array([box[4], box[3], box[5]]) * self.scale / 2
         half[:2] += self.margin
@@ -95,3 +104,8 @@ class KalmanTracker:
             self.box[6] = float(normalize_angle(heading))
         self.box[:3] = self.x[:3]
         return TrackResult(self.box.copy(), 0.0, count, centroid is None)
+
+
+def baseline_trackers() -> dict[str, type]:
+    """Every non-learned tracker by its display name (the rows of demo, eval and diagnose)."""
+    return {"Previous box": PreviousBoxTracker, "Kalman (CV)": KalmanTracker}

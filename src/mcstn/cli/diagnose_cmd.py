@@ -1,0 +1,163 @@
+"""``mcstn diagnose``: the zero-motion diagnostic (one tracking step on the template's own scan,
+from the true box and from seeded displaced boxes) for the network and the non-learned
+trackers, per class; a table and ``diagnose.json`` / ``cases.csv``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_from_args
+from mcstn.errors import ConfigError
+
+DEFAULT_MAX_FRAMES = 4  # scans when neither --frames nor --max-frames is given
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "diagnose", help="zero-motion diagnostic: track in the template's own scan"
+    )
+    add_config_args(p, required=True)
+    add_device_arg(p)
+    p.add_argument(
+        "--checkpoint",
+        action="append",
+        default=None,
+        metavar="[CATEGORY=]CKPT",
+        help="checkpoint, weights file or shipped model name, as in mcstn eval "
+        "(none: the non-learned trackers only)",
+    )
+    p.add_argument("--split", default="test", help="train / val / test / all or scenes 0,3-5")
+    p.add_argument("--category", default=None, help="Car, Pedestrian, ... or all")
+    p.add_argument("--frames", default=None, help="frame indices to test, e.g. 0,10,20,30")
+    p.add_argument(
+        "--max-frames",
+        type=int,
+        default=None,
+        help=f"at most this many scans, evenly spread (default {DEFAULT_MAX_FRAMES} "
+        "when --frames is not given)",
+    )
+    p.add_argument("--min-points", type=int, default=20, help="points inside the true box")
+    p.add_argument("--offsets", type=int, default=2, help="displaced starts per object")
+    p.add_argument(
+        "--offset-sigma",
+        default="0.5,0.5,0.1,5",
+        help="std of the displacement: x,y,z in metres and yaw in degrees (box frame)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the displacements")
+    p.add_argument("--no-baselines", action="store_true", help="the network only")
+    p.add_argument("--out", default="diagnose_out", help="output folder")
+    p.set_defaults(func=run)
+
+
+def parse_sigma(text: str) -> tuple[float, float, float, float]:
+    """``"0.5,0.5,0.1,5"`` -> (0.5, 0.5, 0.1, 5.0); one value is used for x and y."""
+    try:
+        values = [float(v) for v in str(text).split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"--offset-sigma {text!r}: give numbers x,y,z,yaw") from None
+    if len(values) == 1:
+        values = [values[0], values[0], 0.0, 0.0]
+    if len(values) != 4 or any(v < 0 for v in values):
+        raise ConfigError(f"--offset-sigma {text!r}: give 1 or 4 non-negative numbers")
+    return tuple(values)
+
+
+def _methods(args, cfg, category: str, checkpoints: dict):
+    """The network (when a checkpoint covers ``category``) and the baselines, by name."""
+    from mcstn.evaluation.diagnose import NETWORK, baseline_boxes, network_boxes
+    from mcstn.tracking.baselines import baseline_trackers
+    from mcstn.tracking.weights import load_network
+
+    methods, source = {}, None
+    if checkpoints:
+        model_category = cfg.data.class_mapping.get(category, category)
+        source = checkpoints.get(category, checkpoints.get(model_category, checkpoints.get(None)))
+        if source is None:
+            raise ConfigError(f"no checkpoint given for category {category}")
+        model, ckpt_cfg = load_network(source, args.device)
+        cfg.model = ckpt_cfg.model  # the network is the checkpoint's
+
+        def predict(cases, scans, model=model):
+            return network_boxes(model, cfg, cases, scans, args.device)
+
+        methods[NETWORK] = predict
+    if not args.no_baselines:
+        for name, make in baseline_trackers().items():
+            methods[name] = lambda cases, scans, make=make: baseline_boxes(
+                make, cases, scans, cfg.tracker.seed
+            )
+    if not methods:
+        raise ConfigError("nothing to diagnose: give --checkpoint or leave out --no-baselines")
+    return methods, source
+
+
+def run(args: argparse.Namespace) -> int:
+    from mcstn.cli.eval_cmd import DATASET_CATEGORIES, parse_checkpoints
+    from mcstn.data.registry import build_dataset
+    from mcstn.evaluation.diagnose import (
+        DiagnosticOptions,
+        diagnose_dataset,
+        format_diagnostic_table,
+        parse_index_list,
+        write_case_rows,
+    )
+
+    t0 = time.perf_counter()
+    cfg = load_experiment_from_args(args)
+    checkpoints = parse_checkpoints(args.checkpoint) if args.checkpoint else {}
+    frames = parse_index_list(args.frames)
+    options = DiagnosticOptions(
+        frames=frames,
+        max_frames=args.max_frames if args.max_frames or frames else DEFAULT_MAX_FRAMES,
+        min_points=args.min_points,
+        offsets=args.offsets,
+        offset_sigma=parse_sigma(args.offset_sigma),
+        seed=args.seed,
+    )
+    category = args.category or cfg.data.category
+    categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
+    summary, rows, sources = {}, [], {}
+    for cat in categories:
+        dataset = build_dataset(cfg.data, args.split, cat)
+        methods, sources[cat] = _methods(args, cfg, cat, checkpoints)
+        part, part_rows = diagnose_dataset(dataset, methods, options, cfg.eval.iou_mode)
+        summary.update(part)
+        rows.extend(part_rows)
+        counts = part.get(cat, {})
+        print(f"{cat}: {counts.get('objects', 0)} objects in {counts.get('scans', 0)} scans")
+    title = (
+        f"Zero-motion diagnostic: {cfg.data.dataset} {cfg.data.root}, split {args.split}, "
+        f"IoU {cfg.eval.iou_mode}"
+    )
+    table = format_diagnostic_table(summary, title)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = {
+        "meta": {
+            "dataset": cfg.data.dataset,
+            "root": cfg.data.root,
+            "split": args.split,
+            "categories": categories,
+            "checkpoints": {c: str(s) for c, s in sources.items() if s is not None},
+            "frames": frames,
+            "max_frames": options.max_frames,
+            "min_points": options.min_points,
+            "offsets": options.offsets,
+            "offset_sigma": list(options.offset_sigma),
+            "seed": options.seed,
+            "iou_mode": cfg.eval.iou_mode,
+            "device": args.device,
+        },
+        "classes": summary,
+        "table": table,
+    }
+    (out / "diagnose.json").write_text(json.dumps(report, indent=2, default=str))
+    (out / "table.txt").write_text(table + "\n")
+    write_case_rows(rows, out / "cases.csv")
+    print()
+    print(table)
+    print(f"wrote {out}/diagnose.json, table.txt, cases.csv ({time.perf_counter() - t0:.0f} s)")
+    return 0

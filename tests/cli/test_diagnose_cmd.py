@@ -1,0 +1,69 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from mcstn.cli.main import main
+from mcstn.config import ExperimentConfig, ModelConfig, save_config
+from mcstn.data.synthetic import generate_world
+from mcstn.evaluation.diagnose import SUMMARY_KEYS
+from mcstn.model import MCSTN
+from mcstn.model.io import save_weights
+
+
+@pytest.fixture(scope="module")
+def tiny_world(tmp_path_factory):
+    """A one-scene synthetic world, its config and a small random network."""
+    base = tmp_path_factory.mktemp("diagnose")
+    generate_world(base / "world", scenes=1, frames=4, seed=7, classes=("Car", "Pedestrian"))
+    cfg = ExperimentConfig()
+    cfg.model = ModelConfig(
+        point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
+    )
+    cfg.data.root = str(base / "world")
+    config = base / "config.yaml"
+    save_config(cfg, config)
+    torch.manual_seed(0)
+    ckpt = base / "model.pt"
+    save_weights(MCSTN(cfg.model), cfg, ckpt)
+    return config, ckpt
+
+
+def test_diagnose_on_a_tiny_synthetic_world(tiny_world, tmp_path, capsys):
+    config, ckpt = tiny_world
+    out = tmp_path / "out"
+    args = ["diagnose", "--config", str(config), "--checkpoint", str(ckpt), "--split", "all"]
+    code = main(
+        [*args, "--category", "all", "--frames", "0,3", "--min-points", "5"] + ["--out", str(out)]
+    )
+    assert code == 0
+    report = json.loads((out / "diagnose.json").read_text())
+    printed = capsys.readouterr().out
+    assert "Zero-motion diagnostic" in printed and "MCSTN" in printed
+    assert set(report) == {"meta", "classes", "table"}
+    assert report["meta"]["frames"] == [0, 3] and report["meta"]["offsets"] == 2
+    assert report["classes"], "the world has labelled objects"
+    for part in report["classes"].values():
+        assert part["objects"] > 0 and all(frame in (0, 3) for _, frame in part["frames"])
+        for setting in ("zero_offset", "displaced"):
+            assert set(part[setting]) == {"MCSTN", "Previous box", "Kalman (CV)"}
+            for summary in part[setting].values():
+                assert set(summary) == set(SUMMARY_KEYS)
+                assert all(np.isfinite(v) for v in summary.values())
+        assert part["zero_offset"]["Previous box"]["iou3d"] == pytest.approx(1.0)
+        assert part["zero_offset"]["Previous box"]["centre_error_m"] == 0.0
+        assert part["displaced"]["Previous box"]["objects"] == 2 * part["objects"]
+
+
+def test_diagnose_baselines_only_and_bad_sigma(tiny_world, tmp_path, capsys):
+    config, _ = tiny_world
+    out = tmp_path / "base"
+    args = ["diagnose", "--config", str(config), "--split", "all", "--out", str(out)]
+    assert main([*args, "--category", "Car", "--offsets", "0", "--min-points", "5"]) == 0
+    report = json.loads((out / "diagnose.json").read_text())
+    car = report["classes"]["Car"]
+    assert "MCSTN" not in car["zero_offset"] and car["displaced"]["Previous box"]["objects"] == 0
+    assert (out / "cases.csv").read_text().startswith("method,category,tracklet")
+    assert main([*args, "--offset-sigma", "1,2"]) == 1
+    assert "--offset-sigma" in capsys.readouterr().err
