@@ -25,8 +25,14 @@ def test_demo_runs_end_to_end_on_a_tiny_world(tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "MCSTN" in printed and "Kalman" in printed and "Previous box" in printed
+    assert "Registration (ICP)" in printed
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["methods"]) == {"MCSTN", "Kalman (CV)", "Previous box"}
+    assert set(summary["methods"]) == {
+        "MCSTN",
+        "Kalman (CV)",
+        "Previous box",
+        "Registration (ICP)",
+    }
     frames = {m: s["categories"]["Mean"]["frames"] for m, s in summary["methods"].items()}
     assert len(set(frames.values())) == 1 and frames["MCSTN"] > 0  # same frames for all
     assert (out / "curves.png").is_file() and (out / "tracklet.gif").is_file()

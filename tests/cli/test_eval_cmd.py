@@ -181,3 +181,28 @@ def test_interrupted_eval_writes_finished_tracklets(tiny_setup, tmp_path, monkey
     assert any("INTERRUPTED" in note for note in data["notes"])
     frames = data["summary"]["categories"]["Car"]["frames"]
     assert 0 < frames < 24 and frames % 6 == 0  # whole tracklets only
+
+
+def test_eval_baselines_compare_every_method_on_the_same_tracklets(tiny_setup, tmp_path, capsys):
+    root, config_path, ckpt = tiny_setup
+    out = tmp_path / "eval"
+    code = _eval_car(config_path, ckpt, out, "--baselines", "--max-tracklets", "3")
+    assert code == 0
+    printed = capsys.readouterr().out
+    names = ("MCSTN", "Previous box", "Kalman (CV)", "Registration (ICP)")
+    data = json.loads((out / "summary.json").read_text())
+    assert list(data["methods"]) == list(names)
+    frames = {n: data["methods"][n]["categories"]["Car"]["frames"] for n in names}
+    assert set(frames.values()) == {3 * 6}  # the same 3 tracklets for every method
+    table = (out / "table.txt").read_text()
+    for name in names:
+        assert name in printed and name in table and name in data["comparison"]
+    for slug in ("previous_box", "kalman_cv", "registration_icp"):
+        folder = out / "baselines" / slug
+        for name in ("summary.json", "table.txt", "tracklets.csv", "frames.csv", "result.json"):
+            assert (folder / name).is_file()
+        assert len((folder / "frames.csv").read_text().strip().splitlines()) == 18 + 1
+    # the scene's cars move in straight lines on clean box points: registration follows them
+    icp = data["methods"]["Registration (ICP)"]["categories"]["Car"]
+    still = data["methods"]["Previous box"]["categories"]["Car"]
+    assert icp["success"] > still["success"]

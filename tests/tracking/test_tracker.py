@@ -181,3 +181,19 @@ def test_loader_and_crop_threads_do_not_change_results(
         assert a.tracklet.id == b.tracklet.id
         np.testing.assert_array_equal(np.stack(a.boxes), np.stack(b.boxes))
         assert a.search_points == b.search_points and a.no_points == b.no_points
+
+
+def test_sequential_groups_do_not_change_baseline_results(toy_dataset, tiny_config):
+    from mcstn.tracking.baselines import RegistrationTracker
+
+    tracklets = toy_dataset.tracklets
+    runs = {
+        size: track_sequential(
+            RegistrationTracker, tiny_config, toy_dataset, tracklets, False, group_size=size
+        ).runs
+        for size in (1, 3)
+    }
+    assert [r.tracklet.id for r in runs[3]] == [t.id for t in tracklets]  # the given order
+    for one, grouped in zip(runs[1], runs[3]):
+        assert np.array_equal(np.stack(one.boxes), np.stack(grouped.boxes))
+        assert one.no_points == grouped.no_points

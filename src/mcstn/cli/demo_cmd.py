@@ -1,5 +1,5 @@
 """``mcstn demo`` (what ``make demo`` runs): a fresh synthetic world, the shipped weights,
-two non-learned baselines, one comparison table, curves and a BEV animation. Offline."""
+the non-learned baselines, one comparison table, curves and a BEV animation. Offline."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.data.synthetic import generate_world
     from mcstn.evaluation.results import EvaluationResult, format_comparison_table
     from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
-    from mcstn.tracking import KalmanTracker, PreviousBoxTracker
+    from mcstn.tracking import baseline_trackers
     from mcstn.tracking.weights import load_network
     from mcstn.viz.curves import plot_curves
 
@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"      done in {time.perf_counter() - t0:.0f} s")
 
-    methods = {"MCSTN": [], "Kalman (CV)": [], "Previous box": []}
+    baselines = baseline_trackers()
+    methods = {"MCSTN": [], **{name: [] for name in baselines}}
     fps: dict[str, list[float]] = {name: [] for name in methods}
     datasets = {}
     for category, model_name in DEMO_MODELS.items():
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         result = evaluate_tracking(model, dataset, cfg, args.device)
         methods["MCSTN"].append(result)
         print(f"[3/4] {category}: baselines")
-        for name, make in (("Kalman (CV)", KalmanTracker), ("Previous box", PreviousBoxTracker)):
+        for name, make in baselines.items():
             methods[name].append(
                 evaluate_baseline(make, name, dataset, cfg, dataset.tracklets, progress=False)
             )
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         for cat in results["MCSTN"].categories
     }
     print(
-        "MCSTN beats both baselines on Success and Precision: "
+        "MCSTN beats every baseline on Success and Precision: "
         + ", ".join(f"{c} {'yes' if ok else 'NO'}" for c, ok in beats.items())
     )
 

@@ -33,6 +33,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--max-tracklets", type=int, default=None)
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument(
+        "--baselines",
+        action="store_true",
+        help="also track the same tracklets with every non-learned tracker (previous box, "
+        "Kalman, registration) and compare them in one table",
+    )
     p.set_defaults(func=run)
 
 
@@ -49,15 +55,15 @@ def parse_checkpoints(values: list[str]) -> dict[str | None, str]:
 def run(args: argparse.Namespace) -> int:
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.report import write_evaluation
-    from mcstn.evaluation.results import EvaluationResult
-    from mcstn.evaluation.runner import evaluate_tracking
+    from mcstn.evaluation.results import EvaluationResult, format_comparison_table
+    from mcstn.evaluation.runner import evaluate_tracking, select_tracklets
     from mcstn.tracking.weights import load_network
 
     cfg = load_experiment_from_args(args)
     checkpoints = parse_checkpoints(args.checkpoint)
     category = args.category or cfg.data.category
     categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
-    results = []
+    results, baselines = [], {}
     for cat in categories:
         model_category = cfg.data.class_mapping.get(cat, cat)
         # a checkpoint named for the class itself, else for the KITTI class it maps to
@@ -71,12 +77,13 @@ def run(args: argparse.Namespace) -> int:
             f"{cat}: {len(dataset.tracklets)} tracklets, "
             f"{sum(len(t) for t in dataset.tracklets)} frames ({args.split}), model {source}"
         )
+        tracklets = select_tracklets(dataset, args.max_tracklets)
         result = evaluate_tracking(
             model,
             dataset,
             cfg,
             args.device,
-            max_tracklets=args.max_tracklets,
+            tracklets=tracklets,
             progress=not args.quiet,
             meta={"checkpoint": str(source), "model_category": model_category},
         )
@@ -87,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
         results.append(result)
         if result.meta.get("interrupted"):
             break
+        if args.baselines:
+            for name, part in run_baselines(dataset, cfg, tracklets, not args.quiet).items():
+                baselines.setdefault(name, []).append(part)
     merged = EvaluationResult.merged(results)
     merged.meta.update(
         {
@@ -101,7 +111,9 @@ def run(args: argparse.Namespace) -> int:
     difficulties = {k: v for r in results for k, v in r.meta.get("difficulties", {}).items()}
     if difficulties:
         merged.meta["difficulties"] = difficulties
-    out = write_evaluation(merged, Path(args.out), cfg)
+    baseline_results = {name: EvaluationResult.merged(parts) for name, parts in baselines.items()}
+    title = f"{cfg.data.dataset} {args.split} ({cfg.data.root})"
+    out = write_evaluation(merged, Path(args.out), cfg, baseline_results, title=title)
     if cfg.data.dataset == "kitti":
         from mcstn.data.kitti_results import write_kitti_results
 
@@ -109,8 +121,22 @@ def run(args: argparse.Namespace) -> int:
     print(merged.table(title=f"{cfg.data.dataset} {args.split}", method_name="MCSTN"))
     print(merged.table(mode="legacy" if cfg.eval.iou_mode == "exact" else "exact"))
     print(f"frames/s: {', '.join(f'{f:.1f}' for f in merged.meta['fps'])}")
+    if baseline_results:
+        print()
+        print(format_comparison_table({"MCSTN": merged, **baseline_results}, title=title))
     print(f"wrote {out}")
     if merged.meta["interrupted"]:
         print("evaluation was interrupted: the files hold the tracklets finished before it")
         return 130
     return 0
+
+
+def run_baselines(dataset, cfg, tracklets, progress: bool = True) -> dict:
+    """Every non-learned tracker on ``tracklets``: name -> EvaluationResult."""
+    from mcstn.evaluation.runner import evaluate_baseline
+    from mcstn.tracking.baselines import baseline_trackers
+
+    return {
+        name: evaluate_baseline(make, name, dataset, cfg, tracklets, progress)
+        for name, make in baseline_trackers().items()
+    }

@@ -174,32 +174,47 @@ def track_sequential(
     tracklets: Sequence,
     progress: bool = True,
     description: str = "tracking",
+    group_size: int | None = None,
 ) -> LockstepOutcome:
-    """Track each tracklet on its own with any object that has ``init(points, box, seed)`` and
-    ``track(points) -> TrackResult`` (the MCSTN :class:`Tracker` or a baseline)."""
+    """Track each tracklet with its own tracker made by ``make_tracker`` (any object with
+    ``init(points, box, seed)`` and ``track(points) -> TrackResult``: the MCSTN
+    :class:`Tracker` or a baseline). ``group_size`` tracklets (default
+    ``cfg.eval.batch_size``) advance frame by frame together, so tracklets of one scene read
+    each scan once through the reader's scan cache; trackers are independent, so results do
+    not depend on it. Runs come back in the given order."""
     import time
 
+    group_size = max(int(group_size or cfg.eval.batch_size), 1)
+    order = {id(t): k for k, t in enumerate(tracklets)}
     total = sum(len(t.frames) for t in tracklets)
     bar = Progress(total, description, unit="frames", enabled=progress)
-    done, interrupted, start = [], False, time.perf_counter()
+    queue = list(tracklets)[::-1]  # pop() from the end keeps the given order
+    active: list[tuple[TrackletRun, object]] = []
+    done: list[TrackletRun] = []
+    interrupted, start = False, time.perf_counter()
     try:
-        for tracklet in tracklets:
-            tracker = make_tracker()
-            run = TrackletRun(tracklet)
-            points, missing = _load(dataset, tracklet, 0)
-            tracker.init(
-                points, tracklet.boxes[0], seed=tracklet_seed(cfg.tracker.seed, tracklet.id)
-            )
-            run.add(tracklet.boxes[0], 1.0, 0, False, missing)
-            for index in range(1, len(tracklet.frames)):
-                points, missing = _load(dataset, tracklet, index)
+        while queue or active:
+            while queue and len(active) < group_size:
+                tracklet = queue.pop()
+                tracker, run = make_tracker(), TrackletRun(tracklet)
+                points, missing = _load(dataset, tracklet, 0)
+                seed = tracklet_seed(cfg.tracker.seed, tracklet.id)
+                tracker.init(points, tracklet.boxes[0], seed=seed)
+                run.add(tracklet.boxes[0], 1.0, 0, False, missing)
+                bar.update(1)
+                (done.append(run) if run.complete else active.append((run, tracker)))
+            still_active = []
+            for run, tracker in active:
+                points, missing = _load(dataset, run.tracklet, len(run.boxes))
                 result = tracker.track(points)
                 run.add(result.box, result.score, result.search_points, result.lost, missing)
-            done.append(run)
-            bar.update(len(tracklet.frames))
+                (done.append(run) if run.complete else still_active.append((run, tracker)))
+            bar.update(len(active))
+            active = still_active
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
     seconds = time.perf_counter() - start
+    done.sort(key=lambda run: order[id(run.tracklet)])
     return LockstepOutcome(done, interrupted, sum(len(r.boxes) for r in done), seconds)

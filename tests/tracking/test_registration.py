@@ -1,0 +1,149 @@
+import numpy as np
+import pytest
+
+from mcstn.geometry import normalize_angle, points_from_box_frame
+from mcstn.tracking import PreviousBoxTracker
+from mcstn.tracking.baselines import RegistrationTracker, baseline_trackers
+from mcstn.tracking.registration import nearest_neighbours, register_points, voxel_thin
+
+SIZE = np.array([1.8, 4.4, 1.5])  # w, l, h
+
+
+def car_points(rng, n=1500):
+    """Object-frame points of a car-like shape: a lower body box and a shorter cabin on top
+    (x forward, z up, origin at the box centre; bottom 0.75 m below)."""
+    body = rng.uniform(-0.5, 0.5, (n, 3)) * np.array([4.4, 1.8, 0.8])
+    face = rng.integers(0, 3, n)
+    extent = np.array([4.4, 1.8, 0.8])
+    body[np.arange(n), face] = np.sign(body[np.arange(n), face]) * extent[face] / 2
+    body[:, 2] -= 0.35
+    cabin = rng.uniform(-0.5, 0.5, (n // 2, 3)) * np.array([2.2, 1.6, 0.7])
+    cabin[:, 1] = np.sign(cabin[:, 1]) * 0.8
+    cabin[:, 0] -= 0.4
+    cabin[:, 2] += 0.4
+    return np.concatenate([body, cabin])
+
+
+def scene(rng, box, local, outliers=300):
+    """A scan: the object's points at ``box``, a ground plane at its bottom, clutter around
+    it (uniform points in the search region, at least 0.3 m away from the box)."""
+    obj = points_from_box_frame(local, box)
+    ground = np.column_stack(
+        [
+            rng.uniform(box[0] - 8, box[0] + 8, 6000),
+            rng.uniform(box[1] - 8, box[1] + 8, 6000),
+            rng.normal(box[2] - SIZE[2] / 2, 0.02, 6000),
+        ]
+    )
+    near = rng.uniform(-1, 1, (outliers, 3)) * np.array([SIZE[1] / 2 + 1, SIZE[0] / 2 + 1, 0.7])
+    outside = (np.abs(near[:, :2]) > np.array([SIZE[1] / 2, SIZE[0] / 2]) + 0.3).any(axis=1)
+    clutter = points_from_box_frame(near[outside], box)
+    return np.concatenate([obj, ground, clutter]).astype(np.float32)
+
+
+def test_nearest_neighbours_match_a_reference_and_voxel_thin_keeps_one_per_cell(rng):
+    queries, targets = rng.normal(size=(50, 3)), rng.normal(size=(300, 3))
+    index, distance = nearest_neighbours(queries, targets)
+    reference = np.linalg.norm(queries[:, None] - targets[None], axis=2)
+    assert np.array_equal(index, reference.argmin(1))
+    assert np.allclose(distance, reference.min(1))
+    points = rng.uniform(0, 1, (2000, 3))
+    thin = voxel_thin(points, 0.25)
+    cells = np.floor(thin / 0.25).astype(int)
+    assert len(thin) == len(np.unique(cells, axis=0)) == 64
+
+
+def test_icp_recovers_a_known_rigid_motion_despite_ground_and_outliers(rng):
+    local = car_points(rng)
+    source = local[local[:, 2] > -0.5]  # the ground cut the tracker makes
+    true_pose = np.array([12.0, -3.0, -0.9, 0.6])
+    box = np.array([*true_pose[:3], *SIZE, true_pose[3]])
+    scan = scene(rng, box, local)
+    target = scan[scan[:, 2] > box[2] - SIZE[2] / 2 + 0.25]
+    start = true_pose + np.array([0.4, -0.3, 0.1, np.radians(6)])
+    result = register_points(source, target, start)
+    assert result.converged
+    assert np.allclose(result.pose[:3], true_pose[:3], atol=0.01)
+    assert abs(normalize_angle(result.pose[3] - true_pose[3])) < np.radians(0.5)
+
+
+def moving_car(rng, frames=12, resample=False):
+    """Scans of a car turning and speeding up, and its true boxes."""
+    local = car_points(rng)
+    boxes, scans = [], []
+    box = np.array([10.0, 2.0, -0.9, *SIZE, 0.2])
+    for k in range(frames):
+        boxes.append(box.copy())
+        scans.append(scene(rng, box, car_points(rng) if resample else local))
+        box = box.copy()
+        heading = box[6]
+        speed = 0.5 + 0.05 * k
+        box[:2] += speed * np.array([np.cos(heading), np.sin(heading)])
+        box[6] += np.radians(2.0)
+    return np.array(boxes), scans
+
+
+@pytest.mark.parametrize("resample", [False, True])
+def test_registration_tracker_follows_a_moving_car(rng, resample):
+    boxes, scans = moving_car(rng, resample=resample)
+    tracker = RegistrationTracker()
+    tracker.init(scans[0], boxes[0], seed=0)
+    tolerance = 0.08 if resample else 0.01  # re-sampled surfaces: a few cm
+    yaw_tolerance = np.radians(2.0 if resample else 0.5)
+    for scan, truth in zip(scans[1:], boxes[1:]):
+        result = tracker.track(scan)
+        assert not result.lost
+        assert np.hypot(*(result.box[:2] - truth[:2])) < tolerance
+        assert abs(result.box[2] - truth[2]) < tolerance
+        assert abs(normalize_angle(result.box[6] - truth[6])) < yaw_tolerance
+        assert np.array_equal(result.box[3:6], boxes[0][3:6])
+
+
+def test_object_points_leave_the_ground_out(rng):
+    boxes, scans = moving_car(rng, frames=2)
+    tracker = RegistrationTracker(ground_clearance=0.25)
+    tracker.init(scans[0], boxes[0], seed=0)
+    assert len(tracker.template) > 50
+    assert tracker.template[:, 2].min() > -SIZE[2] / 2 + 0.25  # box frame: bottom at -h/2
+    kept_ground = RegistrationTracker(ground_clearance=0.0)
+    kept_ground.init(scans[0], boxes[0], seed=0)
+    assert kept_ground.template[:, 2].min() < -SIZE[2] / 2 + 0.05
+
+
+def test_same_scan_keeps_the_box_and_a_displaced_start_returns(rng):
+    local = car_points(rng)
+    box = np.array([15.0, 4.0, -0.8, *SIZE, -1.0])
+    scan = scene(rng, box, local)
+    tracker = RegistrationTracker()
+    tracker.init(scan, box, seed=1)
+    same = tracker.track(scan).box  # thinned differently: the clouds differ by millimetres
+    assert np.hypot(*(same[:2] - box[:2])) < 0.005 and abs(same[2] - box[2]) < 0.005
+    assert abs(normalize_angle(same[6] - box[6])) < np.radians(0.1)
+    tracker = RegistrationTracker()
+    tracker.init(scan, box, seed=1)
+    tracker.restart_from(box + np.array([0.5, -0.4, 0.05, 0, 0, 0, np.radians(5)]))
+    back = tracker.track(scan).box
+    assert np.hypot(*(back[:2] - box[:2])) < 0.01
+    assert abs(normalize_angle(back[6] - box[6])) < np.radians(0.5)
+
+
+def test_empty_scan_keeps_the_constant_velocity_guess_and_flags_it(rng):
+    boxes, scans = moving_car(rng, frames=3)
+    tracker = RegistrationTracker()
+    tracker.init(scans[0], boxes[0], seed=0)
+    first = tracker.track(scans[1]).box
+    result = tracker.track(np.zeros((0, 3), np.float32))
+    assert result.lost
+    assert np.allclose(result.box[:2], first[:2] + (first[:2] - boxes[0][:2]))
+
+
+def test_every_baseline_has_the_tracker_interface(rng):
+    boxes, scans = moving_car(rng, frames=3)
+    assert list(baseline_trackers())[0] == "Previous box"
+    for make in baseline_trackers().values():
+        tracker = make()
+        tracker.init(scans[0], boxes[0], seed=0)
+        tracker.restart_from(boxes[0])
+        result = tracker.track(scans[1])
+        assert result.box.shape == (7,) and np.isfinite(result.box).all()
+    assert isinstance(baseline_trackers()["Previous box"](), PreviousBoxTracker)
