@@ -4,7 +4,8 @@ The pose ``(x, y, z, yaw)`` maps a point ``p`` of the source (object) frame to t
 frame as ``R_z(yaw) p + (x, y, z)``. Each iteration matches every source point to its nearest
 target point in 3D, keeps the matches closer than the gate and within the ``trim`` quantile,
 weighs them with Huber weights, and solves yaw and x/y in closed form in the ground plane
-(weighted 2D Procrustes, point-to-point) and z as the weighted mean vertical residual.
+(weighted 2D Procrustes, point-to-point) and z as the weighted mean vertical residual. The
+gate shrinks every iteration, and at once to its final width when the pose has settled.
 Pure numpy; nearest neighbours by brute force on voxel-thinned clouds (a few hundred source
 points against a few thousand target points).
 """
@@ -96,7 +97,12 @@ def register_points(
     for _ in range(s.max_iterations):
         iterations += 1
         moved = source @ rotation_z(pose[3]).T + (pose[:3] - origin)  # (M, 3)
-        index, distance = nearest_neighbours(moved, target)
+        # only targets within the gate of the source's bounding box can be kept matches
+        near = np.all((target >= moved.min(0) - gate) & (target <= moved.max(0) + gate), 1)
+        candidates = target[near]
+        if len(candidates) < s.min_matches:
+            break
+        index, distance = nearest_neighbours(moved, candidates)
         keep = distance <= gate
         inliers = int(keep.sum())
         if inliers >= s.min_matches and s.trim < 1.0:
@@ -109,7 +115,7 @@ def register_points(
         d = distance[keep]
         residual = float(d.mean())
         weights = np.minimum(1.0, s.huber / np.maximum(d, 1e-9))
-        src, dst = moved[keep], target[index[keep]]
+        src, dst = moved[keep], candidates[index[keep]]
         angle, cs, ct = _procrustes_2d(src[:, :2], dst[:, :2], weights)
         dz = float(np.average(dst[:, 2] - src[:, 2], weights=weights))
         c, sn = np.cos(angle), np.sin(angle)
@@ -119,8 +125,11 @@ def register_points(
         pose[:2] = new_xy + origin[:2]
         pose[2] += dz
         pose[3] = float(normalize_angle(pose[3] + angle))
-        gate = max(s.gate_end, gate * s.gate_decay)
-        if max(step, abs(dz), abs(angle)) < s.tolerance and gate <= s.gate_end:
-            converged = True
-            break
+        if max(step, abs(dz), abs(angle)) < s.tolerance:
+            if gate <= s.gate_end:
+                converged = True
+                break
+            gate = s.gate_end  # settled under a wide gate: go straight to the final one
+        else:
+            gate = max(s.gate_end, gate * s.gate_decay)
     return RegistrationResult(pose, matches, inliers, residual, iterations, converged)
