@@ -10,6 +10,7 @@ from mcstn.data.synthetic import generate_world
 from mcstn.evaluation.diagnose import SUMMARY_KEYS
 from mcstn.model import MCSTN
 from mcstn.model.io import save_weights
+from mcstn.tracking.baselines import baseline_trackers
 
 
 @pytest.fixture(scope="module")
@@ -47,13 +48,15 @@ def test_diagnose_on_a_tiny_synthetic_world(tiny_world, tmp_path, capsys):
     for part in report["classes"].values():
         assert part["objects"] > 0 and all(frame in (0, 3) for _, frame in part["frames"])
         for setting in ("zero_offset", "displaced"):
-            assert set(part[setting]) == {"MCSTN", "Previous box", "Kalman (CV)"}
+            assert set(part[setting]) == {"MCSTN", *baseline_trackers()}
             for summary in part[setting].values():
                 assert set(summary) == set(SUMMARY_KEYS)
                 assert all(np.isfinite(v) for v in summary.values())
         assert part["zero_offset"]["Previous box"]["iou3d"] == pytest.approx(1.0)
         assert part["zero_offset"]["Previous box"]["centre_error_m"] == 0.0
         assert part["displaced"]["Previous box"]["objects"] == 2 * part["objects"]
+        # registration of the template onto its own scan keeps the box (to millimetres)
+        assert part["zero_offset"]["Registration (ICP)"]["centre_error_m"] < 0.01
 
 
 def test_diagnose_baselines_only_and_bad_sigma(tiny_world, tmp_path, capsys):

@@ -125,8 +125,10 @@ class RegistrationTracker:
     clearance, thinned to one per ``target_voxel`` cell. The ICP starts from the guess; at
     the first step (no velocity yet) also from the box shifted by ``first_shifts`` metres
     along its heading; later, with ``try_still``, when the object moves faster than
-    ``still_speed`` m/frame, also from the last box. The result with most inliers wins. Fewer than
-    ``min_points`` points on either side: the guess is kept and the frame flagged lost.
+    ``still_speed`` m/frame, also from the last box. The result with most inliers wins.
+    Fewer than ``min_points`` points on either side: the guess is kept and the frame is
+    flagged lost. Defaults chosen on a synthetic validation world (``mcstn synth --seed
+    4242``, 4 scenes x 60 frames), never on real scans.
     """
 
     name = "Registration (ICP)"
