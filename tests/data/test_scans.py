@@ -117,7 +117,10 @@ _PCD_HEADER = (
 )
 @given(
     st.sampled_from([".bin", ".pcd", ".npy"]),
-    st.sampled_from([b"", _PCD_HEADER + b"binary\n", _PCD_HEADER + b"ascii\n", b"\x93NUMPY"]),
+    st.sampled_from(
+        [b"", b"\x93NUMPY"]
+        + [_PCD_HEADER + k for k in (b"binary\n", b"ascii\n", b"binary_compressed\n")]
+    ),
     st.binary(max_size=300),
 )
 def test_random_bytes_raise_only_project_errors(tmp_path, suffix, prefix, data):

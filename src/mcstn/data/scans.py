@@ -1,5 +1,6 @@
 """Point-cloud files: KITTI ``.bin`` (float32 x, y, z, reflectance), ``.npy`` (N x >=3) and
-``.pcd`` (ASCII or binary; fields x y z [intensity]). Points are in the file's sensor frame,
+``.pcd`` (PCL's layout, :mod:`mcstn.data.pcd`: ascii, binary or binary_compressed; fields
+x y z [intensity], padding skipped). Points are in the file's sensor frame,
 metres; readers return (N, 4) float32 (x, y, z, intensity; intensity 0 when absent)."""
 
 from __future__ import annotations
@@ -11,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from mcstn.data.pcd import read_pcd
 from mcstn.errors import ScanError
 
 log = logging.getLogger(__name__)
 
 SCAN_SUFFIXES = (".bin", ".npy", ".pcd")
-_INTENSITY_NAMES = ("intensity", "reflectance", "i", "remission")
 # what numpy / parsing may raise on a corrupt file; all become ScanError
 _READ_ERRORS = (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, MemoryError)
 _READ_ERRORS += (OverflowError, SyntaxError)
@@ -50,7 +51,8 @@ def read_scan(
         elif suffix == ".npy":
             points = _read_npy(path)
         else:
-            points = _read_pcd(path)
+            pcd = read_pcd(path)
+            points = _to_xyzi(pcd[:, :3], pcd[:, 3])
     except ScanError:
         raise
     except _READ_ERRORS as exc:
@@ -89,94 +91,6 @@ def _to_xyzi(xyz: np.ndarray, intensity: np.ndarray | None) -> np.ndarray:
         if intensity is not None:
             out[:, 3] = intensity
     return out
-
-
-_PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4"}
-_PCD_TYPES.update({("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"})
-
-
-def _read_pcd(path: Path) -> np.ndarray:
-    raw = path.read_bytes()
-    header: dict[str, list[str]] = {}
-    pos = 0
-    while "DATA" not in header:
-        end = raw.find(b"\n", pos)
-        if end < 0:
-            raise ScanError(f"{path}: .pcd header has no DATA line")
-        try:
-            line = raw[pos:end].decode("ascii").strip()
-        except UnicodeDecodeError:
-            raise ScanError(f"{path}: .pcd header is not ASCII") from None
-        pos = end + 1
-        if not line or line.startswith("#"):
-            continue
-        key, *values = line.split()
-        header[key.upper()] = values
-    for key in ("FIELDS", "SIZE", "TYPE", "DATA"):
-        if key not in header:
-            raise ScanError(f"{path}: .pcd header lacks {key}")
-    fields = header["FIELDS"]
-    sizes = [int(s) for s in header["SIZE"]]
-    types = [t.upper() for t in header["TYPE"]]
-    counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
-    if not (len(fields) == len(sizes) == len(types) == len(counts)) or not fields:
-        raise ScanError(f"{path}: .pcd FIELDS/SIZE/TYPE/COUNT lengths differ")
-    if len(set(fields)) != len(fields):
-        raise ScanError(f"{path}: .pcd FIELDS repeat a name")
-    if any(c < 1 or c > 1024 for c in counts):
-        raise ScanError(f"{path}: .pcd COUNT values must be 1..1024")
-    dtype_fields = []
-    for name, size, type_, count in zip(fields, sizes, types, counts):
-        code = _PCD_TYPES.get((type_, size))
-        if code is None:
-            raise ScanError(f"{path}: .pcd field {name} has unsupported TYPE {type_} SIZE {size}")
-        dtype_fields.append((name, "<" + code, (count,)) if count > 1 else (name, "<" + code))
-    dtype = np.dtype(dtype_fields)
-    for name in ("x", "y", "z"):
-        if name not in fields:
-            raise ScanError(f"{path}: .pcd has no field {name!r} (fields: {' '.join(fields)})")
-    if "POINTS" in header:
-        n = int(header["POINTS"][0])
-    else:
-        n = int(header.get("WIDTH", ["0"])[0]) * int(header.get("HEIGHT", ["1"])[0])
-    if n < 0:
-        raise ScanError(f"{path}: .pcd has a negative point count")
-    mode = header["DATA"][0].lower() if header["DATA"] else ""
-    body = raw[pos:]
-    if mode == "binary":
-        if len(body) < n * dtype.itemsize:
-            raise ScanError(
-                f"{path}: .pcd binary body has {len(body)} bytes, {n} points need "
-                f"{n * dtype.itemsize}: the file is truncated"
-            )
-        data = np.frombuffer(body, dtype=dtype, count=n)
-    elif mode == "ascii":
-        try:
-            text = body.decode("ascii")
-        except UnicodeDecodeError:
-            raise ScanError(f"{path}: .pcd ASCII body is not ASCII") from None
-        rows = [r.split() for r in text.splitlines() if r.strip()]
-        width = sum(counts)
-        if len(rows) < n:
-            raise ScanError(f"{path}: .pcd ASCII body has {len(rows)} rows, header says {n}")
-        rows = rows[:n]
-        if any(len(r) != width for r in rows):
-            raise ScanError(f"{path}: .pcd ASCII rows must have {width} values")
-        flat = np.array([float(v) for r in rows for v in r], dtype=np.float64).reshape(n, width)
-        offsets = np.cumsum([0] + counts)
-        col = {name: flat[:, offsets[i]] for i, name in enumerate(fields)}
-        inten = next((col[k] for k in _INTENSITY_NAMES if k in col), None)
-        return _to_xyzi(np.stack([col["x"], col["y"], col["z"]], 1), inten)
-    else:
-        raise ScanError(f"{path}: .pcd DATA {mode!r} is not supported (use ascii or binary)")
-
-    def column(name: str) -> np.ndarray:
-        values = data[name]
-        return values[:, 0] if values.ndim > 1 else values
-
-    xyz = np.stack([column("x"), column("y"), column("z")], 1).astype(np.float64)
-    inten = next((column(k) for k in _INTENSITY_NAMES if k in fields), None)
-    return _to_xyzi(xyz, inten)
 
 
 def _as_xyzi(points: np.ndarray) -> np.ndarray:
