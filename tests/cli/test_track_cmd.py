@@ -114,3 +114,46 @@ def test_track_truncated_checkpoint_is_a_clear_error(tmp_path, rng, capsys):
     )
     assert code == 1
     assert "truncated or corrupted" in capsys.readouterr().err
+
+
+NEGATIVE_BOX = "-0.77,-30.94,0.79,1.65,4.92,2.00,4.67"
+
+
+@pytest.mark.parametrize("form", ["separate", "equals"])
+def test_track_accepts_a_box_of_negative_coordinates(tmp_path, rng, form):
+    box = np.array([float(v) for v in NEGATIVE_BOX.split(",")])
+    _, scans = _scans(rng, 3)
+    folder = tmp_path / "scans"
+    for i, points in enumerate(scans):  # move the object (and the ground) to the negative box
+        points[:, :3] += box[:3] - [10.0, 0.0, -0.9]
+        write_bin(folder / f"{i:06d}.bin", points)
+    box_args = ["--box", NEGATIVE_BOX] if form == "separate" else [f"--box={NEGATIVE_BOX}"]
+    out = tmp_path / "boxes.json"
+    ckpt = _checkpoint(tmp_path / "model.pt")
+    argv = ["track", "--scans", str(folder), *box_args, "--checkpoint", str(ckpt)]
+    assert main([*argv, "--out", str(out)]) == 0
+    frames = json.loads(out.read_text())["frames"]
+    np.testing.assert_allclose(frames[0]["box"], box)
+    assert len(frames) == 3 and frames[2]["box"][1] < -25  # tracked near y = -30.9
+
+
+def test_negative_lists_glue_only_to_the_option_before_them():
+    from mcstn.cli.main import glue_negative_lists
+
+    argv = ["track", "--box", "-1,-2.5,3e-1, -4,5,6,7", "--set", "a=-1", "--max", "-3", "-h"]
+    assert glue_negative_lists(argv) == [
+        "track",
+        "--box=-1,-2.5,3e-1, -4,5,6,7",
+        "--set",
+        "a=-1",
+        "--max",
+        "-3",
+        "-h",
+    ]
+    assert glue_negative_lists(["--", "-1,2"]) == ["--", "-1,2"]
+
+
+def test_track_help_mentions_the_equals_form(capsys):
+    with pytest.raises(SystemExit):
+        main(["track", "--help"])
+    assert "--box=" in capsys.readouterr().out

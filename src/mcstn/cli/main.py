@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from mcstn.errors import MCSTNError
@@ -24,6 +25,23 @@ COMMANDS = (
     "ablate",
     "report",
 )
+
+
+# a comma-separated list of numbers that starts with a minus ("-0.77,-30.9,..."), which argparse
+# would take for an option; it is glued to the option before it ("--box=-0.77,...")
+_NEGATIVE_LIST = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*[-+]?[\d.eE+-]+)+$")
+
+
+def glue_negative_lists(argv: list[str]) -> list[str]:
+    """``["--box", "-1,2,..."]`` -> ``["--box=-1,2,..."]``; everything else unchanged."""
+    out: list[str] = []
+    for token in argv:
+        previous = out[-1] if out else ""
+        if _NEGATIVE_LIST.match(token) and re.match(r"^--[A-Za-z][\w-]*$", previous):
+            out[-1] = f"{previous}={token}"
+        else:
+            out.append(token)
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,7 +63,7 @@ def _version() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(glue_negative_lists(sys.argv[1:] if argv is None else list(argv)))
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

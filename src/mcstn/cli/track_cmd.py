@@ -17,7 +17,12 @@ from mcstn.geometry import BOX_FIELDS
 def register(subparsers) -> None:
     p = subparsers.add_parser("track", help="track one object through a folder of scans")
     p.add_argument("--scans", required=True, help="folder of .bin / .npy / .pcd scans, by name")
-    p.add_argument("--box", required=True, help='first-frame box "x,y,z,w,l,h,yaw" (m, rad)')
+    p.add_argument(
+        "--box",
+        required=True,
+        help='first-frame box "x,y,z,w,l,h,yaw" (m, rad, the scans\' frame); negative values '
+        "work as written: --box -0.77,-30.94,0.79,1.65,4.92,2.00,4.67 (or --box=-0.77,...)",
+    )
     p.add_argument("--checkpoint", required=True, help="checkpoint, weights or shipped name")
     p.add_argument("--out", required=True, help="output JSON (a CSV is written next to it)")
     p.add_argument(
