@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from mcstn.cli.main import main
+from mcstn.data.nuscenes import NuScenesTracking
 
 
 def test_stats_prints_test_counts(kitti_shared_root, capsys):
@@ -56,3 +59,77 @@ def test_stats_bad_root_is_clean_error(tmp_path, capsys):
     rc = main(["data", "stats", "--root", str(tmp_path), "--split", "test"])
     assert rc == 1
     assert "label_02" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def synthetic_layouts(tmp_path_factory):
+    """A tiny synthetic world (mcstn synth) in the KITTI, nuScenes and Waymo-SOT layouts,
+    with the converter's summaries (known counts)."""
+    from mcstn.data.convert import convert_world
+
+    base = tmp_path_factory.mktemp("layouts")
+    argv = ["synth", "--out", str(base / "kitti"), "--scenes", "2", "--frames", "6"]
+    assert main([*argv, "--beams", "16", "--azimuth-columns", "256", "--quiet"]) == 0
+    nus = convert_world(base / "kitti", base / "nus", format="nuscenes")
+    waymo = convert_world(base / "kitti", base / "waymo", format="waymo-sot")
+    return base, nus, waymo
+
+
+def _table(out: str) -> dict[str, dict[str, int]]:
+    lines = out.strip().splitlines()
+    columns = lines[1].split()[1:]
+    return {line.split()[0]: dict(zip(columns, map(int, line.split()[1:]))) for line in lines[2:]}
+
+
+def test_stats_nuscenes_counts_every_instance_and_key_frame(synthetic_layouts, capsys):
+    base, summary, _ = synthetic_layouts
+    argv = ["data", "stats", "--dataset", "nuscenes", "--root", str(base / "nus")]
+    assert main([*argv, "--split", "all"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("nuscenes split all (2 scenes: scene-0000, scene-0001)")
+    table = _table(out)
+    reader = NuScenesTracking(base / "nus", split="all", category="all")
+    assert {k: v for k, v in table.items() if k != "total"} == reader.stats()
+    # every instance is of a tracked class (Car, Pedestrian, Van -> car, pedestrian, truck);
+    # those whose first box holds no point are left out, as in evaluation
+    skipped = len(reader.skipped_empty)
+    assert table["total"]["tracklets"] + skipped == summary["instances"]
+    assert table["total"]["scored_frames"] <= summary["annotations"]
+    split_file = ["--split-file", summary["split_file"], "--json"]
+    assert main([*argv, "--split", "val", *split_file]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["scenes"] == ["scene-0001"] and payload["dataset"] == "nuscenes"
+    val = sum(row["tracklets"] for row in payload["classes"].values())
+    assert 0 < val < summary["instances"]
+
+
+def test_stats_waymo_sot_counts_per_difficulty(synthetic_layouts, capsys):
+    base, _, summary = synthetic_layouts
+    assert main(["data", "stats", "--dataset", "waymo-sot", "--root", str(base / "waymo")]) == 0
+    table = _table(capsys.readouterr().out)
+    for category, per_difficulty in summary["bench"].items():
+        assert table[category]["tracklets"] == sum(per_difficulty.values())
+        row = table[category]
+        assert row["easy"] + row["medium"] + row["hard"] == row["frames"]
+    argv = ["data", "stats", "--dataset", "waymo", "--root", str(base / "waymo"), "--json"]
+    assert main([*argv, "--split", "hard", "--category", "vehicle"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    hard = payload["classes"]["vehicle"]
+    assert hard["tracklets"] == summary["bench"]["vehicle"]["hard"]
+    assert set(hard) == {"tracklets", "frames", "hard"}
+
+
+def test_stats_kitti_layout_of_the_same_world(synthetic_layouts, capsys):
+    base, _, _ = synthetic_layouts
+    argv = ["data", "stats", "--root", str(base / "kitti"), "--split", "all", "--json"]
+    assert main(argv) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["scenes"] == [0, 1]
+    assert all(row["frames"] >= row["tracklets"] for row in payload["classes"].values())
+
+
+def test_stats_nuscenes_without_split_lists_says_how(synthetic_layouts, capsys):
+    base, _, _ = synthetic_layouts
+    rc = main(["data", "stats", "--dataset", "nuscenes", "--root", str(base / "nus")])
+    assert rc == 1
+    assert "--split-file" in capsys.readouterr().err
