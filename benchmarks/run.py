@@ -24,6 +24,7 @@ import torch
 
 from mcstn.config import ExperimentConfig
 from mcstn.data.tracklets import Tracklet
+from mcstn.hardware import cpu_info, resolve_precision
 from mcstn.model import MCSTN, MCSTNLoss, count_flops, encode_targets
 from mcstn.model.flops import example_inputs, flop_counter
 from mcstn.runtime import retain_freed_memory
@@ -34,16 +35,10 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def machine_info(device: torch.device) -> dict:
-    cpu = platform.processor() or "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    """The machine every figure was measured on: CPU model, its speed-relevant flags (AVX2,
+    AVX-512, AMX, ...), torch's CPU dispatch level, native bf16 or not (mcstn.hardware)."""
     info = {
-        "cpu": cpu,
+        **cpu_info().as_dict(),
         "logical_cores": os.cpu_count(),
         "torch": torch.__version__,
         "python": platform.python_version(),
@@ -388,9 +383,11 @@ def bench_batched(
 
 
 def bench_bf16(cfg, model, device, runs, tracklets, results, repeats: int = 3) -> None:
-    """The opt-in ``tracker.precision=bf16`` mode: end to end and batched (bfloat16 autocast)."""
+    """bfloat16 autocast end to end and batched, whatever the hardware (``bf16-force``; plain
+    ``tracker.precision=bf16`` runs float32 where bf16 is not native: ``bf16_native``)."""
     bf16 = copy.deepcopy(cfg)
-    bf16.tracker.precision = "bf16"
+    bf16.tracker.precision = "bf16-force"
+    results["bf16_native"] = resolve_precision("bf16", device) == "bf16"
     scans, boxes = results["_scans"]
     tracker = Tracker(model, bf16, device)
     tracker.init(scans[0], boxes[0])
@@ -519,10 +516,19 @@ def _spread(r: dict, key: str) -> str:
     return f"median of {len(runs)} runs: {min(runs):.1f}-{max(runs):.1f}; "
 
 
+def _cpu_flags(m: dict) -> str:
+    """ "avx2 fma | torch AVX2 | no native bf16" (older results lack the keys)."""
+    if "cpu_flags" not in m:
+        return "not recorded"
+    bf16 = "native bf16" if m["native_bf16"] else "no native bf16 (no AMX-BF16 / AVX512-BF16)"
+    return f"{' '.join(m['cpu_flags']) or '-'} | torch {m['torch_cpu_capability']} | {bf16}"
+
+
 def format_table(r: dict) -> str:
     m = r["machine"]
     rows = [
         ("machine", f"{m['cpu']} | {m['threads']} threads | torch {m['torch']} | {m['device']}"),
+        ("CPU flags", _cpu_flags(m)),
         (
             "matmul rate",
             f"{r['matmul_gflops']:.1f} GFLOP/s (float32, best of sizes: {r['matmul_best_size']})",
@@ -569,7 +575,12 @@ def format_table(r: dict) -> str:
             "bf16 (opt-in)",
             f"{r['end_to_end_bf16_fps']:.1f} FPS end to end, "
             f"{r['batched_eval_bf16_fps']:.1f} frames/s batched "
-            f"({_spread(r, 'batched_eval_bf16_fps')}tracker.precision=bf16)",
+            f"({_spread(r, 'batched_eval_bf16_fps')}"
+            + (
+                "native bf16: tracker.precision=bf16)"
+                if r.get("bf16_native")
+                else "emulated, no native bf16: tracker.precision=bf16 runs float32 here)"
+            ),
         ),
         (
             "compiled (opt-in)",

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from mcstn.config import ExperimentConfig
+from mcstn.hardware import cpu_info
 from mcstn.model import MCSTN, count_flops, model_config
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
@@ -74,6 +75,12 @@ def test_suite_fills_the_report(bench):
     table = bench.format_table(results)
     assert "tracking step" in table and "not measured (--compile)" in table
     assert "median of 2 runs" in table
+    # every figure sits beside the CPU it was measured on, with its bf16-relevant flags
+    machine = results["machine"]
+    assert machine["cpu_flags"] == list(cpu_info().flags)
+    assert machine["native_bf16"] == results["bf16_native"] == cpu_info().native_bf16
+    assert f"{' '.join(cpu_info().flags) or '-'} | torch {machine['torch_cpu_capability']}" in table
+    assert ("native bf16: " if cpu_info().native_bf16 else "emulated, no native bf16") in table
 
 
 def test_paired_ratio_divides_each_block_by_its_own_rate(bench):

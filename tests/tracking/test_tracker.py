@@ -4,6 +4,7 @@ import torch
 
 from mcstn.errors import TrackerInputError
 from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
+from mcstn.hardware import cpu_info
 from mcstn.model import MCSTN
 from mcstn.tracking import KalmanTracker, PreviousBoxTracker, Tracker, TrackResult
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
@@ -140,11 +141,12 @@ def test_track_before_init_and_nan_points(toy_dataset, tiny_config):
 
 
 def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
-    """bfloat16 autocast (an opt-in speed mode) follows the same objects as float32."""
+    """bfloat16 autocast (an opt-in speed mode; forced, so it runs bf16 on any CPU) follows
+    the same objects as float32."""
     tracker = Tracker.from_pretrained("synthetic-car")
     cfg = tracker.config
     fp32 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)
-    cfg.tracker.precision = "bf16"
+    cfg.tracker.precision = "bf16-force"
     bf16 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)
     gaps = [
         np.linalg.norm(np.stack(a.boxes)[:, :3] - np.stack(b.boxes)[:, :3], axis=1)
@@ -152,6 +154,26 @@ def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
     ]
     gaps = np.concatenate(gaps)
     assert np.median(gaps) < 0.05 and gaps.max() < 0.5  # metres
+
+
+def test_bf16_on_this_cpu_runs_what_it_says(toy_dataset):
+    """On a CPU without native bf16 (this AVX2 machine), ``bf16`` gives float32's very boxes
+    and ``bf16-force`` really runs bfloat16 (different boxes); natively both run bf16."""
+    tracker = Tracker.from_pretrained("synthetic-car")
+    cfg = tracker.config
+    tracklets = toy_dataset.tracklets[:2]
+
+    def boxes(precision):
+        cfg.tracker.precision = precision
+        run = track_lockstep(tracker.model, cfg, toy_dataset, tracklets, progress=False)
+        return np.concatenate([np.stack(r.boxes) for r in run.runs])
+
+    fp32, bf16, forced = boxes("fp32"), boxes("bf16"), boxes("bf16-force")
+    assert not np.array_equal(fp32, forced)
+    if cpu_info().native_bf16:
+        np.testing.assert_array_equal(bf16, forced)
+    else:
+        np.testing.assert_array_equal(bf16, fp32)
 
 
 @pytest.mark.parametrize("workers, crop_threads", [(2, 0), (0, 2), (2, 3)])

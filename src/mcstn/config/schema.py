@@ -161,8 +161,9 @@ class TrackerConfig:
     on_no_points: Literal["network", "keep", "constant_velocity"] = "network"
     seed: int = 0
     # network arithmetic at test time: float32 (the reference) or bfloat16 autocast, which
-    # CPUs with AMX/AVX512-BF16 and recent GPUs run several times faster (see benchmarks/)
-    precision: Literal["fp32", "bf16"] = "fp32"
+    # CPUs with AMX/AVX512-BF16 and recent GPUs run several times faster (see benchmarks/);
+    # elsewhere bf16 runs float32 (mcstn.hardware) unless forced with bf16-force
+    precision: Literal["fp32", "bf16", "bf16-force"] = "fp32"
     # torch.compile the network (TorchInductor): faster frames after a one-off compile of
     # about 40 s on 2 CPU cores; falls back to eager with a warning where compiling fails
     compile: bool = False

@@ -11,6 +11,7 @@ import torch
 from mcstn.config import ExperimentConfig, ModelConfig, TrackerConfig
 from mcstn.errors import TrackerInputError
 from mcstn.geometry import apply_offset
+from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
 from mcstn.tracking.state import (
     StepInputs,
@@ -41,13 +42,16 @@ def predict_boxes(
     precision: str = "fp32",
 ) -> tuple[np.ndarray, np.ndarray]:
     """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
-    ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)."""
+    ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)
+    where the hardware computes bf16 natively, float32 elsewhere (:mod:`mcstn.hardware`);
+    ``"bf16-force"`` runs bf16 anyway."""
     from mcstn.model import decode_peak, decode_predictions
 
     device = torch.device(device)
+    bf16 = resolve_precision(precision, device) == "bf16"
     template = torch.from_numpy(np.stack([s.template for s in inputs])).to(device)
     search = torch.from_numpy(np.stack([s.search for s in inputs])).to(device)
-    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16)
     forward_peak = getattr(model, "forward_peak", None)  # MCSTN; other networks: full maps
     with torch.inference_mode():
         with autocast:
