@@ -33,6 +33,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--max-tracklets", type=int, default=None)
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument(
+        "--rerun", metavar="FILE.rrd", default=None, help="also write a Rerun recording ([viz])"
+    )
     p.set_defaults(func=run)
 
 
@@ -54,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.tracking.weights import load_network
 
     cfg = load_experiment_from_args(args)
+    if args.rerun:
+        from mcstn.viz.rerun import import_rerun
+
+        import_rerun()  # fail before evaluating when rerun-sdk is missing
     checkpoints = parse_checkpoints(args.checkpoint)
     category = args.category or cfg.data.category
     categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
@@ -110,6 +117,10 @@ def run(args: argparse.Namespace) -> int:
     print(merged.table(mode="legacy" if cfg.eval.iou_mode == "exact" else "exact"))
     print(f"frames/s: {', '.join(f'{f:.1f}' for f in merged.meta['fps'])}")
     print(f"wrote {out}")
+    if args.rerun:
+        from mcstn.viz.rerun import write_evaluation_recording
+
+        write_evaluation_recording(args.rerun, {"MCSTN": merged}, cfg, args.split)
     if merged.meta["interrupted"]:
         print("evaluation was interrupted: the files hold the tracklets finished before it")
         return 130

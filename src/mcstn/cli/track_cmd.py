@@ -31,6 +31,12 @@ def register(subparsers) -> None:
         default=None,
         help="what to do when the search region is empty (default: the checkpoint's config)",
     )
+    p.add_argument(
+        "--rerun",
+        metavar="FILE.rrd",
+        default=None,
+        help="also write a Rerun recording of the run (needs the [viz] extra)",
+    )
     add_device_arg(p)
     p.set_defaults(func=run)
 
@@ -52,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.tracking import Tracker
 
     box = parse_box(args.box)
+    if args.rerun:
+        from mcstn.viz.rerun import import_rerun
+
+        import_rerun()  # fail before tracking when rerun-sdk is missing
     paths = list_scans(args.scans)
     if not paths:
         raise ConfigError(f"{args.scans}: no .bin, .npy or .pcd scans found")
@@ -81,4 +91,12 @@ def run(args: argparse.Namespace) -> int:
         for row in rows:
             writer.writerow([row["frame"], row["file"], *row["box"], row["score"], row["lost"]])
     print(f"tracked {len(rows)} frames -> {out} and {out.with_suffix('.csv')}")
+    if args.rerun:
+        from mcstn.tracking.state import crop_settings
+        from mcstn.viz.rerun import record_track
+
+        boxes = np.array([row["box"] for row in rows])
+        scores = np.array([row["score"] for row in rows])
+        settings = crop_settings(tracker.tracker_config, tracker.config.model)
+        print(f"wrote {record_track(args.rerun, paths, boxes, scores, settings)} (rerun FILE)")
     return 0

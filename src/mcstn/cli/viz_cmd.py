@@ -28,6 +28,19 @@ def register(subparsers) -> None:
     c.add_argument("--out", required=True, help="output PNG")
     c.set_defaults(func=run_curves)
 
+    r = sub.add_parser("rerun", help="a Rerun recording (.rrd) of evaluations ([viz] extra)")
+    r.add_argument(
+        "eval_dirs", nargs="+", help="folders of mcstn eval; name=DIR to label (first: MCSTN)"
+    )
+    r.add_argument("--out", required=True, help="output .rrd file (open it with: rerun FILE)")
+    add_config_args(r)  # default: the first folder's config.yaml
+    r.add_argument("--split", default=None, help="the evaluated split (default: the folder's)")
+    r.add_argument(
+        "--tracklet", action="append", default=None, help="tracklet id (repeat; default: all)"
+    )
+    r.add_argument("--max-scan-points", type=int, default=20_000, help="scan points kept per frame")
+    r.set_defaults(func=run_rerun)
+
 
 def _load_result(eval_dir: Path):
     from mcstn.evaluation.results import EvaluationResult
@@ -79,4 +92,27 @@ def run_curves(args: argparse.Namespace) -> int:
         results[name if sep else Path(folder).name] = _load_result(Path(folder))
     out = plot_curves(results, args.out, category=args.category)
     print(f"wrote {out}")
+    return 0
+
+
+def run_rerun(args: argparse.Namespace) -> int:
+    from mcstn.config import load_experiment
+    from mcstn.viz.rerun import import_rerun, write_evaluation_recording
+
+    import_rerun()
+    results = {}
+    for k, item in enumerate(args.eval_dirs):
+        name, sep, folder = item.partition("=")
+        folder = folder if sep else item
+        results[name if sep else ("MCSTN" if k == 0 else Path(folder).name)] = _load_result(
+            Path(folder)
+        )
+    first = Path(args.eval_dirs[0].partition("=")[2] or args.eval_dirs[0])
+    config = args.config or first / "config.yaml"
+    if not Path(config).is_file():
+        raise ConfigError(f"{first}: no config.yaml; give --config")
+    cfg = load_experiment(config, args.overrides)
+    primary = next(iter(results.values()))
+    split = args.split or primary.meta.get("split") or "test"
+    write_evaluation_recording(args.out, results, cfg, split, args.tracklet, args.max_scan_points)
     return 0
