@@ -88,8 +88,7 @@ def test_track_writes_a_recording_of_every_frame(tmp_path, scan_folder, tiny_che
     assert rec[f"{track}/search"]["frames"] == [1, 2, 3]  # a search region from frame 1 on
     assert rec[f"{track}/template"]["frames"] == [0, 1, 2, 3]
     assert rec["/metrics/track/MCSTN/score"]["frames"] == [0, 1, 2, 3]
-    for part in ("MCSTN", "search", "template"):  # nothing lingers after the last frame
-        assert rec[f"{track}/{part}"]["cleared"] == [4]
+    assert "cleared" not in rec[f"{track}/MCSTN"]  # the last frame stays in view
     centres = rec[f"{track}/MCSTN"]["Boxes3D:centers"]
     np.testing.assert_allclose(centres[0][0], box[:3], atol=1e-5)  # frame 0: the given box
     assert f"{track}/ground_truth" not in rec
@@ -140,9 +139,11 @@ def test_eval_recording_has_every_tracklet_and_frame(evaluation):
             values = rec[f"/metrics/{tracklet.tracklet_id}/MCSTN/{metric}"]["Scalars:scalars"]
             expected = tracklet.iou_exact if metric == "iou" else tracklet.distances
             np.testing.assert_allclose([v[0] for v in values], expected, atol=1e-9)
-        assert (
-            rec[f"/world/scans/{tracklet.scene}"]["frames"][: len(frames)] == frames[: len(frames)]
-        )
+        assert set(frames) <= set(rec[f"/world/scans/{tracklet.scene}"]["frames"])
+        # a tracklet that ends before its scene is hidden from the next frame on
+        ends = [max(t.frame_indices) for t in result.tracklets if t.scene == tracklet.scene]
+        cleared = rec[f"{path}/MCSTN"].get("cleared", [])
+        assert cleared == ([frames[-1] + 1] if frames[-1] < max(ends) else [])
     verify_with_cli(base / "eval.rrd", base)
 
 

@@ -137,12 +137,14 @@ def log_tracklet(
     methods: dict[str, dict[str, np.ndarray | None]],
     ground_truth: np.ndarray | None = None,
     settings: CropSettings = DEFAULT_CROPS,
+    clear_after: bool = False,
 ) -> int:
     """Log one tracklet: per frame its scan, search region, template, boxes and metrics.
 
     ``methods``: ``{method: {"boxes": (N, 7), "score"/"iou"/"centre_error": (N,) or None}}``;
     the first method's boxes drive the search region and template (the tracker's own crops,
     without its random sampling). ``load_scan(i)`` gives frame ``i``'s points (N, >=3).
+    ``clear_after``: hide the tracklet after its last frame (when its scene goes on).
     Returns the number of frames logged."""
     frames = [int(f) for f in frames]
     primary = as_boxes(next(iter(methods.values()))["boxes"]).reshape(-1, 7)
@@ -176,7 +178,7 @@ def log_tracklet(
                 values = series.get(metric)
                 if values is not None:
                     recording.scalar(f"metrics/{name}/{method}/{metric}", values[i])
-    if frames:  # nothing of a finished tracklet lingers in the viewer
+    if frames and clear_after:  # nothing of a finished tracklet lingers in the viewer
         recording.at(frames[-1] + 1)
         parts = ["search", "template", *([GROUND_TRUTH] if ground_truth is not None else [])]
         recording.clear(f"{base}/{part}" for part in [*parts, *methods])
@@ -229,6 +231,10 @@ def record_evaluation(
     if wanted is not None and len(chosen) < len(wanted):
         missing = sorted(wanted - {t.tracklet_id for t in chosen})
         raise ConfigError(f"tracklets {', '.join(missing)} are not in the evaluation")
+    scene_ends: dict[str, int] = {}  # the last recorded frame of each scene
+    for result in chosen:
+        last = int(np.max(result.frame_indices))
+        scene_ends[str(result.scene)] = max(scene_ends.get(str(result.scene), last), last)
     recording = Recording(path, max_scan_points)
     logged = {}
     try:
@@ -254,6 +260,7 @@ def record_evaluation(
                 methods,
                 result.gt_boxes,
                 settings,
+                clear_after=int(np.max(result.frame_indices)) < scene_ends[str(result.scene)],
             )
     finally:
         recording.close()
