@@ -79,9 +79,21 @@ class Recording:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.max_scan_points = int(max_scan_points)
         self.stream = self.rr.RecordingStream("mcstn", send_properties=False)
-        self.stream.save(self.path)
+        self.stream.save(self.path, default_blueprint=self._layout())
         self.stream.log("world", self.rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._scans: set[tuple[str, int]] = set()
+
+    def _layout(self):
+        """One 3D view of ``world`` beside one plot of every ``metrics`` series."""
+        rrb = self.rr.blueprint
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="/world", name="scans and boxes"),
+                rrb.TimeSeriesView(origin="/metrics", name="score, IoU, centre error (m)"),
+                column_shares=[3, 2],
+            ),
+            collapse_panels=True,
+        )
 
     def at(self, frame: int) -> None:
         """Log what follows at ``frame`` on the ``frame`` timeline."""
@@ -109,6 +121,7 @@ class Recording:
                 rotation_axis_angles=turns,
                 colors=[colour],
                 labels=[label] * len(centres),
+                show_labels=False,  # many boxes: labels on hover only
             ),
         )
 
