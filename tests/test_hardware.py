@@ -64,7 +64,8 @@ def test_cpu_info_without_cpuinfo_names_the_machine(tmp_path):
     assert info.model and info.flags == ()
 
 
-AVX2_ONLY = CpuInfo("AMD EPYC", ("fma", "avx2"), "AVX2", False)
+# a model name of its own: each message is said once per process, whichever test said it
+AVX2_ONLY = CpuInfo("AMD EPYC 7B13 (test_hardware)", ("fma", "avx2"), "AVX2", False)
 AMX = CpuInfo("Intel Xeon", ("avx512_bf16", "amx_bf16"), "AVX512", True)
 
 
