@@ -39,6 +39,9 @@ def register(subparsers) -> None:
         help="also track the same tracklets with every non-learned tracker (previous box, "
         "Kalman, registration) and compare them in one table",
     )
+    p.add_argument(
+        "--rerun", metavar="FILE.rrd", default=None, help="also write a Rerun recording ([viz])"
+    )
     p.set_defaults(func=run)
 
 
@@ -60,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.tracking.weights import load_network
 
     cfg = load_experiment_from_args(args)
+    if args.rerun:
+        from mcstn.viz.rerun import import_rerun
+
+        import_rerun()  # fail before evaluating when rerun-sdk is missing
     checkpoints = parse_checkpoints(args.checkpoint)
     category = args.category or cfg.data.category
     categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
@@ -125,6 +132,12 @@ def run(args: argparse.Namespace) -> int:
         print()
         print(format_comparison_table({"MCSTN": merged, **baseline_results}, title=title))
     print(f"wrote {out}")
+    if args.rerun:
+        from mcstn.viz.rerun import write_evaluation_recording
+
+        write_evaluation_recording(
+            args.rerun, {"MCSTN": merged, **baseline_results}, cfg, args.split
+        )
     if merged.meta["interrupted"]:
         print("evaluation was interrupted: the files hold the tracklets finished before it")
         return 130
