@@ -88,7 +88,7 @@ def test_summary_and_iou_modes():
     # a prediction with a different height: exact and legacy IoU differ
     gt = np.tile([0.0, 0.0, 0.0, 2.0, 4.0, 2.0, 0.0], (4, 1))
     pred = gt.copy()
-    pred[:, 2], pred[:, 5] = 0.75, 0.5
+    pred[:, 2], pred[:, 5] = -0.75, 0.5  # touches the bottom: legacy span [-0.75, -0.25]
     van = TrackletResult.from_boxes("van0", "Van", pred, gt, scene="0020", track_id=4)
     r = EvaluationResult([van, car])
     legacy = EvaluationResult([van, car], iou_mode="legacy")

@@ -74,12 +74,47 @@ def test_touching_boxes_give_zero():
     assert iou3d(a, b) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_short_box_at_the_top_exact_vs_legacy():
+def test_short_box_at_the_top_and_bottom_exact_vs_legacy():
     tall = np.array([0.0, 0.0, 0.0, 2.0, 4.0, 2.0, 0.3])  # spans z in [-1, 1]
-    short = np.array([0.0, 0.0, 0.75, 2.0, 4.0, 0.5, 0.3])  # spans [0.5, 1]: touches the top
-    assert iou3d(tall, short, mode="exact") == pytest.approx(0.25, abs=1e-12)
-    assert iou3d(tall, short, mode="legacy") == pytest.approx(0.0, abs=1e-12)
-    assert bev_iou(tall, short) == pytest.approx(1.0, abs=1e-12)
+    top = np.array([0.0, 0.0, 0.75, 2.0, 4.0, 0.5, 0.3])  # spans [0.5, 1]: touches the top
+    bottom = np.array([0.0, 0.0, -0.75, 2.0, 4.0, 0.5, 0.3])  # spans [-1, -0.5]
+    # legacy spans (z up): tall [0, 2], top [0.75, 1.25] (overlap 0.5), bottom [-0.75, -0.25]
+    assert iou3d(tall, top, mode="exact") == pytest.approx(0.25, abs=1e-12)
+    assert iou3d(tall, top, mode="legacy") == pytest.approx(0.25, abs=1e-12)
+    assert iou3d(tall, bottom, mode="exact") == pytest.approx(0.25, abs=1e-12)
+    assert iou3d(tall, bottom, mode="legacy") == pytest.approx(0.0, abs=1e-12)
+    assert bev_iou(tall, top) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_legacy_overlap_of_the_issue_example():
+    # heights 1.5 and 1.0 m, centres 0.3 m apart, same footprint (area 8 m²)
+    a = np.array([0.0, 0.0, 0.0, 2.0, 4.0, 1.5, 0.0])
+    b = np.array([0.0, 0.0, 0.3, 2.0, 4.0, 1.0, 0.0])
+    # legacy overlap 1.0 m ([0, 1.5] ∩ [0.3, 1.3]); exact 0.95 m ([-0.75, 0.75] ∩ [-0.2, 0.8])
+    assert iou3d(a, b, "legacy") == pytest.approx(1.0 / (1.5 + 1.0 - 1.0), abs=1e-12)
+    assert iou3d(a, b, "exact") == pytest.approx(0.95 / (1.5 + 1.0 - 0.95), abs=1e-12)
+
+
+def _camera_frame_legacy_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Direct transcription of the common code's rule in camera coordinates: the centre's
+    camera y is −z (y points down) and each box spans [y − h, y] there."""
+    y_a, y_b = -a[:, 2], -b[:, 2]
+    y_max = np.minimum(y_a, y_b)
+    y_min = np.maximum(y_a - a[:, 5], y_b - b[:, 5])
+    return np.maximum(y_max - y_min, 0.0)
+
+
+def test_legacy_matches_the_camera_frame_rule_on_random_pairs():
+    rng = np.random.default_rng(11)
+    a, b = _random_pairs(rng, 400)
+    b[:, [0, 1, 3, 4, 6]] = a[:, [0, 1, 3, 4, 6]]  # same footprint: IoU = overlap / union of h
+    b[:, 5] = a[:, 5] * rng.uniform(0.3, 1.8, len(a))  # unequal heights
+    b[:, 2] = a[:, 2] + rng.uniform(-1.5, 1.5, len(a))
+    overlap = _camera_frame_legacy_overlap(a, b)
+    expected = overlap / (a[:, 5] + b[:, 5] - overlap)
+    assert (overlap > 0).sum() > 100 and (overlap == 0).sum() > 10  # both cases are exercised
+    np.testing.assert_allclose(iou3d(a, b, "legacy"), expected, atol=1e-9)
+    assert np.abs(iou3d(a, b, "legacy") - iou3d(a, b, "exact")).max() > 0.1
 
 
 def test_box_turned_by_90_degrees():
@@ -109,7 +144,7 @@ def test_legacy_equals_exact_for_equal_heights():
 def test_legacy_vertical_span():
     box = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 0.0])
     assert vertical_span(box, "exact") == (0.0, 2.0)
-    assert vertical_span(box, "legacy") == (-1.0, 1.0)
+    assert vertical_span(box, "legacy") == (1.0, 3.0)
     with pytest.raises(ValueError):
         iou3d(box, box, mode="bogus")
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+import pytest
 import torch
 
 from mcstn.config.schema import LossConfig, ModelConfig
@@ -111,18 +113,57 @@ def test_l1_terms_and_total_hand_computed():
     assert math.isclose(float(total.detach()), last * 1.1, rel_tol=1e-5)
 
 
-def test_legacy_clamp_replaces_large_offsets():
+def _peak_at_centre(dx_m: list[float], dy_m: list[float], dz_m: list[float]) -> dict:
+    """Maps whose peak is the centre cell (16, 16) with the given metric offsets."""
     cfg = ModelConfig()
-    G = cfg.grid_size
+    G, B = cfg.grid_size, len(dx_m)
     pred = {
-        "heatmap": torch.zeros(2, 1, G, G),
-        "offset": torch.zeros(2, 3, G, G),
-        "z": torch.zeros(2, 1, G, G),
+        "heatmap": torch.zeros(B, 1, G, G),
+        "offset": torch.zeros(B, 3, G, G),
+        "z": torch.zeros(B, 1, G, G),
     }
     pred["heatmap"][:, 0, 16, 16] = 5.0
-    pred["offset"][0, 0, 16, 16] = 3.0  # large Δx
-    pred["offset"][1, 0, 16, 16] = 0.5
-    off, _ = decode_predictions(pred, cfg)
-    assert math.isclose(float(off[0, 0]), 3.0 * 0.3, rel_tol=1e-6)  # off by default
-    off_l, _ = decode_predictions(pred, dataclasses.replace(cfg, legacy_clamp=True))
-    assert 0.0 <= float(off_l[0, 0]) < 0.3 and math.isclose(float(off_l[1, 0]), 0.15, rel_tol=1e-6)
+    pred["offset"][:, 0, 16, 16] = torch.tensor(dx_m) / cfg.cell_size  # Δx cells
+    pred["offset"][:, 1, 16, 16] = torch.tensor(dy_m) / cfg.cell_size
+    pred["z"][:, 0, 16, 16] = torch.tensor(dz_m)
+    return pred
+
+
+def test_legacy_clamp_follows_the_release_rule():
+    cfg = dataclasses.replace(ModelConfig(), legacy_clamp=True)
+    car = [1.6, 3.9, 1.5]  # w, l, h metres
+    small = [0.6, 0.8, 0.4]
+    # 0: dx 0.5 m (Δx = 1.67 cells: the old cell rule randomised it) → kept
+    # 1: dx 2.0 m > w = 1.6 → U(−1, 1); dy 1.5 < min(l, 2) kept; dz 0.4 < 0.5 kept
+    # 2: dx −3 m (one-sided: kept), dy 2.5 > min(3.9, 2) → U(−1, 1), dz 0.6 > 0.5 → U(±0.5)
+    # 3: small box: dx 0.5 < 0.6 kept, dy 0.9 > min(0.8, 2) → noise, dz 0.45 > min(0.4, .5)
+    pred = _peak_at_centre([0.5, 2.0, -3.0, 0.5], [0.0, 1.5, 2.5, 0.9], [0.0, 0.4, 0.6, 0.45])
+    sizes = torch.tensor([car, car, car, small])
+    plain, _ = decode_predictions(pred, ModelConfig())
+    np.testing.assert_allclose(plain[:, 0].numpy(), [0.5, 2.0, -3.0, 0.5], atol=1e-6)
+    kept = torch.tensor(
+        [[True, True, True], [False, True, True], [True, False, False], [True, False, False]]
+    )
+    for seed in range(20):
+        gen = torch.Generator().manual_seed(seed)
+        out, _ = decode_predictions(pred, cfg, generator=gen, sizes=sizes)
+        xyz = out[:, :3]
+        np.testing.assert_allclose(xyz[kept].numpy(), plain[:, :3][kept].numpy(), atol=1e-6)
+        noise = xyz[~kept]
+        limit = torch.tensor([1.0, 1.0, 0.5, 1.0, 0.5])  # x1, y2, z2, y3, z3
+        assert bool((noise.abs() < limit).all())
+        assert bool((noise != plain[:, :3][~kept]).all())
+    draws = torch.stack(
+        [
+            decode_predictions(pred, cfg, torch.Generator().manual_seed(s), sizes)[0][1, 0]
+            for s in range(200)
+        ]
+    )
+    assert float(draws.min()) < -0.5 and float(draws.max()) > 0.5  # U(−1, 1), not U(0, 1)
+
+
+def test_legacy_clamp_needs_the_box_sizes():
+    cfg = dataclasses.replace(ModelConfig(), legacy_clamp=True)
+    with pytest.raises(ValueError, match="sizes"):
+        decode_predictions(_peak_at_centre([0.0], [0.0], [0.0]), cfg)
+

@@ -98,13 +98,14 @@ def bev_iou(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
 
 
 def vertical_span(boxes: np.ndarray, mode: str = "exact") -> tuple[np.ndarray, np.ndarray]:
-    """(bottom, top) z of each box in metres: [z - h/2, z + h/2] (``exact``) or the common
-    code's [z - h, z] (``legacy``)."""
+    """(bottom, top) z of each box in metres (z up): [z - h/2, z + h/2] (``exact``) or the
+    common code's [z, z + h] (``legacy``: its [c - h, c] on the camera's downward y axis, c the
+    geometric centre, SPEC §7)."""
     boxes = as_boxes(boxes)
     if mode == "exact":
         return boxes[..., Z] - boxes[..., H] / 2.0, boxes[..., Z] + boxes[..., H] / 2.0
     if mode == "legacy":
-        return boxes[..., Z] - boxes[..., H], boxes[..., Z]
+        return boxes[..., Z], boxes[..., Z] + boxes[..., H]
     raise ValueError(f"unknown IoU mode {mode!r}; expected one of {IOU_MODES}")
 
 
@@ -112,8 +113,8 @@ def iou3d(boxes_a: np.ndarray, boxes_b: np.ndarray, mode: str = "exact") -> np.n
     """3D IoU = BEV intersection × vertical overlap / union of volumes -> shape (...).
 
     ``mode="exact"`` uses each box's true vertical span [z - h/2, z + h/2]; ``mode="legacy"``
-    the span [z - h, z] of the field's common code (Open3DSOT). Both agree when the heights of
-    the two boxes are equal.
+    the span of the field's common code (Open3DSOT), [c - h, c] on the camera's y axis, which
+    points down: [z, z + h] here. Both agree when the heights of the two boxes are equal.
     """
     if mode not in IOU_MODES:
         raise ValueError(f"unknown IoU mode {mode!r}; expected one of {IOU_MODES}")

@@ -56,9 +56,10 @@ def predict_boxes(
             )
         head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
         decode = decode_peak if forward_peak else decode_predictions
-        offsets, scores = decode(head, model_cfg)
+        references = np.stack([s.reference_box for s in inputs])
+        sizes = torch.from_numpy(references[:, 3:6])  # (B, 3) w, l, h metres
+        offsets, scores = decode(head, model_cfg, sizes=sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
-    references = np.stack([s.reference_box for s in inputs])
     return apply_offset(references, offsets), scores.float().cpu().numpy()
 
 
