@@ -181,3 +181,31 @@ def test_interrupted_eval_writes_finished_tracklets(tiny_setup, tmp_path, monkey
     assert any("INTERRUPTED" in note for note in data["notes"])
     frames = data["summary"]["categories"]["Car"]["frames"]
     assert 0 < frames < 24 and frames % 6 == 0  # whole tracklets only
+
+
+def test_eval_with_seeds_reports_mean_and_std(tiny_setup, tmp_path, capsys):
+    root, config_path, ckpt = tiny_setup
+    out = tmp_path / "seeds"
+    assert _eval_car(config_path, ckpt, out, "--seeds", "3") == 0
+    printed = capsys.readouterr().out
+    assert "±" in printed and "3 sampling seeds (0–2)" in printed
+    stats = json.loads((out / "seeds.json").read_text())
+    assert stats["seeds"] == [0, 1, 2]
+    per_seed = [
+        json.loads((out / f"seed_{s}" / "summary.json").read_text())["summary"]["categories"]
+        for s in (0, 1, 2)
+    ]
+    for cat in ("Car", "Mean"):
+        row = stats["categories"][cat]
+        successes = [p[cat]["success"] for p in per_seed]
+        assert row["success"] == pytest.approx(successes)
+        assert row["success_mean"] == pytest.approx(np.mean(successes))
+        assert row["success_std"] == pytest.approx(np.std(successes, ddof=1))
+        assert row["frames"] == 2 * 2 * 6
+    # seed s is the plain evaluation with tracker.seed = s; the draws differ between seeds
+    plain = tmp_path / "plain1"
+    _eval_car(config_path, ckpt, plain, "--set", "tracker.seed=1")
+    assert (plain / "frames.csv").read_text() == (out / "seed_1" / "frames.csv").read_text()
+    frames = [(out / f"seed_{s}" / "frames.csv").read_text() for s in (0, 1, 2)]
+    assert frames[0] != frames[1] != frames[2]
+    assert _eval_car(config_path, ckpt, tmp_path / "none", "--seeds", "0") == 1

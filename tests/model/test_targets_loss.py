@@ -166,4 +166,3 @@ def test_legacy_clamp_needs_the_box_sizes():
     cfg = dataclasses.replace(ModelConfig(), legacy_clamp=True)
     with pytest.raises(ValueError, match="sizes"):
         decode_predictions(_peak_at_centre([0.0], [0.0], [0.0]), cfg)
-

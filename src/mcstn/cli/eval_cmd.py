@@ -33,6 +33,14 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--max-tracklets", type=int, default=None)
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        metavar="N",
+        help="evaluate with N point-sampling seeds (tracker.seed, +1, ...): one folder "
+        "seed_<s>/ each, and mean ± std per class and Mean in seeds.txt / seeds.json",
+    )
     p.set_defaults(func=run)
 
 
@@ -46,7 +54,34 @@ def parse_checkpoints(values: list[str]) -> dict[str | None, str]:
     return out
 
 
+def run_seeds(args: argparse.Namespace) -> int:
+    """``--seeds N``: the single-seed evaluation once per seed, then mean ± std."""
+    from mcstn.evaluation.results import EvaluationResult
+    from mcstn.evaluation.seeds import SeedStatistics, seed_list, write_seed_statistics
+
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    base = load_experiment_from_args(args).tracker.seed
+    seeds, out, results, code = seed_list(base, args.seeds), Path(args.out), [], 0
+    for seed in seeds:
+        print(f"--- sampling seed {seed}")
+        one = argparse.Namespace(**vars(args))
+        one.seeds, one.out = 1, str(out / f"seed_{seed}")
+        one.overrides = [*args.overrides, f"tracker.seed={seed}"]
+        code = run(one)
+        if code:
+            return code
+        results.append(EvaluationResult.from_json(Path(one.out) / "result.json"))
+    stats = SeedStatistics.from_results(results, seeds)
+    write_seed_statistics(stats, out, title=f"MCSTN, {args.split}")
+    print(stats.table(title=f"MCSTN, {args.split}, over seeds"))
+    print(f"wrote {out / 'seeds.txt'}")
+    return code
+
+
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "seeds", 1) != 1:
+        return run_seeds(args)
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.report import write_evaluation
     from mcstn.evaluation.results import EvaluationResult

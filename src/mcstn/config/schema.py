@@ -124,6 +124,8 @@ class SampleConfig:
     previous_shift: tuple[float, float] = (0.3, 1.5)  # U(±m) in x, y, z and U(±°) yaw
     min_points: int = 20  # samples with <= this many template or search points are redrawn
     max_redraws: int = 10
+    # the release also trains on frame 0 (search frame = template frame, previous = first box)
+    first_frame_samples: bool = False
 
 
 @dataclass
@@ -135,7 +137,10 @@ class TrainConfig:
     lr_decay: float = 0.2
     weight_decay: float = 0.0
     grad_clip: float | None = None  # max gradient norm
-    amp: bool = True  # mixed precision (CUDA only)
+    amp: bool = True  # mixed precision (CUDA only; the release trains in float32: false)
+    # checkpoint that is tested: "best" = best.pt, selected on the val split (SPEC §4);
+    # "last" = the final epoch's last.pt (the release tests its epoch-40 checkpoint)
+    test_checkpoint: Literal["best", "last"] = "best"
     seed: int = 0
     workers: int = 0  # data-loading worker processes
     out_dir: str = "runs/default"

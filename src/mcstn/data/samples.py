@@ -203,18 +203,20 @@ def make_sample(
     rng: np.random.Generator,
     settings: SampleSettings,
 ) -> tuple[Sample | None, int]:
-    """Build candidate ``candidate`` of annotated frame ``index`` (>= 1) -> (sample, attempts).
+    """Build candidate ``candidate`` of annotated frame ``index`` -> (sample, attempts).
+    Frame 0 (``samples.first_frame_samples``, the release) is its own previous frame.
 
     Redraws the offsets while the template or the search region has <= ``min_points`` points,
     at most ``max_redraws`` times; returns ``(None, attempts)`` when every draw failed.
     """
-    if index < 1:
-        raise ValueError("a training sample needs a previous frame (index >= 1)")
+    if index < 0:
+        raise ValueError(f"frame position must be >= 0, got {index}")
     cfg = settings.samples
     boxes = np.asarray(frames.boxes, dtype=np.float64)
-    gt, prev_gt, first_gt = boxes[index], boxes[index - 1], boxes[0]
+    previous = max(index - 1, 0)
+    gt, prev_gt, first_gt = boxes[index], boxes[previous], boxes[0]
     sigma = cfg.first_sigma if candidate == 0 else cfg.other_sigma
-    scan, prev_scan = frames.points(index), frames.points(index - 1)
+    scan, prev_scan = frames.points(index), frames.points(previous)
     first_part = crop_template(frames.points(0), first_gt, settings.crop)
     prev_part = crop_template(prev_scan, prev_gt, settings.crop) if candidate == 0 else None
     attempts = 0
@@ -381,12 +383,16 @@ class CropCache:
 # ----------------------------------------------------------------------------- dataset
 
 
-def sample_index(tracklets: Sequence[Any], candidates: int) -> np.ndarray:
-    """(N, 3) int64 rows (tracklet k, frame position i >= 1, candidate c) in a fixed order."""
+def sample_index(
+    tracklets: Sequence[Any], candidates: int, first_frame: bool = False
+) -> np.ndarray:
+    """(N, 3) int64 rows (tracklet k, frame position i >= 1, or >= 0 with ``first_frame``,
+    candidate c) in a fixed order."""
+    start = 0 if first_frame else 1
     rows = [
         (k, i, c)
         for k, t in enumerate(tracklets)
-        for i in range(1, len(t.frames))
+        for i in range(start, len(t.frames))
         for c in range(candidates)
     ]
     return np.asarray(rows, dtype=np.int64).reshape(-1, 3)
@@ -416,7 +422,10 @@ class SampleDataset(Dataset):
         self.seed = int(seed)
         self.stream = int(stream)
         self.cache = cache
-        self.index = sample_index(self.tracklets, settings.samples.candidates_per_frame)
+        samples = settings.samples
+        self.index = sample_index(
+            self.tracklets, samples.candidates_per_frame, samples.first_frame_samples
+        )
 
     def __len__(self) -> int:
         return len(self.index)

@@ -95,6 +95,7 @@ def track_lockstep(
     crop_threads = cfg.eval.crop_threads if crop_threads is None else crop_threads
     crop_threads = torch.get_num_threads() if crop_threads is None else crop_threads
     settings = crop_settings(cfg.tracker, cfg.model)
+    clamp_generator = torch.Generator().manual_seed(int(cfg.tracker.seed))  # legacy_clamp noise
     queue = list(tracklets)[::-1]  # pop() from the end keeps the given order
     active: list[tuple[TrackletRun, TrackState]] = []
     done: list[TrackletRun] = []
@@ -143,7 +144,9 @@ def track_lockstep(
             scans = [scan for scan, _ in loaded]
             inputs = per_tracklet(crop, states, scans)
             network_start = time.perf_counter()
-            boxes, scores = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
+            boxes, scores = predict_boxes(
+                model, cfg.model, inputs, device, cfg.tracker.precision, clamp_generator
+            )
             network_seconds += time.perf_counter() - network_start
             results = per_tracklet(finish, states, scans, inputs, list(boxes), list(scores))
             still_active = []

@@ -39,9 +39,11 @@ def predict_boxes(
     inputs: list[StepInputs],
     device: torch.device,
     precision: str = "fp32",
+    generator: torch.Generator | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
-    ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)."""
+    ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32);
+    ``generator`` (CPU) draws the noise of ``legacy_clamp``."""
     from mcstn.model import decode_peak, decode_predictions
 
     device = torch.device(device)
@@ -58,7 +60,7 @@ def predict_boxes(
         decode = decode_peak if forward_peak else decode_predictions
         references = np.stack([s.reference_box for s in inputs])
         sizes = torch.from_numpy(references[:, 3:6])  # (B, 3) w, l, h metres
-        offsets, scores = decode(head, model_cfg, sizes=sizes)
+        offsets, scores = decode(head, model_cfg, generator, sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     return apply_offset(references, offsets), scores.float().cpu().numpy()
 
@@ -138,6 +140,8 @@ class Tracker:
         a ``numpy.random.Generator`` or anything ``default_rng`` takes) drives point sampling."""
         seed = self.tracker_config.seed if seed is None else seed
         self.state = start_state(points, box, self.settings, np.random.default_rng(seed))
+        # noise of legacy_clamp (off by default): its own stream, from the configured seed
+        self.clamp_generator = torch.Generator().manual_seed(int(self.tracker_config.seed))
 
     def track(self, points: np.ndarray) -> TrackResult:
         """Predict the object's box in the next scan."""
@@ -148,7 +152,12 @@ class Tracker:
             self.state, points, self.settings, self.config.model, self.tracker_config.min_points
         )
         boxes, scores = predict_boxes(
-            self.model, self.config.model, [inputs], self.device, self.tracker_config.precision
+            self.model,
+            self.config.model,
+            [inputs],
+            self.device,
+            self.tracker_config.precision,
+            self.clamp_generator,
         )
         return finish_step(
             self.state,
