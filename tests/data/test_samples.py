@@ -249,3 +249,28 @@ def test_cache_key_changes_with_boxes(world, settings, tmp_path):
     assert cache.key(t) != CropCache(tmp_path, settings, "other").key(t)
     cache.build(world, [t])
     assert cache.has(t) and not cache.has(moved)
+
+
+def test_frame_zero_samples_follow_the_release(world):
+    plain = SampleSettings.from_config(ExperimentConfig())
+    cfg = ExperimentConfig()
+    cfg.samples.first_frame_samples = True
+    release = SampleSettings.from_config(cfg)
+    frames_per_tracklet = [len(t.frames) for t in world.tracklets]  # 6, 5, 4
+    assert len(SampleDataset(world, world.tracklets, plain)) == 4 * (sum(frames_per_tracklet) - 3)
+    dataset = SampleDataset(world, world.tracklets, release)
+    assert len(dataset) == 4 * sum(frames_per_tracklet)
+    assert dataset.index[0].tolist() == [0, 0, 0]  # tracklet 0, frame 0, candidate 0
+    # frame 0: search frame = template frame, previous box = first box; candidate 0's
+    # template is the first crop twice (first box + previous box = the same GT box)
+    tracklet = world.tracklets[0]
+    frames = ScanFrames(world, tracklet)
+    sample, _ = make_sample(frames, 0, 0, sample_rng(0, 0, 0, 0), release)
+    first = tracklet.boxes[0]
+    back = apply_offset(sample.reference, sample.gt.astype(np.float64))
+    np.testing.assert_allclose(back, first, atol=1e-5)
+    crop = crop_template(world.load_points(tracklet, 0), first, release.crop)
+    gap = np.linalg.norm(sample.template[:, None, :] - crop[None, :, :3], axis=2).min(axis=1)
+    assert gap.max() < 1e-5  # every template point is a point of the first crop
+    with pytest.raises(ValueError):
+        make_sample(frames, -1, 0, sample_rng(0, 0, 0, 0), release)

@@ -185,3 +185,14 @@ def test_export_weights_half(trained, tmp_path):
     other = tiny_cfg(num_heads=8)
     with pytest.raises(CheckpointError, match="model.num_heads"):
         load_model_weights(MCSTN(other.model), out, other)
+
+
+def test_checkpoint_under_test_follows_the_config(tmp_path):
+    from mcstn.training.checkpoint import checkpoint_under_test
+
+    assert checkpoint_under_test(tmp_path, "best") == tmp_path / "last.pt"  # no best.pt yet
+    (tmp_path / "best.pt").write_bytes(b"")
+    assert checkpoint_under_test(tmp_path) == tmp_path / "best.pt"
+    assert checkpoint_under_test(tmp_path, "last") == tmp_path / "last.pt"  # the release
+    with pytest.raises(ValueError):
+        checkpoint_under_test(tmp_path, "epoch40")

@@ -354,10 +354,10 @@ def evaluate_job(
     from mcstn.evaluation.report import write_evaluation
     from mcstn.evaluation.runner import evaluate_tracking
     from mcstn.tracking.weights import load_network
+    from mcstn.training.checkpoint import checkpoint_under_test
 
     cfg = job.config
-    best, last = job.out_dir / "best.pt", job.out_dir / "last.pt"
-    checkpoint = best if best.is_file() else last
+    checkpoint = checkpoint_under_test(job.out_dir, cfg.train.test_checkpoint)
     model, ckpt_cfg = load_network(checkpoint, device)
     cfg.model = ckpt_cfg.model
     for split in SPLITS:

@@ -110,3 +110,14 @@ def save_checkpoint(
         "metrics": metrics or {},
     }
     atomic_torch_save(state, path)
+
+
+def checkpoint_under_test(out_dir: str | Path, choice: str = "best") -> Path:
+    """The checkpoint of a training run that is tested (``train.test_checkpoint``):
+    ``"best"`` = ``best.pt`` (validation-selected, SPEC §4; ``last.pt`` when no epoch was
+    validated), ``"last"`` = ``last.pt``, the final epoch's (the release tests epoch 40)."""
+    out_dir = Path(out_dir)
+    if choice not in ("best", "last"):
+        raise ValueError(f"test checkpoint must be 'best' or 'last', got {choice!r}")
+    best, last = out_dir / "best.pt", out_dir / "last.pt"
+    return best if choice == "best" and best.is_file() else last
