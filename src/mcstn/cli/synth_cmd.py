@@ -37,6 +37,13 @@ def register(subparsers) -> None:
         metavar="PATH/label_02",
         help="replay the object boxes of real KITTI label files (calib from ../calib)",
     )
+    p.add_argument(
+        "--sequences",
+        default=None,
+        metavar="IDS",
+        help="with --trajectories: replay these sequence ids, e.g. 19,20 (the KITTI test split) "
+        "or 0-20, instead of the first --scenes",
+    )
     register_format_options(p)
     p.add_argument("--first-scene", type=int, default=0, help="id of the first scene written")
     p.add_argument("--azimuth-columns", type=int, default=2000, help="LiDAR columns per turn")
@@ -47,11 +54,29 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def parse_sequences(text: str | None) -> list[int] | None:
+    """``"19,20"`` / ``"0-16,19"`` -> sequence ids; None stays None."""
+    if text is None:
+        return None
+    ids: list[int] = []
+    try:
+        for part in (p.strip() for p in text.split(",") if p.strip()):
+            low, sep, high = part.partition("-")
+            ids.extend(range(int(low), int(high) + 1) if sep else [int(part)])
+    except ValueError:
+        raise DataError(f"--sequences: expected ids like 19,20 or 0-16, got {text!r}") from None
+    if not ids:
+        raise DataError("--sequences: no sequence id given")
+    return ids
+
+
 def run(args: argparse.Namespace) -> int:
     from mcstn.data.synthetic import LidarSensor, generate_world
 
     if args.scenes < 1:
         raise DataError("--scenes must be >= 1")
+    if args.sequences is not None and not args.trajectories:
+        raise DataError("--sequences needs --trajectories (the label_02 folder to replay)")
     if args.azimuth_columns < 16 or args.beams < 1:
         raise DataError("--azimuth-columns must be >= 16 and --beams >= 1")
     sensor = LidarSensor(n_beams=args.beams, n_azimuth=args.azimuth_columns)
@@ -73,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
         sensor=sensor,
         first_scene=args.first_scene,
         progress=progress,
+        sequences=parse_sequences(args.sequences),
     )
     for s in stats:
         tracks = ", ".join(f"{k} {v}" for k, v in s.tracks.items()) or "none"

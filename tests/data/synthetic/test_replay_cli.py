@@ -136,3 +136,25 @@ def test_synth_writes_other_layouts(tmp_path, fmt):
     else:
         assert list((out / "pc" / "raw_pc").glob("*.npz"))
         assert (out / "benchmark" / "validation").is_dir()
+
+
+def test_cli_replays_the_chosen_sequences(tmp_path, kitti_shared_root):
+    from mcstn.cli.synth_cmd import parse_sequences
+
+    assert parse_sequences("19,20") == [19, 20] and parse_sequences("0-2,5") == [0, 1, 2, 5]
+    assert parse_sequences(None) is None
+    out = tmp_path / "replay"
+    labels = str(kitti_shared_root / "label_02")
+    args = ["synth", "--out", str(out), "--trajectories", labels, "--frames", "2", "--quiet"]
+    assert main([*args, "--sequences", "19,20", "--azimuth-columns", "64"]) == 0
+    assert sorted(p.name for p in (out / "velodyne").iterdir()) == ["0019", "0020"]
+    real = KittiTracking(kitti_shared_root, split="test", category="all")
+    synth = KittiTracking(out, split="test", category="all")
+    expected = {
+        (t.scene, t.track_id): [f for f in t.frames if f < 2]
+        for t in real.tracklets
+        if t.frames[0] < 2
+    }
+    assert {(t.scene, t.track_id): t.frames for t in synth.tracklets} == expected
+    assert main([*args, "--sequences", "19,25"]) == 1  # no label file 0025: a clear error
+    assert main(["synth", "--out", str(out), "--sequences", "19", "--quiet"]) == 1

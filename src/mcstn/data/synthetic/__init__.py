@@ -79,6 +79,21 @@ def _resolve_classes(classes) -> tuple[str, ...]:
     return tuple(out)
 
 
+def replayed_files(
+    files: Sequence[Path], scenes: int, sequences: Sequence[int] | None
+) -> list[Path]:
+    """The label files to replay: the first ``scenes`` of ``files`` (``SSSS.txt``, sorted), or
+    those of the sequence ids ``sequences`` in the given order (DataError names a missing one)."""
+    if sequences is None:
+        return list(files[: int(scenes)])
+    by_id = {int(p.stem): p for p in files if p.stem.isdigit()}
+    missing = [s for s in sequences if int(s) not in by_id]
+    if missing:
+        folder = files[0].parent if files else "label_02"
+        raise DataError(f"{folder}: no label file for sequence(s) {missing}")
+    return [by_id[int(s)] for s in dict.fromkeys(int(s) for s in sequences)]
+
+
 def generate_world(
     out_dir: str | Path,
     scenes: int = 1,
@@ -90,6 +105,7 @@ def generate_world(
     settings: WorldSettings | None = None,
     first_scene: int = 0,
     progress: Callable[[int, int, int], None] | None = None,
+    sequences: Sequence[int] | None = None,
 ) -> list[SceneStats]:
     """Write ``scenes`` synthetic scenes of ``frames`` 10 Hz frames to ``out_dir`` (a KITTI
     tracking tree; scene ids from ``first_scene``) with objects of ``classes``. Same seed ->
@@ -98,7 +114,8 @@ def generate_world(
     ``trajectories`` = a KITTI ``label_02`` folder (its ``../calib`` next to it): the first
     ``scenes`` sequences there are replayed (real boxes, real calibration, static ego, at most
     ``frames`` frames; ``frames=None`` keeps all) with simulated shapes and scans; their
-    scene ids are kept. Returns one :class:`SceneStats` per scene.
+    scene ids are kept. ``sequences`` (e.g. ``[19, 20]``, the KITTI test split) replays those
+    sequence ids instead of the first ``scenes``. Returns one :class:`SceneStats` per scene.
     """
     classes = _resolve_classes(classes)
     sensor = sensor or LidarSensor()
@@ -124,7 +141,7 @@ def generate_world(
     if not files:
         raise DataError(f"{label_dir}: no label files (SSSS.txt)")
     calib_dir = label_dir.parent / "calib"
-    for path in files[: int(scenes)]:
+    for path in replayed_files(files, scenes, sequences):
         scene_id = int(path.stem)
         calib_path = calib_dir / path.name
         calib = KittiCalibration.read(calib_path)
