@@ -110,6 +110,9 @@ class DataConfig:
     )
     split_file: str | None = None  # nuScenes scene lists when the devkit is absent
     key_frames_only: bool = False  # nuScenes: track key frames only
+    # nuScenes tracklets: "360" = every box; "front" = boxes in the CAM_FRONT image only (the
+    # devkit's KITTI export, through which the release reads nuScenes: the paper's set)
+    nuscenes_view: Literal["360", "front"] = "360"
     version: str | None = None  # nuScenes table folder (None: v1.0-trainval, v1.0-mini, ...)
     max_tracklets: int | None = None  # limit (debug / quick runs)
 

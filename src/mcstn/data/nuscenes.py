@@ -11,6 +11,11 @@
   size is (w, l, h); rotations are quaternions (w, x, y, z). Units: metres, radians, µs.
 * ``Tracklet.frames`` are indices into the scene's LIDAR_TOP sweep chain (first key frame = 0),
   also in key-frames-only mode (then with gaps).
+* ``pedestrian`` = ``human.pedestrian.*`` without stroller, wheelchair and personal_mobility
+  (the devkit's detection classes and the SOT codebases).
+* ``view="front"`` keeps only the key-frame boxes that project into the CAM_FRONT image, as
+  the devkit's KITTI export does (the paper's tracklet set, :mod:`.nuscenes_view`);
+  ``"360"`` keeps every box. A tracklet then runs from its first to its last box in view.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import numpy as np
 import yaml
 
 from mcstn.data.files import read_json_list
+from mcstn.data.nuscenes_view import CAMERA_CHANNEL, IMAGE_SIZE, VIEWS, in_front_view
 from mcstn.data.scans import ScanCache, read_scan
 from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError
@@ -42,6 +48,12 @@ CATEGORY_MAP = {
     "vehicle.trailer": "trailer",
 }
 KNOWN_CLASSES = (*TRACKED_CLASSES, "bus", "motorcycle", "trailer")
+# human.pedestrian.* categories that are not the pedestrian class (devkit detection classes)
+NOT_PEDESTRIANS = (
+    "human.pedestrian.stroller",
+    "human.pedestrian.wheelchair",
+    "human.pedestrian.personal_mobility",
+)
 TABLES = (
     "scene",
     "sample",
@@ -173,7 +185,10 @@ def global_to_sensor(
 # ---------------------------------------------------------------------- tables and splits
 def tracking_class(category_name: str) -> str | None:
     """Tracking class of a devkit category name (``vehicle.car`` -> ``car``,
-    ``human.pedestrian.*`` -> ``pedestrian``), or None when it is not tracked."""
+    ``human.pedestrian.*`` but strollers, wheelchairs and personal mobility devices ->
+    ``pedestrian``), or None when it is not tracked."""
+    if category_name in NOT_PEDESTRIANS:
+        return None
     if category_name.startswith("human.pedestrian."):
         return "pedestrian"
     return CATEGORY_MAP.get(category_name)
@@ -242,7 +257,9 @@ class NuScenesTracking(TrackletSummaries):
     ``"all"`` (every scene of the tables), or scene names (list or comma-separated).
     ``skip_empty_first``: drop tracklets whose first annotation has ``num_lidar_pts == 0``.
     ``missing``: "error" raises :class:`ScanError` for a missing scan, "flag" returns (0, 4)
-    points and records the sample_data token in ``missing_frames``.
+    points and records the sample_data token in ``missing_frames``; with "error", a tree whose
+    sweeps between key frames are absent is refused when opened (track key frames only).
+    ``view``: "360" (every box) or "front" (CAM_FRONT image only, the paper's set).
     """
 
     name = "nuscenes"
@@ -259,7 +276,11 @@ class NuScenesTracking(TrackletSummaries):
         scan_cache_size: int = 8,
         missing: str = "error",
         max_tracklets: int | None = None,
+        view: str = "360",
     ) -> None:
+        if view not in VIEWS:
+            raise DataError(f"unknown nuScenes view {view!r}: use one of {VIEWS}")
+        self.view = view
         self.root = Path(root)
         self.split = split
         self.categories = resolve_categories(category)
@@ -286,6 +307,8 @@ class NuScenesTracking(TrackletSummaries):
             ) from None
         if max_tracklets is not None:
             self.tracklets = self.tracklets[: int(max_tracklets)]
+        if missing == "error":
+            self._check_sweeps()
 
     # ------------------------------------------------------------------ construction
     def _locate(self, version: str | None, split) -> tuple[Path, Path]:
@@ -322,6 +345,15 @@ class NuScenesTracking(TrackletSummaries):
         categories = {c["token"]: c["name"] for c in t["category"]}
         self.instance_class = {
             i["token"]: tracking_class(categories[i["category_token"]]) for i in t["instance"]
+        }
+        cameras = {s["token"] for s in t["sensor"] if s.get("channel") == CAMERA_CHANNEL}
+        self.camera_calibration = {
+            c["token"]: c for c in t["calibrated_sensor"] if c["sensor_token"] in cameras
+        }
+        self.key_camera = {  # sample token -> its CAM_FRONT key-frame sample_data record
+            d["sample_token"]: d
+            for d in t["sample_data"]
+            if d["is_key_frame"] and d["calibrated_sensor_token"] in self.camera_calibration
         }
         self.annotations_by_sample: dict[str, list[dict]] = {}
         for a in t["sample_annotation"]:
@@ -378,8 +410,11 @@ class NuScenesTracking(TrackletSummaries):
         per_instance: dict[str, list[tuple[int, dict]]] = {}
         for sample_token, i in key_index.items():
             for ann in self.annotations_by_sample.get(sample_token, []):
-                if self.instance_class.get(ann["instance_token"]) in self.categories:
-                    per_instance.setdefault(ann["instance_token"], []).append((i, ann))
+                if self.instance_class.get(ann["instance_token"]) not in self.categories:
+                    continue
+                if self.view == "front" and not self._in_front_view(ann, chain[i]):
+                    continue
+                per_instance.setdefault(ann["instance_token"], []).append((i, ann))
         tracklets = []
         order = sorted(per_instance.items(), key=lambda kv: (min(i for i, _ in kv[1]), kv[0]))
         for instance, anns in order:
@@ -440,6 +475,48 @@ class NuScenesTracking(TrackletSummaries):
             "num_lidar_pts": npts,
         }
         return Tracklet("nuscenes", scene_name, instance, category, frames, boxes, meta)
+
+    def _in_front_view(self, ann: dict, lidar_token: str) -> bool:
+        """Whether the key-frame box ``ann`` projects into its sample's CAM_FRONT image."""
+        camera = self.key_camera.get(ann["sample_token"])
+        if camera is None:
+            raise DataError(
+                f"{self.table_dir}: sample {ann['sample_token']} has no {CAMERA_CHANNEL} key "
+                "frame: the front view needs it (use data.nuscenes_view=360)"
+            )
+        lidar = self.sample_data[lidar_token]
+        lidar_cs = self.calibrated_sensor[lidar["calibrated_sensor_token"]]
+        camera_cs = self.camera_calibration[camera["calibrated_sensor_token"]]
+        box = global_to_sensor(
+            ann["translation"],
+            ann["size"],
+            ann["rotation"],
+            self.ego_pose[lidar["ego_pose_token"]],
+            lidar_cs,
+        )[0]
+
+        def pose(cs):
+            return quat_to_matrix(np.asarray(cs["rotation"])), np.asarray(cs["translation"])
+
+        size = (camera.get("width") or IMAGE_SIZE[0], camera.get("height") or IMAGE_SIZE[1])
+        return in_front_view(
+            box, pose(lidar_cs), pose(camera_cs), camera_cs["camera_intrinsic"], size
+        )
+
+    def _check_sweeps(self) -> None:
+        """Refuse a download without ``sweeps/`` unless key frames only are tracked: the first
+        interpolated sweep of the tracklets must be on disk."""
+        for t in self.tracklets:
+            between = [k for k, scored in enumerate(t.meta["scored"]) if not scored]
+            if between:
+                path = self.scan_path(t.meta["sample_data_tokens"][between[0]])
+                if not path.is_file():
+                    raise DataError(
+                        f"{path}: the LIDAR_TOP sweeps between key frames are missing (a "
+                        "download without sweeps/?); track key frames only with "
+                        "--set data.key_frames_only=true"
+                    )
+                return
 
     # ------------------------------------------------------------------ scans
     def scan_path(self, sample_data_token: str) -> Path:

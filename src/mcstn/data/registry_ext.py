@@ -1,8 +1,8 @@
 """Readers of the non-KITTI datasets for :func:`mcstn.data.registry.build_dataset`.
 
 * ``nuscenes``: :class:`~mcstn.data.nuscenes.NuScenesTracking` with ``data.root``,
-  ``data.version``, ``data.split_file``, ``data.key_frames_only``; ``split`` is a nuScenes
-  split name (train_track, val, ...), ``"all"`` or scene names.
+  ``data.version``, ``data.split_file``, ``data.key_frames_only``, ``data.nuscenes_view``;
+  ``split`` is a nuScenes split name (train_track, val, ...), ``"all"`` or scene names.
 * ``waymo``: :class:`~mcstn.data.waymo_sot.WaymoSOT` with ``data.root``; ``split`` is the
   difficulty: easy / medium / hard, or all (also validation / val / test).
 """
@@ -26,6 +26,7 @@ def build(data_cfg, split: str, category: str | None = None):
             key_frames_only=data_cfg.key_frames_only,
             split_file=data_cfg.split_file,
             scan_cache_size=data_cfg.scan_cache_size,
+            view=getattr(data_cfg, "nuscenes_view", "360"),
         )
     if data_cfg.dataset == "waymo":
         from mcstn.data.waymo_sot import WaymoSOT
