@@ -96,8 +96,8 @@ def test_protocol_classes_and_ids(waymo):
         WaymoSOT(waymo, category="Car")
 
 
-def test_round_trip_in_ego_frame(waymo, kitti):
-    ds = WaymoSOT(waymo, category="all", frame="ego")
+def test_round_trip_in_the_vehicle_frame(waymo, kitti):
+    ds = WaymoSOT(waymo, category="all")  # points and boxes as stored: each vehicle frame
     for t in ds.tracklets:
         scene, ref = _ref(kitti, t)
         assert np.allclose(t.boxes[:, :6], ref.boxes[:, :6], atol=1e-6)
@@ -108,7 +108,7 @@ def test_round_trip_in_ego_frame(waymo, kitti):
 
 
 def test_world_frame_is_consistent(waymo, kitti):
-    ds = WaymoSOT(waymo, category="vehicle")
+    ds = WaymoSOT(waymo, category="vehicle", frame="world")
     for t in ds.tracklets:
         scene, ref = _ref(kitti, t)
         poses = ego_trajectory(range(FRAMES), scene, origin=ORIGIN)
@@ -173,7 +173,7 @@ def test_hand_written_tree_box_order_gaps_and_bare_ids(tmp_path):
     with pytest.raises(ScanError, match="no frame 0"):
         ds.load_frame(t.scene, 0)
     with pytest.raises(DataError, match="ego_info"):
-        WaymoSOT(tmp_path, category="vehicle", frame="ego")
+        WaymoSOT(tmp_path, category="vehicle", frame="world")
 
 
 def test_bad_trees(tmp_path):
@@ -242,3 +242,55 @@ def test_waymo_table_numbers():
     assert mean[4].strip() == "10"
     text = waymo_table(result, {k: v for k, v in diffs.items() if k != "d"})
     assert "1 tracklet(s) without a difficulty" in text
+
+
+def _write_real_layout(root):
+    """A hand-written tree in the real benchmark's layout: the ego drives 1.8 m per frame far
+    from the world origin; a car 10 m ahead keeps pace, so in each vehicle frame it stays put.
+    """
+    seg = "segment-10203656353524179475_7625_000_7645_000_with_camera_labels"
+    bench = root / "benchmark" / "validation" / "vehicle"
+    bench.mkdir(parents=True)
+    entry = {"id": "Xy7_q", "segment_name": seg, "frame_range": [0, 4]}
+    (bench / "bench_list.json").write_text(json.dumps([entry]))
+    (bench / "easy.json").write_text(json.dumps([entry]))
+    box = [10.0, 0.0, 0.5, 0.0, 4.5, 2.0, 1.6]  # [x, y, z, yaw, l, w, h], vehicle frame
+    yaw = 0.5
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    bboxes, ids, clouds, poses = np.empty(5, object), np.empty(5, object), {}, {}
+    rng = np.random.default_rng(0)
+    for f in range(5):
+        bboxes[f] = np.array([box])
+        ids[f] = np.array(["Xy7_q"], dtype=object)
+        inside = rng.uniform([-2, -0.9, -0.7], [2, 0.9, 0.7], (40, 3)) + box[:3]
+        clutter = rng.uniform([-40, -40, -1.5], [40, 40, 3], (200, 3))
+        clouds[str(f)] = np.concatenate([inside, clutter]).astype(np.float32)
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = [4000.0, 7000.0, 300.0] + rot @ [1.8 * f, 0.0, 0.0]
+        poses[str(f)] = pose
+    for name, data in (("gt_info", {"bboxes": bboxes, "ids": ids}), ("ego_info", poses)):
+        (root / name).mkdir()
+        np.savez_compressed(root / name / f"{seg}.npz", **data)
+    (root / "pc" / "raw_pc").mkdir(parents=True)
+    np.savez_compressed(root / "pc" / "raw_pc" / f"{seg}.npz", **clouds)
+    return rot
+
+
+def test_real_layout_vehicle_and_world_frames(tmp_path):
+    rot = _write_real_layout(tmp_path)
+    (t,) = WaymoSOT(tmp_path, category="vehicle").tracklets
+    # as given: (x, y, z, w, l, h, yaw), the same box every frame, no jump
+    np.testing.assert_allclose(t.boxes, np.tile([10.0, 0.0, 0.5, 2.0, 4.5, 1.6, 0.0], (5, 1)))
+    ds = WaymoSOT(tmp_path, category="vehicle", frame="ego")  # the same as "vehicle"
+    np.testing.assert_allclose(ds.tracklets[0].boxes, t.boxes)
+    assert points_in_box(ds.load_points(t, 2), t.boxes[2]).sum() == 40
+    world = WaymoSOT(tmp_path, category="vehicle", frame="world")
+    (w,) = world.tracklets
+    # world = pose · box: 4000 + R (10 + 1.8 f, 0, 0.5), yaw 0.5; 1.8 m between frames
+    for f in range(5):
+        expected = np.array([4000.0, 7000.0, 300.0]) + rot @ [10.0 + 1.8 * f, 0.0, 0.5]
+        np.testing.assert_allclose(w.boxes[f, :3], expected, atol=1e-9)
+    assert w.boxes[0, 6] == pytest.approx(0.5)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(w.boxes[:, :3], axis=0), axis=1), 1.8)
+    assert points_in_box(world.load_points(w, 3), w.boxes[3]).sum() == 40

@@ -4,7 +4,7 @@ The KITTI scans and boxes are in the sensor (velodyne) frame of each 10 Hz frame
 invent a planar ego motion (:func:`ego_trajectory`: constant speed and yaw rate, one per
 scene) to place them in a global/world frame, so that the readers
 (:class:`~mcstn.data.nuscenes.NuScenesTracking`, :class:`~mcstn.data.waymo_sot.WaymoSOT`)
-give back the KITTI sensor-frame boxes (nuScenes key frames; Waymo with ``frame="ego"``).
+give back the KITTI sensor-frame boxes (nuScenes key frames; Waymo as given).
 
 * nuScenes: ``<out>/<version>/*.json`` (real field names, 32-hex tokens), key frames every
   ``key_every``-th frame (2 Hz from 10 Hz), the others non-key sweeps; ``samples/LIDAR_TOP``
@@ -12,8 +12,9 @@ give back the KITTI sensor-frame boxes (nuScenes key frames; Waymo with ``frame=
   ``num_lidar_pts`` counted in the key-frame scan; ``<out>/splits.json`` scene lists
   (train, train_track, train_detect, val). LIDAR_TOP sits in the ego frame as in nuScenes
   (0.943 m forward, 1.84 m up, yawed -90°).
-* Waymo LiDAR-SOT: ``pc/raw_pc``, ``gt_info``, ``ego_info`` npz per segment (world frame, the
-  synthetic vehicle frame = the sensor frame) and ``benchmark/validation/<class>/`` lists;
+* Waymo LiDAR-SOT: ``pc/raw_pc``, ``gt_info`` npz per segment with points and boxes in each
+  frame's vehicle frame, as in the real benchmark (the synthetic vehicle frame = the sensor
+  frame), ``ego_info`` (vehicle -> world pose per frame) and ``benchmark/validation/<class>/``;
   easy / medium / hard = thirds of each class's tracklets by first-frame point count
   (most points = easy).
 """
@@ -358,9 +359,8 @@ def write_waymo_sot(
         ids = [[] for _ in range(n)]
         types = [[] for _ in range(n)]
         clouds = {}
-        for f in frames:
-            pts = kitti.load_scan(scene, f)[:, :3].astype(np.float64)
-            clouds[str(f)] = (pts @ pose_of[f][:3, :3].T + pose_of[f][:3, 3]).astype(np.float32)
+        for f in frames:  # each frame's vehicle frame, as the real benchmark stores them
+            clouds[str(f)] = kitti.load_scan(scene, f)[:, :3].astype(np.float32)
         for tr in kitti.tracklets:
             if int(tr.scene) != scene or tr.category not in classes:
                 continue
@@ -369,8 +369,8 @@ def write_waymo_sot(
             for f, box in zip(tr.frames, tr.boxes):
                 if f not in pose_of:
                     continue
-                w = boxes_to_world(box, pose_of[f])[0]
-                bboxes[f].append([w[0], w[1], w[2], w[6], w[4], w[3], w[5]])
+                b = np.asarray(box, dtype=np.float64)  # vehicle frame: [x, y, z, yaw, l, w, h]
+                bboxes[f].append([b[0], b[1], b[2], b[6], b[4], b[3], b[5]])
                 ids[f].append(obj)
                 types[f].append(type_codes.get(cls, 0))
             kept = [f for f in tr.frames if f in pose_of]

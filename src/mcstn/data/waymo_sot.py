@@ -8,10 +8,10 @@
   (K,) (object arrays, one entry per frame; needs ``allow_pickle``: open only trusted files).
 * optional ``ego_info/<segment>.npz``: key = frame index -> 4 x 4 pose (vehicle -> world).
 
-Points and boxes are in the benchmark's world frame (z up, metres, radians), as the LiDAR-SOT
-toolkit converts them; the tracker only needs one consistent frame per tracklet, so they are
-used as given (``frame="world"``). ``frame="ego"`` moves both into each frame's vehicle frame
-with ``ego_info`` (needed only for data whose world frame is not z-up metric).
+Points and boxes are in each frame's own vehicle frame (Waymo's convention, z up, metres,
+radians), like KITTI's per-frame sensor frame: ``frame="vehicle"`` (default; ``"ego"`` is the
+same) uses them as given. ``frame="world"`` moves both into the segment's world frame with
+the ``ego_info`` poses (the object then moves only by its own motion, not the ego's).
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ log = logging.getLogger(__name__)
 CLASSES = ("vehicle", "pedestrian", "cyclist")
 DIFFICULTIES = ("easy", "medium", "hard")
 BENCH_SPLIT = "validation"
+FRAMES = ("vehicle", "ego", "world")  # "ego" = "vehicle": each frame's own vehicle frame
 
 
 def resolve_categories(root: Path, category: str | Iterable[str]) -> tuple[str, ...]:
@@ -85,12 +86,13 @@ class WaymoSOT(TrackletSummaries):
         root: str | Path,
         category: str | Sequence[str] = "vehicle",
         difficulty: str = "all",
-        frame: str = "world",
+        frame: str = "vehicle",
         segment_cache_size: int = 2,
         max_tracklets: int | None = None,
     ) -> None:
-        if frame not in ("world", "ego"):
-            raise DataError(f"frame must be 'world' or 'ego', got {frame!r}")
+        if frame not in FRAMES:
+            raise DataError(f"frame must be one of {FRAMES}, got {frame!r}")
+        frame = "vehicle" if frame == "ego" else frame
         self.root = Path(root)
         if not (self.root / "benchmark" / BENCH_SPLIT).is_dir():
             raise DataError(f"{self.root}: not a LiDAR-SOT tree (no benchmark/{BENCH_SPLIT}/)")
@@ -173,17 +175,17 @@ class WaymoSOT(TrackletSummaries):
             )
             return None
         boxes = np.asarray(boxes)
-        if self.frame == "ego":
+        if self.frame == "world":
             for j, f in enumerate(frames):
-                boxes[j] = self._box_to_ego(boxes[j], self._pose(segment, f))
+                boxes[j] = self._box_to_world(boxes[j], self._pose(segment, f))
         return Tracklet("waymo", segment, track_id, category, frames, boxes, {})
 
-    # ------------------------------------------------------------------ ego frame
+    # ------------------------------------------------------------------ world frame
     def _pose(self, segment: str, frame: int) -> np.ndarray:
         if segment not in self._ego:
             path = self.root / "ego_info" / f"{segment}.npz"
             if not path.is_file():
-                raise DataError(f"{path}: ego_info needed for frame='ego' not found")
+                raise DataError(f"{path}: ego_info needed for frame='world' not found")
             self._ego[segment] = np.load(path)
         try:
             return np.asarray(self._ego[segment][str(frame)], dtype=np.float64).reshape(4, 4)
@@ -191,15 +193,16 @@ class WaymoSOT(TrackletSummaries):
             raise DataError(f"ego_info/{segment}.npz has no pose of frame {frame}") from None
 
     @staticmethod
-    def _box_to_ego(box: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    def _box_to_world(box: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """Vehicle-frame box (7,) -> world frame with the pose (vehicle -> world, 4 x 4)."""
         out = box.copy()
-        out[:3] = (box[:3] - pose[:3, 3]) @ pose[:3, :3]
-        out[6] = np.arctan2(np.sin(box[6] - _pose_yaw(pose)), np.cos(box[6] - _pose_yaw(pose)))
+        out[:3] = pose[:3, :3] @ box[:3] + pose[:3, 3]
+        out[6] = np.arctan2(np.sin(box[6] + _pose_yaw(pose)), np.cos(box[6] + _pose_yaw(pose)))
         return out
 
     # ------------------------------------------------------------------ points
     def load_frame(self, segment: str, frame: int) -> np.ndarray:
-        """Points (N, 3) float32 of one frame of a segment (benchmark world frame, m)."""
+        """Points (N, 3) float32 of one frame of a segment (vehicle or world frame, m)."""
         data = self._points.get(segment)
         if data is None:
             path = self.root / "pc" / "raw_pc" / f"{segment}.npz"
@@ -223,13 +226,13 @@ class WaymoSOT(TrackletSummaries):
             raise ScanError(f"pc/raw_pc/{segment}.npz frame {frame}: shape {points.shape}")
         points = np.ascontiguousarray(points[:, :3])
         points = points[np.all(np.isfinite(points), axis=1)]
-        if self.frame == "ego":
+        if self.frame == "world":
             pose = self._pose(segment, frame)
-            points = ((points - pose[:3, 3]) @ pose[:3, :3]).astype(np.float32)
+            points = (points @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)
         return points
 
     def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
-        """Points (N, 3) float32 of frame ``tracklet.frames[index]`` (world or ego frame, m)."""
+        """Points (N, 3) float32 of frame ``tracklet.frames[index]`` (vehicle or world frame)."""
         return self.load_frame(str(tracklet.scene), tracklet.frames[index])
 
     # ------------------------------------------------------------------ summaries
