@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.evaluation.report import write_evaluation
     from mcstn.evaluation.results import EvaluationResult
     from mcstn.evaluation.runner import evaluate_tracking
+    from mcstn.model.io import with_test_time_fields
     from mcstn.tracking.weights import load_network
 
     cfg = load_experiment_from_args(args)
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         if source is None:
             raise ConfigError(f"no checkpoint given for category {cat}")
         model, ckpt_cfg = load_network(source, args.device)
-        cfg.model = ckpt_cfg.model  # the network is the checkpoint's
+        cfg.model = with_test_time_fields(ckpt_cfg.model, cfg.model)  # the checkpoint's net
         dataset = build_dataset(cfg.data, args.split, cat)
         print(
             f"{cat}: {len(dataset.tracklets)} tracklets, "

@@ -23,6 +23,7 @@ COMMANDS = (
     "export",
     "ablate",
     "report",
+    "reproduce",
 )
 
 

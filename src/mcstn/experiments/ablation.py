@@ -353,13 +353,14 @@ def evaluate_job(
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.report import write_evaluation
     from mcstn.evaluation.runner import evaluate_tracking
+    from mcstn.model.io import with_test_time_fields
     from mcstn.tracking.weights import load_network
     from mcstn.training.checkpoint import checkpoint_under_test
 
     cfg = job.config
     checkpoint = checkpoint_under_test(job.out_dir, cfg.train.test_checkpoint)
     model, ckpt_cfg = load_network(checkpoint, device)
-    cfg.model = ckpt_cfg.model
+    cfg.model = with_test_time_fields(ckpt_cfg.model, cfg.model)
     for split in SPLITS:
         final = eval_dir(job.out_dir, split)
         if all((final / name).is_file() for name in EVAL_FILES):

@@ -27,6 +27,14 @@ VERSION = 1
 NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
 
 
+def with_test_time_fields(weights_cfg: ModelConfig, run_cfg: ModelConfig) -> ModelConfig:
+    """A checkpoint's network config with the evaluating run's test-time switch
+    ``legacy_clamp`` (SPEC §3), so ``--set model.legacy_clamp=true`` reaches the decoder."""
+    import dataclasses
+
+    return dataclasses.replace(weights_cfg, legacy_clamp=run_cfg.legacy_clamp)
+
+
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
     """``torch.save`` through :func:`mcstn.atomic.atomic_write` (never a partial file)."""
     atomic_write(path, lambda fh: torch.save(obj, fh))
