@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig, ModelConfig, save_config
@@ -209,3 +210,14 @@ def test_eval_with_seeds_reports_mean_and_std(tiny_setup, tmp_path, capsys):
     frames = [(out / f"seed_{s}" / "frames.csv").read_text() for s in (0, 1, 2)]
     assert frames[0] != frames[1] != frames[2]
     assert _eval_car(config_path, ckpt, tmp_path / "none", "--seeds", "0") == 1
+
+
+def test_eval_legacy_clamp_reaches_the_decoder(tiny_setup, tmp_path):
+    root, config_path, ckpt = tiny_setup  # the checkpoint was saved with legacy_clamp off
+    plain, clamped = tmp_path / "plain", tmp_path / "clamped"
+    assert _eval_car(config_path, ckpt, plain) == 0
+    assert _eval_car(config_path, ckpt, clamped, "--set", "model.legacy_clamp=true") == 0
+    assert (plain / "frames.csv").read_text() != (clamped / "frames.csv").read_text()
+    saved = json.loads((clamped / "summary.json").read_text())
+    assert saved["summary"]["categories"]["Car"]["frames"] == 2 * 2 * 6
+    assert yaml.safe_load((clamped / "config.yaml").read_text())["model"]["legacy_clamp"]
