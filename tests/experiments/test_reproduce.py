@@ -119,7 +119,10 @@ def test_reproduce_end_to_end_clean_then_resume(world, tmp_path, capsys):
 
 def test_reproduce_release_parity_and_dry_run(world, tmp_path, capsys):
     out = tmp_path / "release"
-    assert _reproduce(world, out, "--parity", "release", "--set", "train.epochs=1") == 0
+    extra = ("--parity", "release", "--set", "train.epochs=1", "--baselines", "previous_box")
+    assert _reproduce(world, out, *extra) == 0
+    assert "| Previous box |" in (out / "table.md").read_text()
+    assert (out / "baselines" / "previous_box" / "Cyclist.json").is_file()
     cfg = yaml.safe_load((out / "Cyclist" / "train" / "config.yaml").read_text())
     assert cfg["model"]["legacy_clamp"] and cfg["samples"]["first_frame_samples"]
     assert cfg["data"]["legacy_calibration"] and cfg["train"]["amp"] is False

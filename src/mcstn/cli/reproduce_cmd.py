@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
         per_class[one.category] = evaluate_run(one, seeds, args.device, args.max_tracklets, log)
     stats = pooled_statistics(per_class, seeds)
     names = [b.strip() for b in args.baselines.split(",") if b.strip()]
-    baselines = evaluate_baselines(runs, names, args.max_tracklets) if names else {}
+    baselines = evaluate_baselines(runs, names, args.max_tracklets, args.out) if names else {}
     models = {r.category: r.checkpoint for r in runs if r.checkpoint}
     label = f"MCSTN (this run, {args.parity})" if not models else "MCSTN (given models)"
     switches = ", ".join(parity_overrides(args.parity)) or "this project's choices"

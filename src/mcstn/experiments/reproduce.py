@@ -213,9 +213,13 @@ def evaluate_run(
 
 
 def evaluate_baselines(
-    runs: Sequence[ReproRun], names: Sequence[str], max_tracklets: int | None = None
+    runs: Sequence[ReproRun],
+    names: Sequence[str],
+    max_tracklets: int | None = None,
+    out_dir: str | Path | None = None,
 ) -> dict[str, EvaluationResult]:
-    """The non-learned trackers on the same test tracklets (deterministic: one run each)."""
+    """The non-learned trackers on the same test tracklets (deterministic: one run each;
+    with ``out_dir``, kept in ``out_dir/baselines/<name>/<class>.json`` and read back)."""
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.runner import evaluate_baseline, select_tracklets
     from mcstn.tracking import KalmanTracker, PreviousBoxTracker
@@ -231,10 +235,18 @@ def evaluate_baselines(
         label, make = makers[key]
         parts = []
         for run in runs:
+            path = Path(out_dir) / "baselines" / key / f"{run.category}.json" if out_dir else None
+            if path is not None and path.is_file():
+                parts.append(EvaluationResult.from_json(path))
+                continue
             cfg = run.config
             dataset = build_dataset(cfg.data, cfg.data.test_split, run.category)
             tracklets = select_tracklets(dataset, max_tracklets)
-            parts.append(evaluate_baseline(make, label, dataset, cfg, tracklets, progress=False))
+            part = evaluate_baseline(make, label, dataset, cfg, tracklets, progress=False)
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                part.to_json(path)
+            parts.append(part)
         out[label] = EvaluationResult.merged(parts)
     return out
 
