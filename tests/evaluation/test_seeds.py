@@ -68,3 +68,10 @@ def test_statistics_round_trip(tmp_path):
     assert (tmp_path / "seeds.txt").read_text().startswith("Category")
     with pytest.raises(ValueError):
         SeedStatistics.from_results([_result(0, 0)], [0, 1])
+
+
+def test_one_seed_shows_the_values_alone():
+    stats = SeedStatistics.from_results([_result(0.0, 3.0)], [7])
+    s, p = stats.success("Car")[0], stats.precision("Car")[0]
+    assert stats.cell("Car") == f"{s:.1f} / {p:.1f}" and "±" not in stats.table()
+    assert "1 sampling seed (7)" in stats.table()

@@ -79,10 +79,16 @@ class SeedStatistics:
     def precision(self, category: str = MEAN) -> tuple[float, float]:
         return mean_std(self.rows[category]["precision"])
 
+    def _value(self, mean: float, std: float, digits: int) -> str:
+        """``"m ± s"``; the mean alone for one seed (no spread to show)."""
+        if len(self.seeds) == 1:
+            return f"{mean:.{digits}f}"
+        return f"{mean:.{digits}f} ± {std:.{digits}f}"
+
     def cell(self, category: str, digits: int = 1) -> str:
-        """``"S ± s / P ± p"``."""
+        """``"S ± s / P ± p"`` (``"S / P"`` for one seed)."""
         (s, s_sd), (p, p_sd) = self.success(category), self.precision(category)
-        return f"{s:.{digits}f} ± {s_sd:.{digits}f} / {p:.{digits}f} ± {p_sd:.{digits}f}"
+        return f"{self._value(s, s_sd, digits)} / {self._value(p, p_sd, digits)}"
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"seeds": self.seeds, "iou_mode": self.iou_mode, "categories": {}}
@@ -105,8 +111,9 @@ class SeedStatistics:
 
     def describe_seeds(self) -> str:
         n, s = len(self.seeds), self.seeds
-        span = f"{s[0]}" if n == 1 else f"{s[0]}–{s[-1]}"
-        return f"{n} sampling seed{'s' if n > 1 else ''} ({span}); mean ± std (ddof 1)"
+        if n == 1:
+            return f"1 sampling seed ({s[0]})"
+        return f"{n} sampling seeds ({s[0]}–{s[-1]}); mean ± std (ddof 1)"
 
     def table(self, title: str | None = None, digits: int = 1) -> str:
         """Text table: ``Category | Frames | Success | Precision``, cells ``mean ± std``."""
@@ -116,7 +123,7 @@ class SeedStatistics:
             (s, s_sd), (p, p_sd) = self.success(cat), self.precision(cat)
             body.append(
                 [cat, str(self.rows[cat]["frames"])]
-                + [f"{s:.{digits}f} ± {s_sd:.{digits}f}", f"{p:.{digits}f} ± {p_sd:.{digits}f}"]
+                + [self._value(s, s_sd, digits), self._value(p, p_sd, digits)]
             )
         lines = [title] if title else []
         lines.extend(_render([header], body, align_left=1))
