@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig, ModelConfig, save_config
@@ -206,3 +207,42 @@ def test_eval_baselines_compare_every_method_on_the_same_tracklets(tiny_setup, t
     icp = data["methods"]["Registration (ICP)"]["categories"]["Car"]
     still = data["methods"]["Previous box"]["categories"]["Car"]
     assert icp["success"] > still["success"]
+
+
+def test_eval_with_seeds_reports_mean_and_std(tiny_setup, tmp_path, capsys):
+    root, config_path, ckpt = tiny_setup
+    out = tmp_path / "seeds"
+    assert _eval_car(config_path, ckpt, out, "--seeds", "3") == 0
+    printed = capsys.readouterr().out
+    assert "±" in printed and "3 sampling seeds (0–2)" in printed
+    stats = json.loads((out / "seeds.json").read_text())
+    assert stats["seeds"] == [0, 1, 2]
+    per_seed = [
+        json.loads((out / f"seed_{s}" / "summary.json").read_text())["summary"]["categories"]
+        for s in (0, 1, 2)
+    ]
+    for cat in ("Car", "Mean"):
+        row = stats["categories"][cat]
+        successes = [p[cat]["success"] for p in per_seed]
+        assert row["success"] == pytest.approx(successes)
+        assert row["success_mean"] == pytest.approx(np.mean(successes))
+        assert row["success_std"] == pytest.approx(np.std(successes, ddof=1))
+        assert row["frames"] == 2 * 2 * 6
+    # seed s is the plain evaluation with tracker.seed = s; the draws differ between seeds
+    plain = tmp_path / "plain1"
+    _eval_car(config_path, ckpt, plain, "--set", "tracker.seed=1")
+    assert (plain / "frames.csv").read_text() == (out / "seed_1" / "frames.csv").read_text()
+    frames = [(out / f"seed_{s}" / "frames.csv").read_text() for s in (0, 1, 2)]
+    assert frames[0] != frames[1] != frames[2]
+    assert _eval_car(config_path, ckpt, tmp_path / "none", "--seeds", "0") == 1
+
+
+def test_eval_legacy_clamp_reaches_the_decoder(tiny_setup, tmp_path):
+    root, config_path, ckpt = tiny_setup  # the checkpoint was saved with legacy_clamp off
+    plain, clamped = tmp_path / "plain", tmp_path / "clamped"
+    assert _eval_car(config_path, ckpt, plain) == 0
+    assert _eval_car(config_path, ckpt, clamped, "--set", "model.legacy_clamp=true") == 0
+    assert (plain / "frames.csv").read_text() != (clamped / "frames.csv").read_text()
+    saved = json.loads((clamped / "summary.json").read_text())
+    assert saved["summary"]["categories"]["Car"]["frames"] == 2 * 2 * 6
+    assert yaml.safe_load((clamped / "config.yaml").read_text())["model"]["legacy_clamp"]

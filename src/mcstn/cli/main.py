@@ -25,6 +25,7 @@ COMMANDS = (
     "export",
     "ablate",
     "report",
+    "reproduce",
 )
 
 

@@ -110,6 +110,9 @@ class DataConfig:
     )
     split_file: str | None = None  # nuScenes scene lists when the devkit is absent
     key_frames_only: bool = False  # nuScenes: track key frames only
+    # nuScenes tracklets: "360" = every box; "front" = boxes in the CAM_FRONT image only (the
+    # devkit's KITTI export, through which the release reads nuScenes: the paper's set)
+    nuscenes_view: Literal["360", "front"] = "360"
     version: str | None = None  # nuScenes table folder (None: v1.0-trainval, v1.0-mini, ...)
     max_tracklets: int | None = None  # limit (debug / quick runs)
 
@@ -143,6 +146,8 @@ class SampleConfig:
     min_points: int = 20  # samples with <= this many template or search points are redrawn
     max_redraws: int = 10
     augment: AugmentConfig = field(default_factory=AugmentConfig)
+    # the release also trains on frame 0 (search frame = template frame, previous = first box)
+    first_frame_samples: bool = False
 
 
 @dataclass
@@ -154,7 +159,10 @@ class TrainConfig:
     lr_decay: float = 0.2
     weight_decay: float = 0.0
     grad_clip: float | None = None  # max gradient norm
-    amp: bool = True  # mixed precision (CUDA only)
+    amp: bool = True  # mixed precision (CUDA only; the release trains in float32: false)
+    # checkpoint that is tested: "best" = best.pt, selected on the val split (SPEC §4);
+    # "last" = the final epoch's last.pt (the release tests its epoch-40 checkpoint)
+    test_checkpoint: Literal["best", "last"] = "best"
     seed: int = 0
     workers: int = 0  # data-loading worker processes
     out_dir: str = "runs/default"
