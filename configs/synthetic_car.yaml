@@ -20,6 +20,7 @@ samples:
     dropout: 0.3
     jitter: 0.02
     scale: 0.05
+    ground_shift: 0.1
 train:
   init_weights: runs/synthetic_car_base/best.pt
   epochs: 5

@@ -80,3 +80,18 @@ def test_sample_target_and_size_follow_the_scale():
     assert augmented.gt[3] == plain.gt[3]  # yaw is unchanged by a uniform scale
     assert augmented.search.shape == plain.search.shape
     assert augmented.template.shape == plain.template.shape
+
+
+def test_shift_ground_moves_only_points_below_the_box_bottom():
+    from mcstn.data.augment import shift_ground
+
+    points = np.array([[0.0, 0.0, -0.9], [1.0, 0.0, -0.7], [0.0, 1.0, 0.5]], dtype=np.float32)
+    out = shift_ground(points, -0.75, 0.06)
+    np.testing.assert_allclose(out[:, 2], [-0.84, -0.7, 0.5], atol=1e-6)
+    np.testing.assert_array_equal(out[:, :2], points[:, :2])
+    assert shift_ground(points, -0.75, 0.0) is points
+    rng = np.random.default_rng(4)
+    cfg = AugmentConfig(enabled=True, ground_shift=0.1)
+    shifts = np.array([draw_augmentation(rng, cfg).ground_dz for _ in range(2000)])
+    assert shifts.min() >= -0.1 and shifts.max() <= 0.1 and shifts.std() > 0.05
+    assert draw_augmentation(rng, AugmentConfig(enabled=True)).ground_dz == 0.0

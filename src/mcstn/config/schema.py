@@ -124,12 +124,18 @@ class AugmentConfig:
     dropout: float = 0.3  # drop a fraction U(0, dropout) of each crop's points
     jitter: float = 0.02  # metres, std of Gaussian noise on every coordinate
     scale: float = 0.05  # points, target and box size scaled by U(1 - scale, 1 + scale)
+    # metres: points below the object's box bottom (road, kerb) moved up or down by
+    # U(-ground_shift, ground_shift), so that the box height is read from the object, not
+    # from where a labelling convention puts the road relative to the box
+    ground_shift: float = 0.0
 
     def validate(self) -> None:
         if not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"augment.dropout must be in [0, 1), got {self.dropout}")
         if self.jitter < 0 or not 0.0 <= self.scale < 0.5:
             raise ConfigError("augment.jitter must be >= 0 and augment.scale in [0, 0.5)")
+        if not 0.0 <= self.ground_shift < 0.5:
+            raise ConfigError(f"augment.ground_shift must be in [0, 0.5) m: {self.ground_shift}")
 
 
 @dataclass

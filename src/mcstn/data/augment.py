@@ -23,6 +23,7 @@ class Augmentation:
     keep_search: float
     keep_template: float
     jitter: float
+    ground_dz: float = 0.0  # metres, shift of the points below the box bottom
 
 
 def draw_augmentation(rng: np.random.Generator, cfg: AugmentConfig) -> Augmentation:
@@ -31,7 +32,18 @@ def draw_augmentation(rng: np.random.Generator, cfg: AugmentConfig) -> Augmentat
         keep_search=1.0 - float(rng.uniform(0.0, cfg.dropout)),
         keep_template=1.0 - float(rng.uniform(0.0, cfg.dropout)),
         jitter=float(cfg.jitter),
+        ground_dz=float(rng.uniform(-cfg.ground_shift, cfg.ground_shift)),
     )
+
+
+def shift_ground(points: np.ndarray, bottom: float, dz: float) -> np.ndarray:
+    """Move the points below ``bottom`` (z, metres, canonical frame) by ``dz``."""
+    if dz == 0.0 or not len(points):
+        return points
+    out = points.copy()
+    below = out[:, 2] < bottom
+    out[below, 2] += dz
+    return out
 
 
 def augment_points(

@@ -34,7 +34,7 @@ from torch.utils.data import Dataset
 
 from mcstn.atomic import atomic_write
 from mcstn.config.schema import ExperimentConfig, SampleConfig
-from mcstn.data.augment import augment_points, draw_augmentation
+from mcstn.data.augment import augment_points, draw_augmentation, shift_ground
 from mcstn.errors import DataError
 from mcstn.geometry.boxes import apply_offset, as_boxes, boxes_to_box_frame
 from mcstn.geometry.crops import (
@@ -237,6 +237,9 @@ def make_sample(
         size = np.array([gt[3], gt[4], gt[5]], dtype=np.float32)
         if cfg.augment.enabled:
             aug = draw_augmentation(rng, cfg.augment)
+            # the box bottoms: the GT's in the search frame, each crop's own in the template
+            search = shift_ground(search, float(target[2] - size[2] / 2), aug.ground_dz)
+            template = shift_ground(template, float(-size[2] / 2), aug.ground_dz)
             search = augment_points(search, aug.keep_search, aug, rng)
             template = augment_points(template, aug.keep_template, aug, rng)
             target[:3] *= aug.scale
