@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     difficulties = {k: v for r in results for k, v in r.meta.get("difficulties", {}).items()}
     if difficulties:
         merged.meta["difficulties"] = difficulties
-    baseline_results = {name: EvaluationResult.merged(parts) for name, parts in baselines.items()}
+    baseline_results = {name: merge_parts(parts) for name, parts in baselines.items()}
     title = f"{cfg.data.dataset} {args.split} ({cfg.data.root})"
     out = write_evaluation(merged, Path(args.out), cfg, baseline_results, title=title)
     if cfg.data.dataset == "kitti":
@@ -124,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
     if baseline_results:
         print()
         print(format_comparison_table({"MCSTN": merged, **baseline_results}, title=title))
+        rates = {name: r.meta.get("fps") for name, r in baseline_results.items()}
+        print("baseline frames/s: " + ", ".join(f"{n} {f:.0f}" for n, f in rates.items()))
     print(f"wrote {out}")
     if merged.meta["interrupted"]:
         print("evaluation was interrupted: the files hold the tracklets finished before it")
@@ -140,3 +142,13 @@ def run_baselines(dataset, cfg, tracklets, progress: bool = True) -> dict:
         name: evaluate_baseline(make, name, dataset, cfg, tracklets, progress)
         for name, make in baseline_trackers().items()
     }
+
+
+def merge_parts(parts: list):
+    """One result from per-category results; ``meta["fps"]`` = all frames / all seconds."""
+    from mcstn.evaluation.results import EvaluationResult
+
+    merged = EvaluationResult.merged(parts)
+    seconds = sum(p.num_frames() / p.meta["fps"] for p in parts if p.meta.get("fps"))
+    merged.meta["fps"] = merged.num_frames() / seconds if seconds else 0.0
+    return merged
