@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mcstn.cli.common import add_overrides_arg
+
 
 def register(subparsers) -> None:
     from mcstn.experiments.ablation import STUDIES
@@ -25,14 +27,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--base-config", "--config", dest="config", required=True, help="base YAML config"
     )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a base config value for every variant (repeatable)",
-    )
+    add_overrides_arg(p, help="override a base config value for every variant (repeatable)")
     p.add_argument("--out", required=True, help="study folder")
     p.add_argument("--seeds", type=int, default=1, help="seeds per variant (mean ± std)")
     p.add_argument("--workers", type=int, default=1, help="variants trained in parallel")

@@ -7,13 +7,16 @@ import argparse
 
 def add_config_args(parser: argparse.ArgumentParser, required: bool = False) -> None:
     parser.add_argument("--config", required=required, help="YAML file in configs/")
+    add_overrides_arg(parser)
+
+
+def add_overrides_arg(
+    parser: argparse.ArgumentParser,
+    help: str = "override one config value, e.g. --set train.lr=5e-4 (repeatable)",
+) -> None:
+    """``--set KEY=VALUE`` (repeatable) -> ``args.overrides``."""
     parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one config value, e.g. --set train.lr=5e-4 (repeatable)",
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help=help
     )
 
 

@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-from mcstn.cli.common import add_device_arg
+from mcstn.cli.common import add_device_arg, add_overrides_arg
 from mcstn.errors import ConfigError
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the repository's
@@ -49,14 +49,7 @@ def register(subparsers) -> None:
         help="also evaluate non-learned trackers: comma-separated kalman, previous_box",
     )
     p.add_argument("--config-dir", default=str(DEFAULT_CONFIG_DIR), help="kitti_<class>.yaml")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config value of every class (repeatable)",
-    )
+    add_overrides_arg(p, help="override a config value of every class (repeatable)")
     p.add_argument("--max-tracklets", type=int, default=None, help="test tracklets per class")
     p.add_argument("--dry-run", action="store_true", help="print the runs and a time estimate")
     p.set_defaults(func=run)

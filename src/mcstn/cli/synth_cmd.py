@@ -70,19 +70,16 @@ def register(subparsers) -> None:
 
 
 def parse_sequences(text: str | None) -> list[int] | None:
-    """``"19,20"`` / ``"0-16,19"`` -> sequence ids; None stays None."""
+    """``"19,20"`` / ``"0-16,19"`` -> sequence ids (the KITTI split syntax of
+    :func:`mcstn.data.kitti.resolve_split`); None stays None."""
     if text is None:
         return None
-    ids: list[int] = []
+    from mcstn.data.kitti import resolve_split
+
     try:
-        for part in (p.strip() for p in text.split(",") if p.strip()):
-            low, sep, high = part.partition("-")
-            ids.extend(range(int(low), int(high) + 1) if sep else [int(part)])
-    except ValueError:
-        raise DataError(f"--sequences: expected ids like 19,20 or 0-16, got {text!r}") from None
-    if not ids:
-        raise DataError("--sequences: no sequence id given")
-    return ids
+        return resolve_split(text)
+    except DataError as exc:
+        raise DataError(f"--sequences: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:

@@ -165,31 +165,48 @@ def generate_world(
     sensor_for = _sensor_chooser(sensor, seed)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stats = []
     if trajectories is None:
         if frames is None or int(frames) < 1:
             raise DataError("frames must be a positive number of frames")
-        for k in range(int(scenes)):
-            scene_id = first_scene + k
-            rng = np.random.default_rng([seed, scene_id])
-            sensor = sensor_for(scene_id)
-            cfg = settings or WorldSettings(sensor_height=sensor.height)
-            scene = generate_scene(rng, int(frames), classes, cfg)
-            stats.append(
-                write_scene(
-                    scene,
-                    out_dir,
-                    scene_id,
-                    sensor,
-                    seed,
-                    progress=progress,
-                    label_view=label_view,
-                )
+        scene_ids = range(first_scene, first_scene + int(scenes))
+        return [
+            _write_generated(
+                out_dir,
+                i,
+                int(frames),
+                seed,
+                classes,
+                sensor_for(i),
+                settings,
+                progress,
+                label_view,
             )
-        return stats
+            for i in scene_ids
+        ]
+    return _write_replayed(
+        out_dir, Path(trajectories), scenes, sequences, frames, seed, classes, sensor_for, progress
+    )
+
+
+def _write_generated(
+    out_dir: Path, scene_id, frames, seed, classes, sensor, settings, progress, label_view
+) -> SceneStats:
+    """One generated scene (its random streams keyed by ``[seed, scene_id]``), written."""
+    rng = np.random.default_rng([seed, scene_id])
+    cfg = settings or WorldSettings(sensor_height=sensor.height)
+    scene = generate_scene(rng, frames, classes, cfg)
+    return write_scene(
+        scene, out_dir, scene_id, sensor, seed, progress=progress, label_view=label_view
+    )
+
+
+def _write_replayed(
+    out_dir: Path, label_dir: Path, scenes, sequences, frames, seed, classes, sensor_for, progress
+) -> list[SceneStats]:
+    """The chosen real KITTI sequences of ``label_dir`` replayed with simulated points."""
     from mcstn.data.labels import read_labels
 
-    label_dir = Path(trajectories)
+    stats = []
     if not label_dir.is_dir():
         raise DataError(f"{label_dir}: --trajectories must be a KITTI label_02 folder")
     files = sorted(label_dir.glob("*.txt"))
