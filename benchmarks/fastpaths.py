@@ -37,8 +37,8 @@ from run import (  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402
+from mcstn.model.fastpath import fused_inference  # noqa: E402
 from mcstn.model.flops import example_inputs  # noqa: E402
-from mcstn.model.fusion import fused_inference  # noqa: E402
 
 
 def interleaved(variants: dict, calls: int, blocks: int, device="cpu") -> dict[str, float]:

@@ -17,7 +17,7 @@ import json, resource, sys, time
 import torch
 from mcstn.data.kitti import KittiTracking
 from mcstn.evaluation.runner import evaluate_tracking
-from mcstn.tracking.weights import load_network
+from mcstn.model.checkpoints import load_network
 
 root, split, category, budget, model_name = sys.argv[1:6]
 torch.set_num_threads(int(sys.argv[6]))

@@ -1,4 +1,4 @@
-# MCSTN on KITTI tracking, class Car: the numbers of SPEC §1-§4 (paper + release).
+# MCSTN on KITTI tracking, class Car: the numbers of design §1-§4 (paper + release).
 # Override the data root: mcstn train --config configs/kitti_car.yaml --set data.root=/path/to/kitti/training
 model:
   search_points: 1024

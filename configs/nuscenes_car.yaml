@@ -1,4 +1,4 @@
-# nuScenes, class car (SPEC §6). The paper evaluates the KITTI-trained model on the 150 val
+# nuScenes, class car (design §6). The paper evaluates the KITTI-trained model on the 150 val
 # scenes (data.class_mapping picks it); training on train_track uses lr x 0.2 every 2 epochs.
 # The nuScenes reader is a later issue: this file only fixes the numbers.
 _base_: kitti_car.yaml

@@ -11,7 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
-from mcstn.model.io import export_weights, load_checkpoint
+from mcstn.model.checkpoints import export_weights, load_checkpoint
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "mcstn" / "weights"
 

@@ -65,7 +65,7 @@ def test_stats_bad_root_is_clean_error(tmp_path, capsys):
 def synthetic_layouts(tmp_path_factory):
     """A tiny synthetic world (mcstn synth) in the KITTI, nuScenes and Waymo-SOT layouts,
     with the converter's summaries (known counts)."""
-    from mcstn.data.convert import convert_world
+    from mcstn.simulator.layouts import convert_world
 
     base = tmp_path_factory.mktemp("layouts")
     argv = ["synth", "--out", str(base / "kitti"), "--scenes", "2", "--frames", "6"]

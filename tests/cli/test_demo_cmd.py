@@ -3,8 +3,8 @@ import json
 import numpy as np
 
 from mcstn.cli.main import main
+from mcstn.model.checkpoints import pretrained_models
 from mcstn.tracking import Tracker
-from mcstn.tracking.weights import pretrained_models
 
 
 def test_shipped_models_load_by_name():

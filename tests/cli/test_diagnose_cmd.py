@@ -6,10 +6,10 @@ import torch
 
 from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig, ModelConfig, save_config
-from mcstn.data.synthetic import generate_world
 from mcstn.evaluation.diagnose import SUMMARY_KEYS
 from mcstn.model import MCSTN
-from mcstn.model.io import save_weights
+from mcstn.model.checkpoints import save_weights
+from mcstn.simulator import generate_world
 from mcstn.tracking.baselines import baseline_trackers
 
 

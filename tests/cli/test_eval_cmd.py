@@ -12,7 +12,7 @@ from mcstn.data.kitti import KittiTracking
 from mcstn.data.labels import label_from_box, read_labels, write_labels
 from mcstn.data.scans import write_bin
 from mcstn.model import MCSTN
-from mcstn.model.io import save_weights
+from mcstn.model.checkpoints import save_weights
 
 
 def _write_tree(root, rng, scenes=(19, 20), frames=6):

@@ -8,7 +8,7 @@ from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig, ModelConfig
 from mcstn.data.scans import write_bin, write_npy, write_pcd
 from mcstn.model import MCSTN
-from mcstn.model.io import save_weights
+from mcstn.model.checkpoints import save_weights
 
 
 def _checkpoint(path):

@@ -1,4 +1,4 @@
-"""nuScenes reader (mcstn.data.nuscenes) on trees written by mcstn.data.convert."""
+"""nuScenes reader (mcstn.data.nuscenes) on trees written by mcstn.simulator.layouts."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import pytest
 
 from mcstn.config.schema import DataConfig
 from mcstn.data.calibration import KittiCalibration
-from mcstn.data.convert import boxes_to_world, convert_world, ego_trajectory
 from mcstn.data.kitti import KittiTracking
 from mcstn.data.labels import label_from_box, write_labels
 from mcstn.data.nuscenes import (
@@ -27,6 +26,7 @@ from mcstn.data.tracklets import TrackingDataset
 from mcstn.errors import DataError, ScanError
 from mcstn.evaluation.results import EvaluationResult
 from mcstn.geometry.boxes import normalize_angle, points_in_box
+from mcstn.simulator.layouts import boxes_to_world, convert_world, ego_trajectory
 
 # objects move linearly (yaw at a constant rate) in the world frame of ego_trajectory, so the
 # interpolation between key frames is exact

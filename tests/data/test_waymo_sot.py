@@ -9,7 +9,6 @@ import pytest
 
 from mcstn.config.schema import DataConfig
 from mcstn.data.calibration import KittiCalibration
-from mcstn.data.convert import boxes_to_world, convert_world, ego_trajectory
 from mcstn.data.kitti import KittiTracking
 from mcstn.data.labels import label_from_box, write_labels
 from mcstn.data.registry import build_dataset
@@ -20,6 +19,7 @@ from mcstn.evaluation.metrics import precision, success
 from mcstn.evaluation.results import EvaluationResult, TrackletResult
 from mcstn.evaluation.waymo_table import difficulty_summary, waymo_table
 from mcstn.geometry.boxes import normalize_angle, points_in_box
+from mcstn.simulator.layouts import boxes_to_world, convert_world, ego_trajectory
 
 ORIGIN = (30.0, -20.0, 0.0)  # world origin the Waymo writer uses
 # (track id, class, sensor-frame start box, velocity in the sensor frame (m/s), points per frame)

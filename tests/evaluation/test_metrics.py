@@ -1,4 +1,4 @@
-"""Success / Precision of SPEC §7."""
+"""Success / Precision of design §7."""
 
 from __future__ import annotations
 

@@ -52,7 +52,7 @@ def tiny_overrides(root: Path) -> list[str]:
 @pytest.fixture(scope="module")
 def world(tmp_path_factory) -> Path:
     """Scenes 0 (train), 1 (val), 2 (test) of a small simulated world, 6 frames each."""
-    from mcstn.data.synthetic import LidarSensor, generate_world
+    from mcstn.simulator import LidarSensor, generate_world
 
     root = tmp_path_factory.mktemp("ablation_world")
     generate_world(

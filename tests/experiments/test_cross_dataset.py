@@ -18,8 +18,8 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     """(tmp dir, KITTI base config file, checkpoint, nuScenes root, Waymo root)."""
-    from mcstn.data.convert import convert_world
-    from mcstn.data.synthetic import LidarSensor, generate_world
+    from mcstn.simulator import LidarSensor, generate_world
+    from mcstn.simulator.layouts import convert_world
     from mcstn.training.trainer import train
 
     tmp = tmp_path_factory.mktemp("cross")

@@ -9,7 +9,7 @@ import pytest
 
 from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig
-from mcstn.evaluation.report import write_evaluation
+from mcstn.evaluation.outputs import write_evaluation
 from mcstn.evaluation.results import EvaluationResult, TrackletResult
 from mcstn.experiments.report import (
     Table,

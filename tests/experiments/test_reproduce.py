@@ -11,10 +11,10 @@ import yaml
 
 from mcstn.cli.main import main
 from mcstn.data.kitti import KittiTracking
-from mcstn.data.synthetic import LidarSensor, generate_world
 from mcstn.errors import ConfigError
 from mcstn.experiments import paper
 from mcstn.experiments.reproduce import RELEASE_OVERRIDES, plan_runs, resolve_classes
+from mcstn.simulator import LidarSensor, generate_world
 
 KITTI_SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "kitti_tracking"
 CLASSES = "Pedestrian,Cyclist"  # both in sequences 0 (train), 17 (val) and 19 (test)

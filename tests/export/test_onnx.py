@@ -13,7 +13,7 @@ from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.config.schema import ModelConfig  # noqa: E402
 from mcstn.export.onnx import OnnxNetwork, export_onnx, max_abs_difference  # noqa: E402
 from mcstn.model import MCSTN, decode_predictions  # noqa: E402
-from mcstn.model.io import save_weights  # noqa: E402
+from mcstn.model.checkpoints import save_weights  # noqa: E402
 from mcstn.tracking import Tracker  # noqa: E402
 from mcstn.tracking.tracker import predict_boxes  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""Search-region / template crops (SPEC §1) and point sampling."""
+"""Search-region / template crops (design §1) and point sampling."""
 
 from __future__ import annotations
 

@@ -31,7 +31,7 @@ def test_count_flops_skips_the_cache_fill(tiny_cfg):
 def test_flop_counter_counts_in_place_products():
     """addmm_ / baddbmm_ (torch's counter skips them) count as their out-of-place forms, so a
     linear layer on a concatenation counts the same whichever way it is computed."""
-    from mcstn.model.fusion import linear_of_concatenation
+    from mcstn.model.fastpath import linear_of_concatenation
 
     a, b = torch.randn(10, 3), torch.randn(10, 5)
     weight, bias = torch.randn(8, 4), torch.randn(4)
@@ -52,13 +52,13 @@ def test_flop_counter_counts_in_place_products():
 
 def test_packed_convs_count_as_the_plain_convs(tiny_cfg, monkeypatch):
     """oneDNN's fused conv (no formula in torch's counter) counts as the convolution."""
-    from mcstn.model import fusion
+    from mcstn.model import fastpath
 
     model = MCSTN(tiny_cfg).eval()
     inputs = example_inputs(tiny_cfg, 2)
     packed, _ = count_flops(model, inputs)
-    if fusion._ONEDNN_CONV:  # the count ran through the packed convs
+    if fastpath._ONEDNN_CONV:  # the count ran through the packed convs
         assert model.bev.convs[-1]._folded._value[0].layout == torch._mkldnn
-    monkeypatch.setattr(fusion, "_ONEDNN_CONV", False)
+    monkeypatch.setattr(fastpath, "_ONEDNN_CONV", False)
     plain, _ = count_flops(model, inputs)
     assert packed == plain > 0

@@ -10,7 +10,7 @@ import torch
 from mcstn.config.schema import LossConfig, ModelConfig
 from mcstn.model import MCSTN, MCSTNLoss, create_model, encode_targets, model_config
 from mcstn.model.attention import AttentionModule
-from mcstn.model.fusion import fused_inference
+from mcstn.model.fastpath import fused_inference
 
 from .conftest import make_pair
 

@@ -28,7 +28,7 @@ def test_config_loads(path):
     assert cfg.train.out_dir.endswith(path.stem)
     assert cfg.model.search_points == 1024 and cfg.model.template_points == 512
     assert cfg.train.batch_size == 32
-    # stage 2 of the shipped weights fine-tunes stage 1 at a lower rate; all else: SPEC §4
+    # stage 2 of the shipped weights fine-tunes stage 1 at a lower rate; all else: design §4
     finetune = path.stem in ("synthetic_car", "synthetic_pedestrian")
     assert cfg.train.lr == (3e-4 if finetune else 1e-3)
     assert bool(cfg.train.init_weights) == finetune

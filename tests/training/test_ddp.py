@@ -14,7 +14,7 @@ import torch
 
 from mcstn.config import ModelConfig
 from mcstn.model import MCSTN, MCSTNLoss, encode_targets
-from mcstn.training.checkpoint import load_checkpoint
+from mcstn.model.checkpoints import load_checkpoint
 from mcstn.training.distributed import epoch_batches, epoch_order
 
 HERE = Path(__file__).resolve().parent

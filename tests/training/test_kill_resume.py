@@ -10,7 +10,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-from mcstn.training.checkpoint import load_checkpoint
+from mcstn.model.checkpoints import load_checkpoint
 from mcstn.training.trainer import Trainer
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "synthetic_car_base.yaml"

@@ -9,10 +9,10 @@ import pytest
 
 from mcstn.config import load_experiment
 from mcstn.data.kitti import KittiTracking
-from mcstn.data.samples import CropCache, SampleDataset, SampleSettings
+from mcstn.samples.pairs import CropCache, SampleDataset, SampleSettings
 from mcstn.training.trainer import Trainer
 
-synthetic = pytest.importorskip("mcstn.data.synthetic")
+synthetic = pytest.importorskip("mcstn.simulator")
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mcstn.cli.main import main
-from mcstn.training.checkpoint import load_checkpoint
+from mcstn.model.checkpoints import load_checkpoint
 
 CONFIG = str(Path(__file__).resolve().parents[2] / "configs" / "synthetic_car_base.yaml")
 

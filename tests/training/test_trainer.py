@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from mcstn.errors import CheckpointError
-from mcstn.training.checkpoint import load_checkpoint
+from mcstn.model.checkpoints import load_checkpoint
 from mcstn.training.trainer import Trainer
 
 STEPS_PER_EPOCH = 7  # 2 tracklets × 7 frames × 4 candidates = 56 samples, batch 8
@@ -143,7 +143,7 @@ def test_tensorboard_is_optional(make_config, tmp_path):
 
 
 def test_init_weights_start_from_a_checkpoint(reference, make_config, tmp_path):
-    """Fine-tuning: the model starts from the given weights, not from SPEC §2's init."""
+    """Fine-tuning: the model starts from the given weights, not from design §2's init."""
     ref_out, _ = reference
     cfg = make_config(tmp_path / "ft", f"train.init_weights={ref_out / 'last.pt'}")
     trainer = Trainer(cfg)

@@ -9,7 +9,7 @@ import torch
 from mcstn.config import ExperimentConfig, ModelConfig
 from mcstn.data.scans import write_bin
 from mcstn.model import MCSTN
-from mcstn.model.io import save_weights
+from mcstn.model.checkpoints import save_weights
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "ablate",
-        help="run an ablation study of the paper (SPEC §5)",
+        help="run an ablation study of the paper (design §5)",
         description=(
             "Train every variant of a study, evaluate each on the val and test splits and "
             "write DIR/results.json, DIR/table.{txt,md,tex} (paper layout, next to the paper's "

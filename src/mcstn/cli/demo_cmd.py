@@ -28,11 +28,11 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mcstn.data.kitti import KittiTracking
-    from mcstn.data.synthetic import generate_world
     from mcstn.evaluation.results import EvaluationResult, format_comparison_table
     from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
+    from mcstn.model.checkpoints import load_network
+    from mcstn.simulator import generate_world
     from mcstn.tracking import baseline_trackers
-    from mcstn.tracking.weights import load_network
     from mcstn.viz.curves import plot_curves
 
     out = Path(args.out)

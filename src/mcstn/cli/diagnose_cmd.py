@@ -68,8 +68,8 @@ def parse_sigma(text: str) -> tuple[float, float, float, float]:
 def _methods(args, cfg, category: str, checkpoints: dict):
     """The network (when a checkpoint covers ``category``) and the baselines, by name."""
     from mcstn.evaluation.diagnose import NETWORK, baseline_boxes, network_boxes
+    from mcstn.model.checkpoints import load_network
     from mcstn.tracking.baselines import baseline_trackers
-    from mcstn.tracking.weights import load_network
 
     methods, source = {}, None
     if checkpoints:

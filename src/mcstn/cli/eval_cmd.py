@@ -1,4 +1,4 @@
-"""``mcstn eval``: one-pass evaluation of a checkpoint on a dataset split (SPEC §7)."""
+"""``mcstn eval``: one-pass evaluation of a checkpoint on a dataset split (design §7)."""
 
 from __future__ import annotations
 
@@ -92,11 +92,10 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "seeds", 1) != 1:
         return run_seeds(args)
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.report import write_evaluation
+    from mcstn.evaluation.outputs import write_evaluation
     from mcstn.evaluation.results import EvaluationResult, format_comparison_table
     from mcstn.evaluation.runner import evaluate_tracking, select_tracklets
-    from mcstn.model.io import with_test_time_fields
-    from mcstn.tracking.weights import load_network
+    from mcstn.model.checkpoints import load_network, with_test_time_fields
 
     cfg = load_experiment_from_args(args)
     if args.rerun:

@@ -32,8 +32,8 @@ def _export(args: argparse.Namespace) -> int:
         export_onnx,
         max_abs_difference,
     )
+    from mcstn.model.checkpoints import load_network
     from mcstn.model.flops import example_inputs
-    from mcstn.tracking.weights import load_network
 
     model, cfg = load_network(args.checkpoint, args.device)
     path = export_onnx(model, args.onnx, opset=args.opset or OPSET)

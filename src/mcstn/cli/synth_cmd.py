@@ -8,8 +8,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from mcstn.data.convert import register_format_options, run_format
 from mcstn.errors import DataError
+from mcstn.simulator.layouts import register_format_options, run_format
 
 
 def register(subparsers) -> None:
@@ -83,7 +83,7 @@ def parse_sequences(text: str | None) -> list[int] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.data.synthetic import LidarSensor, RandomSensor, generate_world, sensor_preset
+    from mcstn.simulator import LidarSensor, RandomSensor, generate_world, sensor_preset
 
     if args.scenes < 1:
         raise DataError("--scenes must be >= 1")

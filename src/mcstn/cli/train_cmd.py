@@ -10,7 +10,7 @@ from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_fr
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "train",
-        help="train a model (SPEC §4)",
+        help="train a model (design §4)",
         description=(
             "Train MCSTN. Writes config.yaml, metrics.csv, steps.csv, last.pt and best.pt to "
             "train.out_dir. Multi-GPU / multi-node: torchrun --nproc_per_node N "

@@ -13,7 +13,7 @@ from mcstn.errors import ConfigError
 
 @dataclass
 class LossConfig:
-    """Loss of SPEC §4: focal heatmap + λ1·L1(offset, yaw) + λ2·L1(z), deep supervision α."""
+    """Loss of design §4: focal heatmap + λ1·L1(offset, yaw) + λ2·L1(z), deep supervision α."""
 
     deep_supervision_weight: float = 0.1  # α: weight of every stage before the last
     offset_weight: float = 1.0  # λ1
@@ -32,7 +32,7 @@ class LossConfig:
 
 @dataclass
 class ModelConfig:
-    """Network of SPEC §2 and its ablation switches (SPEC §5)."""
+    """Network of design §2 and its ablation switches (design §5)."""
 
     name: str = "mcstn"
     search_points: int = 1024  # points sampled from the search region
@@ -143,7 +143,7 @@ class AugmentConfig:
 
 @dataclass
 class SampleConfig:
-    """Training samples of SPEC §4 (metres, degrees)."""
+    """Training samples of design §4 (metres, degrees)."""
 
     candidates_per_frame: int = 4
     first_sigma: tuple[float, float, float, float] = (0.32, 0.32, 0.22, 0.71)  # x y z (m), yaw (°)
@@ -166,7 +166,7 @@ class TrainConfig:
     weight_decay: float = 0.0
     grad_clip: float | None = None  # max gradient norm
     amp: bool = True  # mixed precision (CUDA only; the release trains in float32: false)
-    # checkpoint that is tested: "best" = best.pt, selected on the val split (SPEC §4);
+    # checkpoint that is tested: "best" = best.pt, selected on the val split (design §4);
     # "last" = the final epoch's last.pt (the release tests its epoch-40 checkpoint)
     test_checkpoint: Literal["best", "last"] = "best"
     seed: int = 0
@@ -182,13 +182,13 @@ class TrainConfig:
     sync_bn: bool = True  # SyncBatchNorm under multi-GPU DDP (CUDA only)
     log_every_s: float = 10.0  # seconds between progress lines (stderr)
     # start from these weights (checkpoint, weights file or shipped model name; the model
-    # config must match): fine-tuning. None = the initialisation of SPEC §2
+    # config must match): fine-tuning. None = the initialisation of design §2
     init_weights: str | None = None
 
 
 @dataclass
 class TrackerConfig:
-    """Test-time behaviour (SPEC §1, §3)."""
+    """Test-time behaviour (design §1, §3)."""
 
     crop_scale: float = 1.25
     search_margin_xy: float = 2.0  # metres per side

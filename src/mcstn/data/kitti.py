@@ -1,4 +1,4 @@
-"""KITTI tracking (SPEC §6): ``velodyne/SSSS/FFFFFF.bin``, ``label_02/SSSS.txt``,
+"""KITTI tracking (design §6): ``velodyne/SSSS/FFFFFF.bin``, ``label_02/SSSS.txt``,
 ``calib/SSSS.txt``. Boxes are taken to each scene's velodyne frame (metres, radians) through
 the full chain (``R_rect`` included) unless ``legacy_calibration``. Scans load lazily."""
 

@@ -1,4 +1,4 @@
-"""nuScenes tracking (SPEC §6), read straight from the dataset's JSON tables and LIDAR_TOP
+"""nuScenes tracking (design §6), read straight from the dataset's JSON tables and LIDAR_TOP
 ``.pcd.bin`` files (float32 x 5: x, y, z, intensity, ring); the devkit is optional.
 
 * A tracklet is one ``instance`` of a tracked class in one scene, on every LIDAR_TOP sweep from

@@ -1,5 +1,5 @@
 """nuScenes poses: unit quaternions (w, x, y, z), their interpolation, and the global ->
-ego -> sensor chain of a box (SPEC §6). Units: metres, radians."""
+ego -> sensor chain of a box (design §6). Units: metres, radians."""
 
 from __future__ import annotations
 

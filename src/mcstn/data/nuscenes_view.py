@@ -1,4 +1,4 @@
-"""The front-camera view of nuScenes (SPEC §6): which boxes the devkit's KITTI export keeps.
+"""The front-camera view of nuScenes (design §6): which boxes the devkit's KITTI export keeps.
 
 The paper's nuScenes numbers come through the devkit's ``export_kitti.py``, which writes a
 key frame's box only when it projects into the CAM_FRONT image: the box, in that key frame's

@@ -1,4 +1,4 @@
-"""Waymo Open Dataset, LiDAR-SOT benchmark layout (SPEC §6), test only:
+"""Waymo Open Dataset, LiDAR-SOT benchmark layout (design §6), test only:
 
 * ``benchmark/validation/<class>/{bench_list,easy,medium,hard}.json``: lists of tracklets,
   each ``{"id", "segment_name", "frame_range": [start, end]}`` (inclusive). The difficulty

@@ -1,4 +1,4 @@
-"""Evaluation: Success / Precision (SPEC §7) and containers for per-frame, per-tracklet and
+"""Evaluation: Success / Precision (design §7) and containers for per-frame, per-tracklet and
 per-run results with tables, JSON and CSV output."""
 
 from mcstn.evaluation.metrics import (

@@ -1,4 +1,4 @@
-"""One-pass-evaluation Success and Precision (SPEC §7), as the field's common code computes them.
+"""One-pass-evaluation Success and Precision (design §7), as the field's common code computes them.
 
 * Success: fraction of frames with IoU >= t for t = 0, 0.05, …, 1 (21 points); area under
   that curve by the trapezoid rule × 100 (the t range is [0, 1], so no further division).

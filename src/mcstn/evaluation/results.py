@@ -1,4 +1,4 @@
-"""Containers for evaluation output: per frame, per tracklet, per run (SPEC §7).
+"""Containers for evaluation output: per frame, per tracklet, per run (design §7).
 
 Boxes are ``(x, y, z, w, l, h, yaw)`` in the sensor frame (metres, radians); IoUs are in
 [0, 1]; distances are 3D centre distances in metres; Success / Precision are 0–100.

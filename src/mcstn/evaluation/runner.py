@@ -1,4 +1,4 @@
-"""One-pass evaluation (SPEC §7) of MCSTN or a baseline on a tracking dataset."""
+"""One-pass evaluation (design §7) of MCSTN or a baseline on a tracking dataset."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Test-time seeds: the same evaluation with several point-sampling seeds, as mean ± std.
 
-Point sampling (1024 search / 512 template points drawn with replacement, SPEC §1) makes one
+Point sampling (1024 search / 512 template points drawn with replacement, design §1) makes one
 evaluation a single random draw. ``tracker.seed`` drives it; evaluating with seeds
 ``s0, s0 + 1, …`` and reporting each category's (and the Mean row's) Success and Precision as
 mean ± sample standard deviation (ddof = 1; 0 for one seed) says how much of a difference

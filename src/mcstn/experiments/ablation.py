@@ -1,4 +1,4 @@
-"""The paper's ablation studies (SPEC §5, paper Tables IV-VIII) as runnable experiments.
+"""The paper's ablation studies (design §5, paper Tables IV-VIII) as runnable experiments.
 
 A :class:`Study` is a list of :class:`Variant` s, each a set of ``--set`` overrides on top of a
 base config. :func:`run_study` trains every (variant, seed) with the project's
@@ -337,7 +337,7 @@ def _file_logger(job: Job, quiet: bool, prefix: bool) -> Callable[[str], None]:
 
 
 def _trained_epochs(path: Path) -> int:
-    from mcstn.model.io import load_checkpoint
+    from mcstn.model.checkpoints import load_checkpoint
 
     data = load_checkpoint(path)
     return int(data.get("epoch", 0)) if not data.get("step_in_epoch") else -1
@@ -351,11 +351,10 @@ def evaluate_job(
 ) -> None:
     """Evaluate a trained run on the val and test splits into ``eval_val/`` / ``eval_test/``."""
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.report import write_evaluation
+    from mcstn.evaluation.outputs import write_evaluation
     from mcstn.evaluation.runner import evaluate_tracking
-    from mcstn.model.io import with_test_time_fields
-    from mcstn.tracking.weights import load_network
-    from mcstn.training.checkpoint import checkpoint_under_test
+    from mcstn.model.checkpoints import load_network, with_test_time_fields
+    from mcstn.training.resume import checkpoint_under_test
 
     cfg = job.config
     checkpoint = checkpoint_under_test(job.out_dir, cfg.train.test_checkpoint)

@@ -1,4 +1,4 @@
-"""The paper's own numbers (SPEC §8 and the paper's tables), for side-by-side comparison.
+"""The paper's own numbers (design §8 and the paper's tables), for side-by-side comparison.
 
 Success / Precision are 0-100 as printed in the paper (one decimal). Frame counts are the
 paper's "number of frames for test" of each column. Ablation numbers are KITTI Car, test split

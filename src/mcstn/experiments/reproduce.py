@@ -9,7 +9,7 @@ into ``OUT/<class>/eval_test/seed_<s>/`` (a finished seed is read back, not re-r
 :mod:`mcstn.experiments.reproduce_table` writes the paper-layout table.
 
 ``parity="release"`` switches every known difference from the authors' release the release's
-way (:data:`RELEASE_OVERRIDES`, SPEC §3, §4, §6, §7); ``"clean"`` keeps this project's
+way (:data:`RELEASE_OVERRIDES`, design §3, §4, §6, §7); ``"clean"`` keeps this project's
 choices. With ``checkpoints`` (class -> checkpoint / shipped model name) nothing is trained:
 those models are evaluated (e.g. the shipped synthetic models on a replayed KITTI tree).
 """
@@ -30,13 +30,13 @@ PAPER_CLASSES = ("Car", "Pedestrian", "Van", "Cyclist")
 PARITIES = ("clean", "release")
 # every known difference from the official release, set the release's way
 RELEASE_OVERRIDES = (
-    "model.legacy_clamp=true",  # SPEC §3: random replacement of large offsets at test time
-    "samples.first_frame_samples=true",  # SPEC §4: frame-0 samples
+    "model.legacy_clamp=true",  # design §3: random replacement of large offsets at test time
+    "samples.first_frame_samples=true",  # design §4: frame-0 samples
     "train.test_checkpoint=last",  # the epoch-40 checkpoint, not the validation-selected one
     "train.amp=false",  # float32 training
     "data.legacy_calibration=true",  # labels read without R_rect
-    "eval.iou_mode=legacy",  # SPEC §7: the common code's vertical span
-    "data.nuscenes_view=front",  # SPEC §6: the devkit's KITTI export (nuScenes only)
+    "eval.iou_mode=legacy",  # design §7: the common code's vertical span
+    "data.nuscenes_view=front",  # design §6: the devkit's KITTI export (nuScenes only)
 )
 BASELINES = ("kalman", "previous_box")
 
@@ -118,7 +118,7 @@ def plan_runs(
 
 def _trained_epochs(path: Path) -> int:
     """Epochs finished in a ``last.pt`` (-1 when it was written mid-epoch)."""
-    from mcstn.model.io import load_checkpoint
+    from mcstn.model.checkpoints import load_checkpoint
 
     data = load_checkpoint(path)
     return int(data.get("epoch", 0)) if not data.get("step_in_epoch") else -1
@@ -143,7 +143,7 @@ def model_source(run: ReproRun) -> str:
     """The checkpoint that is evaluated: the given one, else ``train.test_checkpoint``'s."""
     if run.checkpoint is not None:
         return run.checkpoint
-    from mcstn.training.checkpoint import checkpoint_under_test
+    from mcstn.training.resume import checkpoint_under_test
 
     path = checkpoint_under_test(run.train_dir, run.config.train.test_checkpoint)
     if not path.is_file():
@@ -170,11 +170,10 @@ def evaluate_run(
 ) -> list[EvaluationResult]:
     """Test-split results of one class, one per sampling seed (finished seeds are read back)."""
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.report import write_evaluation
+    from mcstn.evaluation.outputs import write_evaluation
     from mcstn.evaluation.runner import evaluate_tracking
     from mcstn.evaluation.seeds import seeded_config
-    from mcstn.model.io import with_test_time_fields
-    from mcstn.tracking.weights import load_network
+    from mcstn.model.checkpoints import load_network, with_test_time_fields
 
     source, results, model, dataset = model_source(run), [], None, None
     stamp = checkpoint_stamp(source)

@@ -1,4 +1,4 @@
-"""The search-region and template crops of SPEC §1, and point sampling.
+"""The search-region and template crops of design §1, and point sampling.
 
 All crops return points in the canonical frame of their reference box (metres): x forward
 (length), y left (width), z up. Every crop is additionally capped by the fixed cube
@@ -18,7 +18,7 @@ DEFAULT_CUBE = (4.8, 4.8, 2.4)  # metres, half-extents of the network's input cu
 
 @dataclass(frozen=True)
 class CropSettings:
-    """Numbers of SPEC §1 (metres). ``cube`` are half-extents of the input cube."""
+    """Numbers of design §1 (metres). ``cube`` are half-extents of the input cube."""
 
     scale: float = 1.25
     search_margin_xy: float = 2.0

@@ -1,4 +1,4 @@
-"""Bird's-eye-view and 3D IoU of rotated boxes (SPEC §7), vectorised numpy.
+"""Bird's-eye-view and 3D IoU of rotated boxes (design §7), vectorised numpy.
 
 Boxes are ``(x, y, z, w, l, h, yaw)`` (metres, radians, sensor frame), shape (..., 7); both
 functions are element-wise over the broadcast leading dimensions and return shape (...).
@@ -100,7 +100,7 @@ def bev_iou(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
 def vertical_span(boxes: np.ndarray, mode: str = "exact") -> tuple[np.ndarray, np.ndarray]:
     """(bottom, top) z of each box in metres (z up): [z - h/2, z + h/2] (``exact``) or the
     common code's [z, z + h] (``legacy``: its [c - h, c] on the camera's downward y axis, c the
-    geometric centre, SPEC §7)."""
+    geometric centre, design §7)."""
     boxes = as_boxes(boxes)
     if mode == "exact":
         return boxes[..., Z] - boxes[..., H] / 2.0, boxes[..., Z] + boxes[..., H] / 2.0

@@ -1,4 +1,4 @@
-"""The MCSTN network (SPEC §2–§4): model, targets, decoding, loss and the model registry."""
+"""The MCSTN network (design §2–§4): model, targets, decoding, loss and the model registry."""
 
 from mcstn.model.decode import decode_peak, decode_predictions
 from mcstn.model.flops import count_flops

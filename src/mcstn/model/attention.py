@@ -1,4 +1,4 @@
-"""Linear attention (Katharopoulos et al. 2020) and the LoFTR-style attention module (SPEC §2)."""
+"""Linear attention (Katharopoulos et al. 2020) and the LoFTR-style attention module (design §2)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from mcstn.model.fusion import DerivedWeights, linear_of_concatenation, use_fused_path
+from mcstn.model.fastpath import DerivedWeights, linear_of_concatenation, use_fused_path
 from mcstn.model.position import PositionEncoding
 
 

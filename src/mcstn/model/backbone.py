@@ -1,4 +1,4 @@
-"""Multi-stage Siamese transformer on sparse pillars (SPEC §2, ablations §5).
+"""Multi-stage Siamese transformer on sparse pillars (design §2, ablations §5).
 
 Stage i: Ŝ = SA_i(S_in); T̂ = SA_i(T_in) (same weights); S̃ = CA_i(Ŝ ← T̂).
 Two-way fusion adds, per correlating stage, T̂ ← CA'_i(T̂ ← Ŝ) before the search cross-attention
@@ -90,7 +90,7 @@ class Backbone(nn.Module):
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
-        """Xavier-uniform for every ≥2-D weight of the attention stages (SPEC §2 Init)."""
+        """Xavier-uniform for every ≥2-D weight of the attention stages (design §2 Init)."""
         for p in self.parameters():
             if p.dim() > 1:
                 nn.init.xavier_uniform_(p)

@@ -1,4 +1,4 @@
-"""Pillars → BEV canvas and the densely summed dilated convolutions (SPEC §2 BEV)."""
+"""Pillars → BEV canvas and the densely summed dilated convolutions (design §2 BEV)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
-from mcstn.model.fusion import ConvBNReLU, FoldedWeights, use_fused_path
+from mcstn.model.fastpath import ConvBNReLU, FoldedWeights, use_fused_path
 
 
 def scatter_to_bev(features: Tensor, cells: Tensor, grid_size: int) -> Tensor:

@@ -1,4 +1,4 @@
-"""Decoding of SPEC §3: arg-max cell of the heatmap + its offset, yaw and z (no NMS)."""
+"""Decoding of design §3: arg-max cell of the heatmap + its offset, yaw and z (no NMS)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from torch import Tensor
 from mcstn.config.schema import ModelConfig
 from mcstn.model.targets import yaw_from_output
 
-# legacy_clamp (the release, SPEC §3): one-sided limits on the decoded metric offsets and the
+# legacy_clamp (the release, design §3): one-sided limits on the decoded metric offsets and the
 # half-width of the uniform noise that replaces an offset above its limit (metres)
 LEGACY_Y_LIMIT = 2.0  # y is compared with min(l, 2)
 LEGACY_Z_LIMIT = 0.5  # z is compared with min(h, 0.5)
@@ -65,7 +65,7 @@ def decode_peak(
 def release_clamp(
     offsets: Tensor, sizes: Tensor, generator: torch.Generator | None = None
 ) -> Tensor:
-    """The release's test-time rule (SPEC §3) on decoded offsets (B, ≥3) = (x, y, z, ...) metres
+    """The release's test-time rule (design §3) on decoded offsets (B, ≥3) = (x, y, z, ...) metres
     in the reference box's canonical frame, ``sizes`` (B, 3) = (w, l, h) metres.
 
     One-sided: x > w → U(−1, 1); y > min(l, 2) → U(−1, 1); z > min(h, 0.5) → U(−0.5, 0.5) m.

@@ -3,7 +3,7 @@
 Counts matmul/conv/einsum FLOPs only (element-wise ops, scatters and norms are not counted).
 torch's counter has no formula for the in-place products ``addmm_`` and ``baddbmm_``, which
 the inference paths use to accumulate into an existing result (``linear_of_concatenation``,
-the pillar encoder), nor for oneDNN's fused conv (``mcstn.model.fusion.conv_relu``):
+the pillar encoder), nor for oneDNN's fused conv (``mcstn.model.fastpath.conv_relu``):
 ``flop_counter`` adds them, so every count here includes them.
 """
 

@@ -1,4 +1,4 @@
-"""V2B detection head (SPEC §2 Head): two-branch neck + heatmap / offset-yaw / z outputs."""
+"""V2B detection head (design §2 Head): two-branch neck + heatmap / offset-yaw / z outputs."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.model.bev import conv_bn_relu
-from mcstn.model.fusion import (
+from mcstn.model.fastpath import (
     DerivedWeights,
     FoldedWeights,
     conv_relu,

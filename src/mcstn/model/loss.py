@@ -1,4 +1,4 @@
-"""Loss of SPEC §4: CornerNet focal + λ1·L1(offset, yaw) + λ2·L1(z), deep supervision α."""
+"""Loss of design §4: CornerNet focal + λ1·L1(offset, yaw) + λ2·L1(z), deep supervision α."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The MCSTN network (SPEC §2): pillars → Siamese transformer stages → BEV → V2B head."""
+"""The MCSTN network (design §2): pillars → Siamese transformer stages → BEV → V2B head."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Dynamic pillarization (SPEC §2): points → non-empty pillars of a 32 × 32 BEV grid, batched.
+"""Dynamic pillarization (design §2): points → non-empty pillars of a 32 × 32 BEV grid, batched.
 
 Points are in the reference box's canonical frame (metres). Cell (ix, iy) covers
 x ∈ [−cube_x + ix·cell, −cube_x + (ix+1)·cell), likewise y; flat cell id = iy·G + ix.
@@ -14,7 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
-from mcstn.model.fusion import FoldedWeights, linear_bn_relu, use_fused_path
+from mcstn.model.fastpath import FoldedWeights, linear_bn_relu, use_fused_path
 
 
 @dataclass
@@ -81,7 +81,7 @@ def voxelize(
 
 
 class PillarEncoder(nn.Module):
-    """9-feature point encoder + max pooling per pillar (simplified PointNet), SPEC §2."""
+    """9-feature point encoder + max pooling per pillar (simplified PointNet), design §2."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()

@@ -1,4 +1,4 @@
-"""Learned positional encoding of pillars (SPEC §2): MLP on integer grid indices."""
+"""Learned positional encoding of pillars (design §2): MLP on integer grid indices."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from mcstn.model.fusion import DerivedWeights, use_fused_path
+from mcstn.model.fastpath import DerivedWeights, use_fused_path
 
 
 class PositionEncoding(nn.Module):

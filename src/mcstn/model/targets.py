@@ -1,4 +1,4 @@
-"""Training targets of SPEC §4 on the G × G BEV grid, batched (exact inverse of decode).
+"""Training targets of design §4 on the G × G BEV grid, batched (exact inverse of decode).
 
 Cell (ix, iy) spans x ∈ [(ix − G/2)·cell, (ix − G/2 + 1)·cell) in the search (reference
 canonical) frame, metres. Continuous centre in cells: c = x / cell + G/2.

@@ -1,4 +1,4 @@
-"""Per-tracklet tracking state and the network inputs built from it (SPEC §1).
+"""Per-tracklet tracking state and the network inputs built from it (design §1).
 
 Everything here is numpy and model-agnostic: the network only ever sees points in the
 canonical frame of a reference box (metres; x forward, y left, z up).
@@ -17,7 +17,7 @@ from mcstn.geometry.crops import ScanWindow, tracking_window
 
 
 def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSettings:
-    """The crop numbers of SPEC §1 as configured."""
+    """The crop numbers of design §1 as configured."""
     return CropSettings(
         scale=tracker_cfg.crop_scale,
         search_margin_xy=tracker_cfg.search_margin_xy,
@@ -130,7 +130,7 @@ def step_inputs(
     min_points: int = 3,
 ) -> StepInputs:
     """Crop and sample the search region around the previous prediction and the template
-    (first-box crop + previous-prediction crop), per SPEC §1."""
+    (first-box crop + previous-prediction crop), per design §1."""
     reference = state.previous_box
     window = tracking_window(points, reference, settings)  # one pass over the full scan
     region = crop_search_region(points, reference, settings, window)

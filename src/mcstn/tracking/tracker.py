@@ -127,7 +127,7 @@ class Tracker:
         cls, source, device="cpu", tracker_config: TrackerConfig | None = None
     ) -> Tracker:
         """From a training checkpoint, an exported weights file, or a shipped model name."""
-        from mcstn.tracking.weights import load_network
+        from mcstn.model.checkpoints import load_network
 
         model, cfg = load_network(source, device)
         return cls(model, cfg, device, tracker_config)
@@ -135,7 +135,7 @@ class Tracker:
     @classmethod
     def from_pretrained(cls, name: str, device="cpu", tracker_config=None) -> Tracker:
         """A model shipped inside the package, e.g. ``"synthetic-car"``."""
-        from mcstn.tracking.weights import pretrained_path
+        from mcstn.model.checkpoints import pretrained_path
 
         return cls.from_checkpoint(pretrained_path(name), device, tracker_config)
 

@@ -21,7 +21,7 @@ def __getattr__(name: str):
 
         return getattr(trainer, name)
     if name in ("export_weights", "load_checkpoint", "load_model_weights", "save_checkpoint"):
-        from mcstn.training import checkpoint
+        from mcstn.training import resume as checkpoint
 
         return getattr(checkpoint, name)
     raise AttributeError(f"module 'mcstn.training' has no attribute {name!r}")

@@ -1,4 +1,4 @@
-"""The training loop of SPEC §4: Adam, StepLR, optional gradient clipping and AMP (CUDA only),
+"""The training loop of design §4: Adam, StepLR, optional gradient clipping and AMP (CUDA only),
 per-epoch validation (loss on val samples + tracking Success/Precision), ``last.pt`` /
 ``best.pt`` checkpoints, exact resume (also mid-epoch), DDP through ``torchrun``.
 
@@ -28,23 +28,18 @@ from torch.utils.data import DataLoader
 
 from mcstn.config.base import save_config, to_dict
 from mcstn.config.schema import ExperimentConfig
-from mcstn.data.samples import (
+from mcstn.errors import CheckpointError, ConfigError
+from mcstn.evaluation.runner import evaluate_tracking
+from mcstn.model.checkpoints import load_checkpoint, load_model_weights
+from mcstn.samples.pairs import (
     CropCache,
     SampleDataset,
     SampleSettings,
     build_cache_for,
     collate_samples,
 )
-from mcstn.errors import CheckpointError, ConfigError
-from mcstn.evaluation.runner import evaluate_tracking
 from mcstn.training import distributed as D
-from mcstn.training.checkpoint import (
-    capture_rng_states,
-    load_checkpoint,
-    load_model_weights,
-    restore_rng_states,
-    save_checkpoint,
-)
+from mcstn.training.resume import capture_rng_states, restore_rng_states, save_checkpoint
 
 VAL_STREAM = 1  # random stream of validation samples (train samples use 0)
 
@@ -151,8 +146,7 @@ class Trainer:
     def _load_init_weights(self, model, source: str) -> None:
         """Fine-tuning: start from the weights of ``source`` (a resumed run then restores
         its own checkpoint over them)."""
-        from mcstn.model.io import load_checkpoint, load_model_weights
-        from mcstn.tracking.weights import resolve_source
+        from mcstn.model.checkpoints import load_checkpoint, load_model_weights, resolve_source
 
         path = resolve_source(source)
         load_model_weights(model, load_checkpoint(path), self.cfg)

@@ -1,4 +1,4 @@
-"""Success and Precision curves (SPEC §7) of one or several evaluations (matplotlib, Agg)."""
+"""Success and Precision curves (design §7) of one or several evaluations (matplotlib, Agg)."""
 
 from __future__ import annotations
 

@@ -31,7 +31,7 @@ from mcstn.geometry import (
 )
 
 MAX_SCAN_POINTS = 20_000  # scan points kept per frame (a bounded recording)
-DEFAULT_CROPS = CropSettings()  # SPEC §1 numbers; runs pass their configured ones
+DEFAULT_CROPS = CropSettings()  # design §1 numbers; runs pass their configured ones
 GROUND_TRUTH = "ground_truth"
 COLOURS = {GROUND_TRUTH: (40, 200, 70), "MCSTN": (235, 60, 50)}
 PALETTE = [(60, 130, 240), (250, 170, 30), (180, 80, 220), (20, 190, 200), (240, 110, 180)]

@@ -1,0 +1,112 @@
+"""Generated worlds: the KITTI reader reads them, labels are KITTI-like, tracklets long."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from mcstn.data.kitti import KittiTracking
+from mcstn.data.labels import IMAGE_SIZE, read_labels
+from mcstn.data.scans import read_scan
+from mcstn.geometry.boxes import normalize_angle
+from mcstn.simulator import CLASSES, LidarSensor, generate_scene, generate_world
+
+
+def _tree_digest(root) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_reader_reads_tree_and_boxes_round_trip(modest_world):
+    root, stats = modest_world
+    ds = KittiTracking(root, split=[0, 1], category="all")
+    assert len(ds.tracklets) == sum(sum(s.tracks.values()) for s in stats)
+    for scene_id in (0, 1):
+        scene = generate_scene(np.random.default_rng([6, scene_id]), 120, CLASSES)
+        for tracklet in (t for t in ds.tracklets if t.scene == scene_id):
+            for frame, box in zip(tracklet.frames, tracklet.boxes):
+                _, truth = scene.boxes_at(frame)
+                k = np.argmin(np.linalg.norm(truth[:, :3] - box[:3], axis=1))
+                assert np.allclose(truth[k, :6], box[:6], atol=1e-6)
+                assert abs(normalize_angle(truth[k, 6] - box[6])) < 1e-6
+    scan = ds.load_points(ds.tracklets[0], 0)
+    assert scan.dtype == np.float32 and scan.shape[1] == 4
+    assert (root / "calib" / "0000.txt").is_file()
+    assert len(list((root / "velodyne" / "0001").glob("*.bin"))) == 120
+
+
+def test_tracklets_of_every_class_with_kitti_like_lengths(modest_world):
+    root, _ = modest_world
+    ds = KittiTracking(root, split=[0, 1], category="all")
+    lengths = {c: [len(t) for t in ds.tracklets if t.category == c] for c in CLASSES}
+    for cls, ls in lengths.items():
+        assert ls, f"no {cls} tracklet"
+    every = [n for ls in lengths.values() for n in ls]
+    assert np.median(every) >= 20
+    assert max(every) >= 60
+    assert all(n >= 3 for n in every)
+    # near objects with plenty of points exist for every class
+    for cls in CLASSES:
+        best = 0
+        for t in (t for t in ds.tracklets if t.category == cls):
+            i = int(np.argmin(np.hypot(t.boxes[:, 0], t.boxes[:, 1])))
+            from mcstn.geometry.boxes import points_in_box
+
+            best = max(best, int(points_in_box(ds.load_points(t, i), t.boxes[i]).sum()))
+        assert best >= 30, (cls, best)
+
+
+def test_labels_are_kitti_like(modest_world):
+    root, _ = modest_world
+    labels = read_labels(root / "label_02" / "0000.txt")
+    assert labels
+    w, h = IMAGE_SIZE
+    for lb in labels:
+        left, top, right, bottom = lb.bbox
+        assert 0 <= left <= right <= w - 1 and 0 <= top <= bottom <= h - 1
+        assert 0.0 <= lb.truncated <= 1.0 and lb.occluded in (0, 1, 2)
+        assert lb.location[2] > 1.0  # in front of the camera
+        assert -np.pi <= lb.alpha <= np.pi
+    lines = (root / "label_02" / "0000.txt").read_text().splitlines()
+    assert all(len(line.split()) == 17 for line in lines)
+
+
+def test_same_seed_identical_files_other_seed_differs(tmp_path):
+    sensor = LidarSensor(n_azimuth=128)
+    digests = []
+    for name, seed in (("a", 3), ("b", 3), ("c", 4)):
+        generate_world(tmp_path / name, scenes=1, frames=4, seed=seed, sensor=sensor)
+        digests.append(_tree_digest(tmp_path / name))
+    assert digests[0] == digests[1]
+    assert digests[0] != digests[2]
+
+
+def test_scan_statistics_full_resolution(tmp_path):
+    stats = generate_world(tmp_path, scenes=1, frames=1, seed=1)
+    points = read_scan(tmp_path / "velodyne" / "0000" / "000000.bin")
+    assert stats[0].points_per_scan == len(points)
+    assert 90_000 < len(points) <= 128_000
+    rng = np.hypot(points[:, 0], points[:, 1])
+    assert rng.max() < 121.0 and rng.min() > 0.9
+    assert 0.0 <= points[:, 3].min() and points[:, 3].max() < 1.0
+    # ground around the car ~1.73 m below the sensor
+    near = (rng > 4) & (rng < 10)
+    assert abs(np.median(points[near, 2]) + 1.73) < 0.25
+
+
+def test_label_boxes_start_a_few_centimetres_above_the_rendered_ground():
+    """Like real labels: the boxes hold (almost) no road points."""
+    scene = generate_scene(np.random.default_rng([6, 0]), 20, CLASSES)
+    gaps = []
+    for agent in scene.agents:
+        box = agent.boxes[0]
+        if np.isfinite(box[0]):
+            bottom = box[2] - box[5] / 2
+            gaps.append(bottom - float(scene.ground.height(box[:1], box[1:2])[0]))
+    gaps = np.array(gaps)
+    assert len(gaps) > 5
+    assert np.all((gaps >= 0.02 - 1e-6) & (gaps <= 0.1 + 1e-6)) and np.ptp(gaps) < 1e-6
