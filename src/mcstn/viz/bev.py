@@ -25,6 +25,112 @@ def _xy(arr: np.ndarray, forward_up: bool) -> tuple[np.ndarray, np.ndarray]:
     return arr[..., 0], arr[..., 1]
 
 
+def _point_colors(pts: np.ndarray, color_by: str) -> dict:
+    """``scatter`` colour arguments: height z (turbo), reflectance (magma) or one colour."""
+    if color_by == "height":
+        c = pts[:, 2]
+        lo, hi = np.percentile(c, 1), np.percentile(c, 99.0)
+        # start the scale below the ground so that it stays visible on black
+        return dict(c=c, cmap="turbo", vmin=lo - 0.25 * (hi - lo), vmax=hi)
+    if color_by == "intensity" and pts.shape[1] > 3:
+        return dict(c=pts[:, 3], cmap="magma", vmin=0.0, vmax=max(0.6, float(pts[:, 3].max())))
+    return dict(c=color_by if color_by not in ("height", "intensity") else "white")
+
+
+def _draw_points(
+    ax,
+    points: np.ndarray,
+    extent: tuple[float, float, float, float] | None,
+    color_by: str,
+    point_size: float,
+    forward_up: bool,
+) -> None:
+    """Scatter the points (N, >=3, sensor frame) inside ``extent`` (metres; None: all)."""
+    pts = np.asarray(points)
+    if extent is not None:
+        keep = (
+            (pts[:, 0] >= extent[0])
+            & (pts[:, 0] <= extent[1])
+            & (pts[:, 1] >= extent[2])
+            & (pts[:, 1] <= extent[3])
+        )
+        pts = pts[keep]
+    px, py = _xy(pts[:, :2], forward_up)
+    ax.scatter(px, py, s=point_size, linewidths=0, marker=".", **_point_colors(pts, color_by))
+
+
+def _draw_box_set(ax, spec: dict, index: int, forward_up: bool):
+    """Outline, heading line and texts of one box set (``render_bev``'s ``box_sets`` entry);
+    ``index`` picks its default colour. → the last line drawn (None for no boxes)."""
+    bx = as_boxes(np.atleast_2d(spec["boxes"]))
+    if not len(bx):
+        return None
+    col = spec.get("color") or DEFAULT_COLORS[index % len(DEFAULT_COLORS)]
+    cols = [col] * len(bx) if isinstance(col, str) else list(col)
+    texts = spec.get("texts")
+    ls, lw = spec.get("linestyle", "-"), spec.get("linewidth", 1.4)
+    corners = bev_corners(bx)  # (K, 4, 2)
+    for i in range(len(bx)):
+        cx, cy = _xy(np.concatenate([corners[i], corners[i][:1]]), forward_up)
+        (line,) = ax.plot(cx, cy, color=cols[i], linestyle=ls, linewidth=lw)
+        front = 0.5 * (corners[i][0] + corners[i][3])
+        hx, hy = _xy(np.stack([bx[i, :2], front]), forward_up)
+        ax.plot(hx, hy, color=cols[i], linewidth=lw)
+        if texts is not None and i < len(texts) and texts[i]:
+            tx, ty = _xy(corners[i].max(0) if not forward_up else corners[i][0], forward_up)
+            ax.text(tx, ty, str(texts[i]), color=cols[i], fontsize=7)
+    return line
+
+
+def _draw_box_sets(ax, sets: Sequence[dict], forward_up: bool, legend: bool) -> list:
+    """Every box set in order. → the legend handles (one line per labelled set)."""
+    handles = []
+    for k, spec in enumerate(sets):
+        line = _draw_box_set(ax, spec, k, forward_up)
+        if line is None:
+            continue
+        if spec.get("label") and legend:
+            line.set_label(spec["label"])
+            handles.append(line)
+    return handles
+
+
+def _draw_search_region(ax, search_region: np.ndarray, forward_up: bool):
+    """The search region box (7,) dashed white. → its line (a legend handle)."""
+    corners = bev_corners(as_boxes(search_region))
+    cx, cy = _xy(np.concatenate([corners, corners[:1]]), forward_up)
+    (line,) = ax.plot(cx, cy, color="white", linestyle="--", linewidth=1.0, label="search region")
+    return line
+
+
+def _frame_axes(
+    ax, extent: tuple[float, float, float, float] | None, forward_up: bool, title: str | None
+) -> None:
+    """Limits (``extent`` turned with the view), equal aspect, axis labels and title."""
+    if extent is not None:
+        if forward_up:
+            ax.set_xlim(-extent[3], -extent[2])
+            ax.set_ylim(extent[0], extent[1])
+        else:
+            ax.set_xlim(extent[0], extent[1])
+            ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("-y (m)" if forward_up else "x (m)")
+    ax.set_ylabel("x (m)" if forward_up else "y (m)")
+    if title:
+        ax.set_title(title)
+
+
+def _save_or_return(fig: Figure, out_path: str | Path | None) -> Figure | Path:
+    """Write a PNG to ``out_path`` (→ the path), or return the Figure."""
+    if out_path is not None:
+        out_path = Path(out_path)
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out_path)
+        return out_path
+    return fig
+
+
 def render_bev(
     points: np.ndarray | None,
     boxes: np.ndarray | None = None,
@@ -60,78 +166,17 @@ def render_bev(
     ax = fig.add_subplot(1, 1, 1)
     ax.set_facecolor("black")
     if points is not None and len(points):
-        pts = np.asarray(points)
-        if extent is not None:
-            keep = (
-                (pts[:, 0] >= extent[0])
-                & (pts[:, 0] <= extent[1])
-                & (pts[:, 1] >= extent[2])
-                & (pts[:, 1] <= extent[3])
-            )
-            pts = pts[keep]
-        px, py = _xy(pts[:, :2], forward_up)
-        if color_by == "height":
-            c = pts[:, 2]
-            lo, hi = np.percentile(c, 1), np.percentile(c, 99.0)
-            # start the scale below the ground so that it stays visible on black
-            kw = dict(c=c, cmap="turbo", vmin=lo - 0.25 * (hi - lo), vmax=hi)
-        elif color_by == "intensity" and pts.shape[1] > 3:
-            kw = dict(c=pts[:, 3], cmap="magma", vmin=0.0, vmax=max(0.6, float(pts[:, 3].max())))
-        else:
-            kw = dict(c=color_by if color_by not in ("height", "intensity") else "white")
-        ax.scatter(px, py, s=point_size, linewidths=0, marker=".", **kw)
+        _draw_points(ax, points, extent, color_by, point_size, forward_up)
     sets = list(box_sets or [])
     if boxes is not None and len(np.atleast_2d(boxes)):
         sets.insert(0, {"boxes": boxes, "color": colors, "texts": labels})
-    handles = []
-    for k, spec in enumerate(sets):
-        bx = as_boxes(np.atleast_2d(spec["boxes"]))
-        if not len(bx):
-            continue
-        col = spec.get("color") or DEFAULT_COLORS[k % len(DEFAULT_COLORS)]
-        cols = [col] * len(bx) if isinstance(col, str) else list(col)
-        texts = spec.get("texts")
-        ls, lw = spec.get("linestyle", "-"), spec.get("linewidth", 1.4)
-        corners = bev_corners(bx)  # (K, 4, 2)
-        for i in range(len(bx)):
-            cx, cy = _xy(np.concatenate([corners[i], corners[i][:1]]), forward_up)
-            (line,) = ax.plot(cx, cy, color=cols[i], linestyle=ls, linewidth=lw)
-            front = 0.5 * (corners[i][0] + corners[i][3])
-            hx, hy = _xy(np.stack([bx[i, :2], front]), forward_up)
-            ax.plot(hx, hy, color=cols[i], linewidth=lw)
-            if texts is not None and i < len(texts) and texts[i]:
-                tx, ty = _xy(corners[i].max(0) if not forward_up else corners[i][0], forward_up)
-                ax.text(tx, ty, str(texts[i]), color=cols[i], fontsize=7)
-        if spec.get("label") and legend:
-            line.set_label(spec["label"])
-            handles.append(line)
+    handles = _draw_box_sets(ax, sets, forward_up, legend)
     if search_region is not None:
-        corners = bev_corners(as_boxes(search_region))
-        cx, cy = _xy(np.concatenate([corners, corners[:1]]), forward_up)
-        (line,) = ax.plot(
-            cx, cy, color="white", linestyle="--", linewidth=1.0, label="search region"
-        )
-        handles.append(line)
+        handles.append(_draw_search_region(ax, search_region, forward_up))
     if show_sensor:
         ax.plot([0], [0], marker="^" if forward_up else ">", color="red", markersize=6)
-    if extent is not None:
-        if forward_up:
-            ax.set_xlim(-extent[3], -extent[2])
-            ax.set_ylim(extent[0], extent[1])
-        else:
-            ax.set_xlim(extent[0], extent[1])
-            ax.set_ylim(extent[2], extent[3])
-    ax.set_aspect("equal")
-    ax.set_xlabel("-y (m)" if forward_up else "x (m)")
-    ax.set_ylabel("x (m)" if forward_up else "y (m)")
-    if title:
-        ax.set_title(title)
+    _frame_axes(ax, extent, forward_up, title)
     if handles and legend:
         ax.legend(handles=handles, loc="upper right", fontsize=8)
     fig.tight_layout()
-    if out_path is not None:
-        out_path = Path(out_path)
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out_path)
-        return out_path
-    return fig
+    return _save_or_return(fig, out_path)
