@@ -28,12 +28,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import (  # noqa: E402
-    best_block_medians,
-    prepare_process,
-    realistic_scan,
-    tracking_inputs,
-)
+from machine import prepare_process  # noqa: E402
+from timing import best_block_medians  # noqa: E402
+from workload import realistic_scan, tracking_inputs  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402

@@ -31,13 +31,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import (  # noqa: E402
-    InMemoryDataset,
-    best_block_medians,
-    matmul_rate,
-    prepare_process,
-    realistic_scan,
-)
+from floor_rate import matmul_rate  # noqa: E402
+from machine import prepare_process  # noqa: E402
+from timing import best_block_medians  # noqa: E402
+from workload import InMemoryDataset, realistic_scan  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402

@@ -29,7 +29,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import best_block_medians, machine_info, matmul_rate, prepare_process  # noqa: E402
+from floor_rate import matmul_rate  # noqa: E402
+from machine import machine_info, prepare_process  # noqa: E402
+from timing import best_block_medians  # noqa: E402
 
 from mcstn.config import ExperimentConfig  # noqa: E402
 from mcstn.model import MCSTN  # noqa: E402

@@ -84,7 +84,11 @@ def test_suite_fills_the_report(bench):
 
 
 def test_paired_ratio_divides_each_block_by_its_own_rate(bench):
-    """Each block's median time is compared with the rate measured just before it."""
+    """``benchmarks/timing.py``: each block's median time is compared with the rate measured
+    just before it."""
+    spec = importlib.util.spec_from_file_location("mcstn_bench_timing", BENCH / "timing.py")
+    timing = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(timing)
     rates = iter([100.0, 50.0, 25.0])
     calls = iter([0.5, 0.5, 1.0, 1.0, 2.0, 2.0])  # "seconds" per call, slowing with the rate
     clock = [0.0]
@@ -92,14 +96,14 @@ def test_paired_ratio_divides_each_block_by_its_own_rate(bench):
     def fn():
         clock[0] += next(calls)
 
-    original = bench.time.perf_counter
-    bench.time.perf_counter = lambda: clock[0]
+    original = timing.time.perf_counter
+    timing.time.perf_counter = lambda: clock[0]
     try:
-        times, ratios = bench.paired_with_rate(
+        times, ratios = timing.paired_with_rate(
             fn, 50.0, lambda: next(rates), 3, 2, torch.device("cpu")
         )
     finally:
-        bench.time.perf_counter = original
+        timing.time.perf_counter = original
     assert times == [0.5, 0.5, 1.0, 1.0, 2.0, 2.0]
     # floor per block: 50 FLOP / rate = 0.5, 1.0, 2.0 s → every block at 1.0x its floor
     assert ratios == [1.0, 1.0, 1.0]

@@ -1,0 +1,65 @@
+"""Timed calls (seconds, synced on CUDA): plain, best block medians of alternating variants,
+and blocks paired with a re-measured floor rate so a ratio does not drift with the machine.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import torch
+
+
+def sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def timed(fn, runs: int, warmup: int, device: torch.device) -> list[float]:
+    """Seconds per call of ``fn`` over ``runs`` calls after ``warmup`` calls."""
+    for _ in range(warmup):
+        fn()
+    sync(device)
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        fn()
+        sync(device)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def best_block_medians(
+    variants: dict, blocks: int, calls: int, warmup: int = 1, device="cpu"
+) -> dict:
+    """Per variant: the best (min) over ``blocks`` of the median of ``calls`` timed calls
+    (``timed``, which syncs on CUDA), in seconds. Blocks alternate between the variants, so a
+    slow moment of the machine hits all of them alike."""
+    device = torch.device(device)
+    medians: dict[str, list[float]] = {name: [] for name in variants}
+    for fn in variants.values():
+        timed(fn, 0, warmup, device)
+    for _ in range(blocks):
+        for name, fn in variants.items():
+            medians[name].append(statistics.median(timed(fn, calls, 0, device)))
+    return {name: min(values) for name, values in medians.items()}
+
+
+def paired_with_rate(fn, flops: float, probe, blocks: int, per_block: int, device):
+    """Time ``fn`` in ``blocks`` blocks, each right after a ``probe`` of the floor rate.
+    → (all call times, per block: block median / (flops / rate just measured)). The ratio of
+    two figures measured within the same second does not move with the machine's drift, as
+    a median over minutes against the best rate of another minute does."""
+    times, ratios = [], []
+    for _ in range(blocks):
+        rate = probe()
+        block = timed(fn, per_block, 0, device)
+        times += block
+        ratios.append(statistics.median(block) / (flops / rate))
+    return times, ratios
+
+
+def paired_runs(fn, flops: float, probe, runs: int, device):
+    """``paired_with_rate`` over ``runs`` calls in 8 blocks (1 block below 8 runs)."""
+    blocks = 8 if runs >= 8 else 1
+    return paired_with_rate(fn, flops, probe, blocks, runs // blocks, device)
