@@ -9,9 +9,8 @@ import sys
 from pathlib import Path
 
 from mcstn.cli.common import add_device_arg, add_overrides_arg
+from mcstn.config.shipped import SHIPPED_CONFIG_DIR
 from mcstn.errors import ConfigError
-
-DEFAULT_CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the repository's
 
 
 def register(subparsers) -> None:
@@ -48,7 +47,11 @@ def register(subparsers) -> None:
         default="",
         help="also evaluate non-learned trackers: comma-separated kalman, previous_box",
     )
-    p.add_argument("--config-dir", default=str(DEFAULT_CONFIG_DIR), help="kitti_<class>.yaml")
+    p.add_argument(
+        "--config-dir",
+        default=str(SHIPPED_CONFIG_DIR),
+        help="folder of kitti_<class>.yaml (default: the shipped configs)",
+    )
     add_overrides_arg(p, help="override a config value of every class (repeatable)")
     p.add_argument("--max-tracklets", type=int, default=None, help="test tracklets per class")
     p.add_argument("--dry-run", action="store_true", help="print the runs and a time estimate")
@@ -56,7 +59,7 @@ def register(subparsers) -> None:
 
 
 def _plan(args: argparse.Namespace):
-    from mcstn.cli.eval_cmd import parse_checkpoints
+    from mcstn.cli.common import parse_checkpoints
     from mcstn.experiments.reproduce import plan_runs
 
     checkpoints = parse_checkpoints(args.checkpoint) if args.checkpoint else None

@@ -4,6 +4,7 @@ from mcstn.config.base import (
     from_dict,
     load_config,
     merge_overrides,
+    override_keys,
     parse_override,
     read_yaml,
     save_config,
@@ -19,11 +20,14 @@ from mcstn.config.schema import (
     TrackerConfig,
     TrainConfig,
 )
+from mcstn.config.shipped import SHIPPED_CONFIG_DIR, resolve_config, shipped_configs
 
 
 def load_experiment(path=None, overrides=()) -> ExperimentConfig:
-    """Load an :class:`ExperimentConfig` from a YAML file (or defaults) plus overrides."""
-    return load_config(ExperimentConfig, path, list(overrides))
+    """Load an :class:`ExperimentConfig` from a YAML file, or a shipped config by name (e.g.
+    ``kitti_car``, :func:`resolve_config`), or defaults (``path=None``), plus overrides."""
+    source = resolve_config(path) if path is not None else None
+    return load_config(ExperimentConfig, source, list(overrides))
 
 
 __all__ = [
@@ -32,6 +36,7 @@ __all__ = [
     "ExperimentConfig",
     "LossConfig",
     "ModelConfig",
+    "SHIPPED_CONFIG_DIR",
     "SampleConfig",
     "TrackerConfig",
     "TrainConfig",
@@ -39,8 +44,11 @@ __all__ = [
     "load_config",
     "load_experiment",
     "merge_overrides",
+    "override_keys",
     "parse_override",
     "read_yaml",
+    "resolve_config",
     "save_config",
+    "shipped_configs",
     "to_dict",
 ]

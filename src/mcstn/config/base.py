@@ -217,3 +217,9 @@ def load_config(cls: type[T], path: str | Path | None = None, overrides: list[st
 
 def save_config(obj: Any, path: str | Path) -> None:
     Path(path).write_text(yaml.safe_dump(to_dict(obj), sort_keys=False))
+
+
+def override_keys(overrides: list[str] | tuple[str, ...]) -> list[str]:
+    """The dotted keys of ``key.path=value`` overrides: ``["model.num_heads=4"]`` ->
+    ``["model.num_heads"]``."""
+    return [".".join(parse_override(text)[0]) for text in overrides]
