@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig, ModelConfig, save_config
@@ -70,3 +71,17 @@ def test_diagnose_baselines_only_and_bad_sigma(tiny_world, tmp_path, capsys):
     assert (out / "cases.csv").read_text().startswith("method,category,tracklet")
     assert main([*args, "--offset-sigma", "1,2"]) == 1
     assert "--offset-sigma" in capsys.readouterr().err
+
+
+def test_diagnose_refuses_fixed_fields_and_records_test_time_ones(tiny_world, tmp_path, capsys):
+    config, ckpt = tiny_world
+    out = tmp_path / "out"
+    args = ["diagnose", "--config", str(config), "--checkpoint", str(ckpt), "--split", "all"]
+    args += ["--category", "Car", "--frames", "0", "--min-points", "5", "--out", str(out)]
+    assert main([*args, "--no-baselines", "--set", "model.num_heads=8"]) == 1
+    assert "model.num_heads: the network has 4" in capsys.readouterr().err
+    sets = ["--set", "model.search_points=48", "--set", "tracker.seed=3"]
+    assert main([*args, "--no-baselines", *sets]) == 0
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert saved["model"]["search_points"] == 48 and saved["model"]["num_heads"] == 4
+    assert saved["tracker"]["seed"] == 3

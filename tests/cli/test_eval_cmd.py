@@ -246,3 +246,24 @@ def test_eval_legacy_clamp_reaches_the_decoder(tiny_setup, tmp_path):
     saved = json.loads((clamped / "summary.json").read_text())
     assert saved["summary"]["categories"]["Car"]["frames"] == 2 * 2 * 6
     assert yaml.safe_load((clamped / "config.yaml").read_text())["model"]["legacy_clamp"]
+
+
+def test_eval_refuses_a_field_the_network_fixes(tiny_setup, tmp_path, capsys):
+    root, config_path, ckpt = tiny_setup  # the network has 4 heads
+    assert _eval_car(config_path, ckpt, tmp_path / "e", "--set", "model.num_heads=8") == 1
+    err = capsys.readouterr().err
+    assert "model.num_heads: the network has 4, the run asks for 8" in err
+    assert not (tmp_path / "e").exists()  # refused before evaluating
+
+
+def test_eval_applies_and_records_test_time_fields(tiny_setup, tmp_path):
+    root, config_path, ckpt = tiny_setup  # the network samples 64 / 32 points
+    out = tmp_path / "e"
+    sets = ["model.search_points=48", "model.template_points=24", "tracker.search_margin_xy=1.5"]
+    assert _eval_car(config_path, ckpt, out, *[a for s in sets for a in ("--set", s)]) == 0
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert (saved["model"]["search_points"], saved["model"]["template_points"]) == (48, 24)
+    assert saved["tracker"]["search_margin_xy"] == 1.5 and saved["model"]["num_heads"] == 4
+    plain = tmp_path / "plain"
+    assert _eval_car(config_path, ckpt, plain) == 0
+    assert (plain / "frames.csv").read_text() != (out / "frames.csv").read_text()

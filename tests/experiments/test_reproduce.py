@@ -134,3 +134,40 @@ def test_reproduce_release_parity_and_dry_run(world, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "measured training step (cpu, batch 8)" in printed and "Pedestrian:" in printed
     assert not (tmp_path / "dry" / "Pedestrian" / "train").exists()  # nothing trained
+
+
+@pytest.fixture(scope="module")
+def given_model(tmp_path_factory):
+    """A generated world of the test scenes 19-20 and a small random network (4 heads)."""
+    import torch
+
+    from mcstn.config import ExperimentConfig, ModelConfig
+    from mcstn.model import MCSTN
+    from mcstn.model.checkpoints import save_weights
+
+    base = tmp_path_factory.mktemp("given")
+    generate_world(
+        base / "world", scenes=2, frames=3, first_scene=19, classes=("Car",), seed=3,
+        sensor=LidarSensor(n_azimuth=256),
+    )  # fmt: skip
+    cfg = ExperimentConfig(model=ModelConfig(point_channels=(16, 32), num_heads=4))
+    cfg.model.search_points, cfg.model.template_points = 64, 32
+    torch.manual_seed(0)
+    return base / "world", save_weights(MCSTN(cfg.model), cfg, base / "model.pt")
+
+
+def test_reproduce_given_model_refuses_fixed_fields_and_records_test_time_ones(
+    given_model, tmp_path, capsys
+):
+    world, ckpt = given_model
+    args = ["reproduce", "--root", str(world), "--classes", "Car", "--max-tracklets", "1"]
+    args += ["--checkpoint", f"Car={ckpt}"]
+    assert main([*args, "--out", str(tmp_path / "a"), "--set", "model.num_heads=8"]) == 1
+    assert "model.num_heads: the network has 4, the run asks for 8" in capsys.readouterr().err
+    out = tmp_path / "b"
+    sets = ["--set", "model.search_points=48", "--set", "tracker.search_margin_xy=1.5"]
+    assert main([*args, "--out", str(out), *sets]) == 0
+    saved = yaml.safe_load((out / "Car" / "eval_test" / "seed_0" / "config.yaml").read_text())
+    assert saved["model"]["search_points"] == 48 and saved["model"]["num_heads"] == 4
+    assert saved["model"]["template_points"] == 32  # not set: the network's
+    assert saved["tracker"]["search_margin_xy"] == 1.5

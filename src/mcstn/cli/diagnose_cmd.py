@@ -9,7 +9,14 @@ import json
 import time
 from pathlib import Path
 
-from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_from_args
+from mcstn.cli.common import (
+    add_checkpoints_arg,
+    add_config_args,
+    add_device_arg,
+    checkpoint_for_category,
+    load_experiment_from_args,
+    parse_checkpoints,
+)
 from mcstn.errors import ConfigError
 
 DEFAULT_MAX_FRAMES = 4  # scans when neither --frames nor --max-frames is given
@@ -21,14 +28,7 @@ def register(subparsers) -> None:
     )
     add_config_args(p, required=True)
     add_device_arg(p)
-    p.add_argument(
-        "--checkpoint",
-        action="append",
-        default=None,
-        metavar="[CATEGORY=]CKPT",
-        help="checkpoint, weights file or shipped model name, as in mcstn eval "
-        "(none: the non-learned trackers only)",
-    )
+    add_checkpoints_arg(p, required=False, note="none: the non-learned trackers only")
     p.add_argument("--split", default="test", help="train / val / test / all or scenes 0,3-5")
     p.add_argument("--category", default=None, help="Car, Pedestrian, ... or all")
     p.add_argument("--frames", default=None, help="frame indices to test, e.g. 0,10,20,30")
@@ -65,20 +65,22 @@ def parse_sigma(text: str) -> tuple[float, float, float, float]:
     return tuple(values)
 
 
-def _methods(args, cfg, category: str, checkpoints: dict):
-    """The network (when a checkpoint covers ``category``) and the baselines, by name."""
+def _methods(args, run_cfg, category: str, checkpoints: dict):
+    """(the network (when a checkpoint covers ``category``) and the baselines by name, the
+    checkpoint, the run's config with that network's model section)."""
+    from mcstn.config import override_keys
     from mcstn.evaluation.diagnose import NETWORK, baseline_boxes, network_boxes
-    from mcstn.model.checkpoints import load_network
+    from mcstn.model.checkpoints import load_network, network_config_for_run
     from mcstn.tracking.baselines import baseline_trackers
 
-    methods, source = {}, None
+    methods, source, cfg = {}, None, run_cfg
     if checkpoints:
-        model_category = cfg.data.class_mapping.get(category, category)
-        source = checkpoints.get(category, checkpoints.get(model_category, checkpoints.get(None)))
+        source = checkpoint_for_category(checkpoints, category, run_cfg.data.class_mapping)
         if source is None:
             raise ConfigError(f"no checkpoint given for category {category}")
         model, ckpt_cfg = load_network(source, args.device)
-        cfg.model = ckpt_cfg.model  # the network is the checkpoint's
+        keys = override_keys(args.overrides)
+        cfg = network_config_for_run(ckpt_cfg, run_cfg, keys, str(source))
 
         def predict(cases, scans, model=model):
             return network_boxes(model, cfg, cases, scans, args.device)
@@ -91,11 +93,12 @@ def _methods(args, cfg, category: str, checkpoints: dict):
             )
     if not methods:
         raise ConfigError("nothing to diagnose: give --checkpoint or leave out --no-baselines")
-    return methods, source
+    return methods, source, cfg
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.cli.eval_cmd import DATASET_CATEGORIES, parse_checkpoints
+    from mcstn.cli.eval_cmd import DATASET_CATEGORIES
+    from mcstn.config import save_config
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.diagnose import (
         DiagnosticOptions,
@@ -106,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
     )
 
     t0 = time.perf_counter()
-    cfg = load_experiment_from_args(args)
-    checkpoints = parse_checkpoints(args.checkpoint) if args.checkpoint else {}
+    cfg = run_cfg = load_experiment_from_args(args)
+    checkpoints = parse_checkpoints(args.checkpoint)
     frames = parse_index_list(args.frames)
     options = DiagnosticOptions(
         frames=frames,
@@ -122,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     summary, rows, sources = {}, [], {}
     for cat in categories:
         dataset = build_dataset(cfg.data, args.split, cat)
-        methods, sources[cat] = _methods(args, cfg, cat, checkpoints)
+        methods, sources[cat], cfg = _methods(args, run_cfg, cat, checkpoints)
         part, part_rows = diagnose_dataset(dataset, methods, options, cfg.eval.iou_mode)
         summary.update(part)
         rows.extend(part_rows)
@@ -157,7 +160,11 @@ def run(args: argparse.Namespace) -> int:
     (out / "diagnose.json").write_text(json.dumps(report, indent=2, default=str))
     (out / "table.txt").write_text(table + "\n")
     write_case_rows(rows, out / "cases.csv")
+    save_config(cfg, out / "config.yaml")  # the run's, with the (last class's) network
     print()
     print(table)
-    print(f"wrote {out}/diagnose.json, table.txt, cases.csv ({time.perf_counter() - t0:.0f} s)")
+    print(
+        f"wrote {out}/diagnose.json, table.txt, cases.csv, config.yaml "
+        f"({time.perf_counter() - t0:.0f} s)"
+    )
     return 0

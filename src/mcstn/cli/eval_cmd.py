@@ -3,10 +3,22 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from mcstn.cli.common import add_config_args, add_device_arg, load_experiment_from_args
+from mcstn.cli.common import (
+    add_checkpoints_arg,
+    add_config_args,
+    add_device_arg,
+    checkpoint_for_category,
+    load_experiment_from_args,
+    parse_checkpoints,
+)
 from mcstn.errors import ConfigError
+
+if TYPE_CHECKING:
+    from mcstn.config import ExperimentConfig
 
 # the classes "--category all" evaluates, per dataset
 DATASET_CATEGORIES = {
@@ -20,14 +32,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help="evaluate a checkpoint (Success / Precision)")
     add_config_args(p, required=True)
     add_device_arg(p)
-    p.add_argument(
-        "--checkpoint",
-        action="append",
-        required=True,
-        metavar="[CATEGORY=]CKPT",
-        help="checkpoint, weights file or shipped model name; repeat as Car=a.pt "
-        "Pedestrian=b.pt to use one model per category",
-    )
+    add_checkpoints_arg(p, required=True)
     p.add_argument("--split", default="test", help="train / val / test / all")
     p.add_argument("--category", default=None, help="Car, Pedestrian, Van, Cyclist or all")
     p.add_argument("--out", required=True, help="output folder")
@@ -51,16 +56,6 @@ def register(subparsers) -> None:
         "seed_<s>/ each, and mean ± std per class and Mean in seeds.txt / seeds.json",
     )
     p.set_defaults(func=run)
-
-
-def parse_checkpoints(values: list[str]) -> dict[str | None, str]:
-    """``["a.pt"]`` -> {None: "a.pt"}; ``["Car=a.pt", ...]`` -> {"Car": "a.pt", ...}."""
-    out: dict[str | None, str] = {}
-    for value in values:
-        category, sep, path = value.partition("=")
-        key = category if sep else None
-        out[key] = path if sep else value
-    return out
 
 
 def run_seeds(args: argparse.Namespace) -> int:
@@ -88,38 +83,42 @@ def run_seeds(args: argparse.Namespace) -> int:
     return code
 
 
-def run(args: argparse.Namespace) -> int:
-    if getattr(args, "seeds", 1) != 1:
-        return run_seeds(args)
+@dataclass
+class CategoryRuns:
+    """What the per-class loop of one evaluation produced."""
+
+    cfg: ExperimentConfig  # the run's config with the last class's network (written out)
+    results: list = field(default_factory=list)  # EvaluationResult per class
+    baselines: dict = field(default_factory=dict)  # baseline name -> per-class results
+    dataset: object = None  # the last class's dataset (KITTI result files)
+
+
+def evaluate_categories(args: argparse.Namespace, run_cfg: ExperimentConfig) -> CategoryRuns:
+    """Track every class of ``--category`` with its checkpoint (and the baselines)."""
+    from mcstn.config import override_keys
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.outputs import write_evaluation
-    from mcstn.evaluation.results import EvaluationResult, format_comparison_table
     from mcstn.evaluation.runner import evaluate_tracking, select_tracklets
-    from mcstn.model.checkpoints import load_network, with_test_time_fields
+    from mcstn.model.checkpoints import load_network, network_config_for_run
 
-    cfg = load_experiment_from_args(args)
-    if args.rerun:
-        from mcstn.viz.rerun import import_rerun
-
-        import_rerun()  # fail before evaluating when rerun-sdk is missing
     checkpoints = parse_checkpoints(args.checkpoint)
-    category = args.category or cfg.data.category
-    categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
-    results, baselines = [], {}
+    category = args.category or run_cfg.data.category
+    categories = DATASET_CATEGORIES[run_cfg.data.dataset] if category == "all" else [category]
+    runs = CategoryRuns(run_cfg)
     for cat in categories:
-        model_category = cfg.data.class_mapping.get(cat, cat)
-        # a checkpoint named for the class itself, else for the KITTI class it maps to
-        source = checkpoints.get(cat, checkpoints.get(model_category, checkpoints.get(None)))
+        model_category = run_cfg.data.class_mapping.get(cat, cat)
+        source = checkpoint_for_category(checkpoints, cat, run_cfg.data.class_mapping)
         if source is None:
             raise ConfigError(f"no checkpoint given for category {cat}")
         model, ckpt_cfg = load_network(source, args.device)
-        cfg.model = with_test_time_fields(ckpt_cfg.model, cfg.model)  # the checkpoint's net
-        dataset = build_dataset(cfg.data, args.split, cat)
+        keys = override_keys(args.overrides)
+        runs.cfg = cfg = network_config_for_run(ckpt_cfg, run_cfg, keys, str(source))
+        runs.dataset = dataset = build_dataset(cfg.data, args.split, cat)
         print(
             f"{cat}: {len(dataset.tracklets)} tracklets, "
             f"{sum(len(t) for t in dataset.tracklets)} frames ({args.split}), model {source}"
         )
         tracklets = select_tracklets(dataset, args.max_tracklets)
+        meta = {"checkpoint": str(source), "model_category": model_category}
         result = evaluate_tracking(
             model,
             dataset,
@@ -127,25 +126,35 @@ def run(args: argparse.Namespace) -> int:
             args.device,
             tracklets=tracklets,
             progress=not args.quiet,
-            meta={"checkpoint": str(source), "model_category": model_category},
+            meta=meta,
         )
         if cfg.data.dataset != "kitti":
             result.notes.append(f"class mapping: {cat} -> KITTI-trained {model_category} model")
         if hasattr(dataset, "difficulties"):  # Waymo LiDAR-SOT easy / medium / hard
             result.meta["difficulties"] = dataset.difficulties()
-        results.append(result)
+        runs.results.append(result)
         if result.meta.get("interrupted"):
             break
         if args.baselines:
             for name, part in run_baselines(dataset, cfg, tracklets, not args.quiet).items():
-                baselines.setdefault(name, []).append(part)
+                runs.baselines.setdefault(name, []).append(part)
+    return runs
+
+
+def merged_result(args: argparse.Namespace, runs: CategoryRuns):
+    """One result over every class, with the run's meta (data, split, checkpoints, fps)."""
+    from mcstn.evaluation.results import EvaluationResult
+
+    cfg, results = runs.cfg, runs.results
     merged = EvaluationResult.merged(results)
     merged.meta.update(
         {
             "dataset": cfg.data.dataset,
             "root": cfg.data.root,
             "split": args.split,
-            "checkpoints": {str(k or "*"): v for k, v in checkpoints.items()},
+            "checkpoints": {
+                str(k or "*"): v for k, v in parse_checkpoints(args.checkpoint).items()
+            },
             "fps": [r.meta.get("fps") for r in results],
             "interrupted": any(r.meta.get("interrupted") for r in results),
         }
@@ -153,13 +162,29 @@ def run(args: argparse.Namespace) -> int:
     difficulties = {k: v for r in results for k, v in r.meta.get("difficulties", {}).items()}
     if difficulties:
         merged.meta["difficulties"] = difficulties
-    baseline_results = {name: merge_parts(parts) for name, parts in baselines.items()}
+    return merged
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "seeds", 1) != 1:
+        return run_seeds(args)
+    from mcstn.evaluation.outputs import write_evaluation
+    from mcstn.evaluation.results import format_comparison_table
+
+    run_cfg = load_experiment_from_args(args)
+    if args.rerun:
+        from mcstn.viz.rerun import import_rerun
+
+        import_rerun()  # fail before evaluating when rerun-sdk is missing
+    runs = evaluate_categories(args, run_cfg)
+    cfg, merged = runs.cfg, merged_result(args, runs)
+    baseline_results = {name: merge_parts(parts) for name, parts in runs.baselines.items()}
     title = f"{cfg.data.dataset} {args.split} ({cfg.data.root})"
     out = write_evaluation(merged, Path(args.out), cfg, baseline_results, title=title)
     if cfg.data.dataset == "kitti":
         from mcstn.data.kitti_results import write_kitti_results
 
-        write_kitti_results(merged, dataset, out / "kitti_results")
+        write_kitti_results(merged, runs.dataset, out / "kitti_results")
     print(merged.table(title=f"{cfg.data.dataset} {args.split}", method_name="MCSTN"))
     print(merged.table(mode="legacy" if cfg.eval.iou_mode == "exact" else "exact"))
     print(f"frames/s: {', '.join(f'{f:.1f}' for f in merged.meta['fps'])}")

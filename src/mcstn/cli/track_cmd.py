@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcstn.cli.common import add_device_arg
+from mcstn.cli.common import add_device_arg, add_overrides_arg
 from mcstn.errors import ConfigError
 from mcstn.geometry import BOX_FIELDS
 
@@ -37,6 +37,11 @@ def register(subparsers) -> None:
         default=None,
         help="also write a Rerun recording of the run (needs the [viz] extra)",
     )
+    add_overrides_arg(
+        p,
+        help="set a test-time value of the checkpoint's config, e.g. --set tracker.seed=1 "
+        "(repeatable; fields the trained network fixes are refused)",
+    )
     add_device_arg(p)
     p.set_defaults(func=run)
 
@@ -54,6 +59,7 @@ def parse_box(text: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mcstn.config import save_config
     from mcstn.data.scans import list_scans, read_scan
     from mcstn.tracking import Tracker
 
@@ -65,9 +71,10 @@ def run(args: argparse.Namespace) -> int:
     paths = list_scans(args.scans)
     if not paths:
         raise ConfigError(f"{args.scans}: no .bin, .npy or .pcd scans found")
-    tracker = Tracker.from_checkpoint(args.checkpoint, device=args.device)
+    sets = list(args.overrides)
     if args.on_no_points:
-        tracker.tracker_config.on_no_points = args.on_no_points
+        sets.append(f"tracker.on_no_points={args.on_no_points}")
+    tracker = Tracker.from_checkpoint(args.checkpoint, device=args.device, overrides=sets)
     tracker.init(read_scan(paths[0]), box)
     rows = [{"frame": 0, "file": paths[0].name, "box": box.tolist(), "score": 1.0, "lost": False}]
     for index, path in enumerate(paths[1:], 1):
@@ -90,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         writer.writerow(["frame", "file", *BOX_FIELDS, "score", "lost"])
         for row in rows:
             writer.writerow([row["frame"], row["file"], *row["box"], row["score"], row["lost"]])
+    save_config(tracker.config, out.with_suffix(".config.yaml"))  # the run's, test-time values
     print(f"tracked {len(rows)} frames -> {out} and {out.with_suffix('.csv')}")
     if args.rerun:
         from mcstn.tracking.state import crop_settings

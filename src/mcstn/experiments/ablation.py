@@ -353,13 +353,13 @@ def evaluate_job(
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.outputs import write_evaluation
     from mcstn.evaluation.runner import evaluate_tracking
-    from mcstn.model.checkpoints import load_network, with_test_time_fields
+    from mcstn.model.checkpoints import load_network, network_config_for_run
     from mcstn.training.resume import checkpoint_under_test
 
-    cfg = job.config
-    checkpoint = checkpoint_under_test(job.out_dir, cfg.train.test_checkpoint)
+    checkpoint = checkpoint_under_test(job.out_dir, job.config.train.test_checkpoint)
     model, ckpt_cfg = load_network(checkpoint, device)
-    cfg.model = with_test_time_fields(ckpt_cfg.model, cfg.model)
+    # the job's whole config made this network: a model field that differs is an error
+    cfg = network_config_for_run(ckpt_cfg, job.config, ["model"], str(checkpoint))
     for split in SPLITS:
         final = eval_dir(job.out_dir, split)
         if all((final / name).is_file() for name in EVAL_FILES):

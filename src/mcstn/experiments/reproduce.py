@@ -169,11 +169,12 @@ def evaluate_run(
     log: Callable[[str], None] = print,
 ) -> list[EvaluationResult]:
     """Test-split results of one class, one per sampling seed (finished seeds are read back)."""
+    from mcstn.config import override_keys
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.outputs import write_evaluation
     from mcstn.evaluation.runner import evaluate_tracking
     from mcstn.evaluation.seeds import seeded_config
-    from mcstn.model.checkpoints import load_network, with_test_time_fields
+    from mcstn.model.checkpoints import load_network, network_config_for_run
 
     source, results, model, dataset = model_source(run), [], None, None
     stamp = checkpoint_stamp(source)
@@ -184,11 +185,11 @@ def evaluate_run(
             if done.meta.get("checkpoint_stamp") == stamp:  # same model: finished
                 results.append(done)
                 continue
-        cfg = seeded_config(run.config, seed)
         if model is None:
             model, ckpt_cfg = load_network(source, device)
-            dataset = build_dataset(cfg.data, cfg.data.test_split, run.category)
-        cfg.model = with_test_time_fields(ckpt_cfg.model, run.config.model)
+            dataset = build_dataset(run.config.data, run.config.data.test_split, run.category)
+        keys = override_keys(run.overrides)
+        cfg = network_config_for_run(ckpt_cfg, seeded_config(run.config, seed), keys, source)
         start = time.monotonic()
         meta = {"checkpoint": source, "checkpoint_stamp": stamp, "seed": seed}
         meta["split"] = cfg.data.test_split

@@ -11,7 +11,9 @@ Two file kinds share one reader. A training checkpoint (``format="mcstn-checkpoi
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from collections.abc import Iterable, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -19,7 +21,7 @@ from typing import Any
 import torch
 
 from mcstn.atomic import atomic_write
-from mcstn.config.base import from_dict, to_dict
+from mcstn.config.base import from_dict, merge_overrides, override_keys, to_dict
 from mcstn.config.schema import ExperimentConfig, ModelConfig
 from mcstn.errors import CheckpointError, ConfigError
 
@@ -28,14 +30,9 @@ WEIGHTS_FORMAT = "mcstn-weights"
 VERSION = 1
 # model-config fields that do not change the weights (ignored when comparing configs)
 NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
-
-
-def with_test_time_fields(weights_cfg: ModelConfig, run_cfg: ModelConfig) -> ModelConfig:
-    """A checkpoint's network config with the evaluating run's test-time switch
-    ``legacy_clamp`` (design §3), so ``--set model.legacy_clamp=true`` reaches the decoder."""
-    import dataclasses
-
-    return dataclasses.replace(weights_cfg, legacy_clamp=run_cfg.legacy_clamp)
+# model-config fields a run may change when it loads a trained network (design §3: test time);
+# every other model field (the architecture, the training loss) is fixed by the network
+TEST_TIME_MODEL_FIELDS = ("legacy_clamp", "search_points", "template_points")
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
@@ -88,15 +85,18 @@ def checkpoint_model_config(ckpt: dict[str, Any]) -> ModelConfig:
         raise CheckpointError(f"checkpoint's model config is not valid here: {exc}") from None
 
 
-def _diff(a: Any, b: Any, path: str, out: list[str]) -> None:
+_MISMATCH = "{path}: checkpoint {a!r} vs config {b!r}"
+
+
+def _diff(a: Any, b: Any, path: str, out: list[str], line: str = _MISMATCH) -> None:
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
-            _diff(a.get(k), b.get(k), f"{path}.{k}", out)
+            _diff(a.get(k), b.get(k), f"{path}.{k}", out, line)
         return
     if isinstance(a, list | tuple) and isinstance(b, list | tuple):
         a, b = list(a), list(b)
     if a != b:
-        out.append(f"{path}: checkpoint {a!r} vs config {b!r}")
+        out.append(line.format(path=path, a=a, b=b))
 
 
 def config_mismatches(ckpt: dict[str, Any], cfg: ExperimentConfig | ModelConfig) -> list[str]:
@@ -233,8 +233,13 @@ def resolve_source(source: str | Path) -> Path:
     return path
 
 
-def load_network(source: str | Path, device: str | torch.device = "cpu"):
-    """(model in eval mode on ``device``, ExperimentConfig) from a path or a shipped name."""
+def load_network(
+    source: str | Path, device: str | torch.device = "cpu", overrides: Sequence[str] = ()
+):
+    """(model in eval mode on ``device``, ExperimentConfig) from a path or a shipped name.
+
+    The config is the stored one with ``overrides`` (``"tracker.on_no_points=keep"``, ...)
+    applied by :func:`network_config_for_run`: a field the network fixes is refused."""
     from mcstn.model import MCSTN
 
     path = resolve_source(source)
@@ -242,4 +247,60 @@ def load_network(source: str | Path, device: str | torch.device = "cpu"):
     cfg = config_from_checkpoint(ckpt, str(path))
     model = MCSTN(cfg.model)
     load_model_weights(model, ckpt, cfg)
+    if overrides:
+        run_cfg = from_dict(ExperimentConfig, merge_overrides(to_dict(cfg), list(overrides)))
+        cfg = network_config_for_run(cfg, run_cfg, override_keys(overrides), str(source))
     return model.to(device).eval(), cfg
+
+
+def network_config_for_run(
+    checkpoint_cfg: ExperimentConfig | ModelConfig,
+    run_cfg: ExperimentConfig,
+    overridden_keys: Iterable[str] = (),
+    source: str = "checkpoint",
+) -> ExperimentConfig:
+    """The config of a run that uses a trained network: ``run_cfg`` (its tracker, eval, data,
+    samples and train sections) with the network's model section, in which the run's
+    ``legacy_clamp`` (the test-time switch of design §3) and every other test-time field
+    (:data:`TEST_TIME_MODEL_FIELDS`) in ``overridden_keys`` (what the user set, e.g. the keys of
+    ``--set``) replace the network's. An overridden key that names a field the network fixes
+    (architecture, loss) with another value than the network's raises :class:`ConfigError`
+    naming it; the file's model section is otherwise the network's (not an error)."""
+    network = (
+        checkpoint_cfg.model if isinstance(checkpoint_cfg, ExperimentConfig) else checkpoint_cfg
+    )
+    paths = [key.split(".")[1:] for key in overridden_keys if key.split(".")[0] == "model"]
+    changes: list[str] = []
+    for path in paths:
+        if path and path[0] in TEST_TIME_MODEL_FIELDS:
+            continue
+        changes += _fixed_field_changes(to_dict(network), to_dict(run_cfg.model), path)
+    if changes:
+        raise ConfigError(
+            f"{source}: {'; '.join(dict.fromkeys(changes))}. The trained network fixes these "
+            f"fields; a run may change only the test-time model fields "
+            f"({', '.join(TEST_TIME_MODEL_FIELDS)}) and the tracker, eval and data sections"
+        )
+    applied = {"legacy_clamp"} | {p[0] for p in paths if p and p[0] in TEST_TIME_MODEL_FIELDS}
+    if [] in paths:  # the whole model section was set
+        applied |= set(TEST_TIME_MODEL_FIELDS)
+    values = {
+        name: getattr(run_cfg.model, name) for name in TEST_TIME_MODEL_FIELDS if name in applied
+    }
+    return dataclasses.replace(run_cfg, model=dataclasses.replace(network, **values))
+
+
+def _fixed_field_changes(network: Any, run: Any, path: list[str]) -> list[str]:
+    """``model.<path>: the network has A, the run asks for B`` for every fixed field under
+    ``path`` (empty: the whole model section) on which the two model dicts differ."""
+    for key in path:
+        network = network.get(key) if isinstance(network, dict) else None
+        run = run.get(key) if isinstance(run, dict) else None
+    if not path:
+        network, run = (
+            {k: v for k, v in d.items() if k not in TEST_TIME_MODEL_FIELDS} for d in (network, run)
+        )
+    diffs: list[str] = []
+    line = "{path}: the network has {a!r}, the run asks for {b!r}"
+    _diff(network, run, ".".join(["model", *path]), diffs, line)
+    return diffs

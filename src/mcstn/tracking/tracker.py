@@ -124,13 +124,21 @@ class Tracker:
 
     @classmethod
     def from_checkpoint(
-        cls, source, device="cpu", tracker_config: TrackerConfig | None = None
+        cls, source, device="cpu", tracker_config: TrackerConfig | None = None, overrides=()
     ) -> Tracker:
-        """From a training checkpoint, an exported weights file, or a shipped model name."""
+        """From a training checkpoint, an exported weights file, or a shipped model name.
+        ``overrides`` (``"tracker.on_no_points=keep"``, ``"model.search_points=2048"``) set
+        test-time fields; one that would change the trained network (``"model.num_heads=4"``)
+        raises ConfigError (:func:`mcstn.model.checkpoints.network_config_for_run`).
+        ``tracker_config`` then replaces the whole tracker section."""
+        from dataclasses import replace
+
         from mcstn.model.checkpoints import load_network
 
-        model, cfg = load_network(source, device)
-        return cls(model, cfg, device, tracker_config)
+        model, cfg = load_network(source, device, overrides)
+        if tracker_config is not None:
+            cfg = replace(cfg, tracker=tracker_config)
+        return cls(model, cfg, device)
 
     @classmethod
     def from_pretrained(cls, name: str, device="cpu", tracker_config=None) -> Tracker:
