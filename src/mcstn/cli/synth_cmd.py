@@ -48,14 +48,20 @@ def register(subparsers) -> None:
     register_format_options(p)
     p.add_argument("--first-scene", type=int, default=0, help="id of the first scene written")
     p.add_argument("--azimuth-columns", type=int, default=2000, help="LiDAR columns per turn")
-    p.add_argument("--beams", type=int, default=64, help="LiDAR beams (default 64)")
+    p.add_argument(
+        "--beams",
+        type=int,
+        default=None,
+        help="LiDAR beams of the default sensor (default 64); not with --sensor, whose model "
+        "fixes its beams",
+    )
     p.add_argument(
         "--sensor",
         default=None,
         metavar="NAME",
         help="LiDAR model: hdl64 (default), pandar64, hdl32, vlp32c, os1-64 (at "
         "--azimuth-columns), or random (model, mounting height 1.6-2.1 m and noise drawn per "
-        "scene; resolution scaled by --azimuth-columns / 2000)",
+        "scene; resolution scaled by --azimuth-columns / 2000); not with --beams",
     )
     p.add_argument(
         "--label-view",
@@ -89,9 +95,15 @@ def run(args: argparse.Namespace) -> int:
         raise DataError("--scenes must be >= 1")
     if args.sequences is not None and not args.trajectories:
         raise DataError("--sequences needs --trajectories (the label_02 folder to replay)")
-    if args.azimuth_columns < 16 or args.beams < 1:
+    if args.beams is not None and args.sensor is not None:
+        raise DataError(
+            f"--beams cannot be combined with --sensor {args.sensor}: the sensor model fixes "
+            "its beams (leave out --beams, or --sensor for the 64-beam default with --beams)"
+        )
+    beams = 64 if args.beams is None else args.beams
+    if args.azimuth_columns < 16 or beams < 1:
         raise DataError("--azimuth-columns must be >= 16 and --beams >= 1")
-    sensor = LidarSensor(n_beams=args.beams, n_azimuth=args.azimuth_columns)
+    sensor = LidarSensor(n_beams=beams, n_azimuth=args.azimuth_columns)
     if args.sensor == "random":
         sensor = RandomSensor(args.azimuth_columns)
     elif args.sensor is not None:
