@@ -27,71 +27,21 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.data.kitti import KittiTracking
-    from mcstn.evaluation.results import EvaluationResult, format_comparison_table
-    from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
-    from mcstn.model.checkpoints import load_network
-    from mcstn.simulator import generate_world
-    from mcstn.tracking import baseline_trackers
-    from mcstn.viz.curves import plot_curves
+    from mcstn.evaluation.results import format_comparison_table
 
     out = Path(args.out)
-    world = out / "world"
     t0 = time.perf_counter()
-    if (world / "label_02").is_dir():  # a previous demo's world: start afresh
-        shutil.rmtree(world)
-    print(f"[1/4] generating a synthetic test world (seed {args.seed}) in {world}")
-    generate_world(
-        world, scenes=args.scenes, frames=args.frames, seed=args.seed, classes=tuple(DEMO_MODELS)
-    )
-    print(f"      done in {time.perf_counter() - t0:.0f} s")
-
-    baselines = baseline_trackers()
-    methods = {"MCSTN": [], **{name: [] for name in baselines}}
-    fps: dict[str, list[float]] = {name: [] for name in methods}
-    datasets = {}
-    for category, model_name in DEMO_MODELS.items():
-        dataset = KittiTracking(world, split="all", category=category)
-        datasets[category] = dataset
-        if not dataset.tracklets:
-            print(f"      no {category} tracklets in this world; skipped")
-            continue
-        model, cfg = load_network(model_name, args.device)
-        print(
-            f"[2/4] {category}: {len(dataset.tracklets)} tracklets, {dataset.num_frames} frames "
-            f"— MCSTN ({model_name})"
-        )
-        result = evaluate_tracking(model, dataset, cfg, args.device)
-        methods["MCSTN"].append(result)
-        print(f"[3/4] {category}: baselines")
-        for name, make in baselines.items():
-            methods[name].append(
-                evaluate_baseline(make, name, dataset, cfg, dataset.tracklets, progress=False)
-            )
-    results = {name: EvaluationResult.merged(parts) for name, parts in methods.items() if parts}
-    for name, parts in methods.items():
-        frames = sum(p.num_frames() for p in parts)
-        seconds = sum(p.num_frames() / max(p.meta.get("fps", 0), 1e-9) for p in parts)
-        fps[name] = frames / seconds if seconds else 0.0
-
+    world = make_world(out / "world", args.scenes, args.frames, args.seed)
+    results, fps, datasets = track_world(world, args.device)
     table = format_comparison_table(results, title=f"Synthetic world (seed {args.seed})")
     print()
     print(table)
     print("frames/s: " + ", ".join(f"{name} {value:.0f}" for name, value in fps.items()))
-    beats = {
-        cat: all(
-            results["MCSTN"].success(cat) > results[b].success(cat)
-            and results["MCSTN"].precision(cat) > results[b].precision(cat)
-            for b in results
-            if b != "MCSTN"
-        )
-        for cat in results["MCSTN"].categories
-    }
+    beats = beats_baselines(results)
     print(
         "MCSTN beats every baseline on Success and Precision: "
         + ", ".join(f"{c} {'yes' if ok else 'NO'}" for c, ok in beats.items())
     )
-
     print("[4/4] writing results")
     out.mkdir(parents=True, exist_ok=True)
     summary = {
@@ -104,16 +54,87 @@ def run(args: argparse.Namespace) -> int:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "table.txt").write_text(table + "\n")
+    write_figures(out, results, datasets, gif=not args.no_gif)
+    print(
+        f"wrote {out}/summary.json, table.txt, curves.png, tracklet.gif "
+        f"(total {time.perf_counter() - t0:.0f} s)"
+    )
+    return 0
+
+
+def make_world(world: Path, scenes: int, frames: int, seed: int) -> Path:
+    """Step 1: a fresh synthetic test world of the demo's classes (a previous one is removed)."""
+    from mcstn.simulator import generate_world
+
+    t0 = time.perf_counter()
+    if (world / "label_02").is_dir():  # a previous demo's world: start afresh
+        shutil.rmtree(world)
+    print(f"[1/4] generating a synthetic test world (seed {seed}) in {world}")
+    generate_world(world, scenes=scenes, frames=frames, seed=seed, classes=tuple(DEMO_MODELS))
+    print(f"      done in {time.perf_counter() - t0:.0f} s")
+    return world
+
+
+def track_world(world: Path, device: str):
+    """Steps 2-3: every tracklet of each demo class with its shipped model and with every
+    baseline -> (method -> merged result, method -> frames/s, class -> dataset)."""
+    from mcstn.data.kitti import KittiTracking
+    from mcstn.evaluation.results import EvaluationResult
+    from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
+    from mcstn.model.checkpoints import load_network
+    from mcstn.tracking import baseline_trackers
+
+    baselines = baseline_trackers()
+    methods = {"MCSTN": [], **{name: [] for name in baselines}}
+    datasets = {}
+    for category, model_name in DEMO_MODELS.items():
+        dataset = KittiTracking(world, split="all", category=category)
+        datasets[category] = dataset
+        if not dataset.tracklets:
+            print(f"      no {category} tracklets in this world; skipped")
+            continue
+        model, cfg = load_network(model_name, device)
+        print(
+            f"[2/4] {category}: {len(dataset.tracklets)} tracklets, {dataset.num_frames} frames "
+            f"— MCSTN ({model_name})"
+        )
+        methods["MCSTN"].append(evaluate_tracking(model, dataset, cfg, device))
+        print(f"[3/4] {category}: baselines")
+        for name, make in baselines.items():
+            methods[name].append(
+                evaluate_baseline(make, name, dataset, cfg, dataset.tracklets, progress=False)
+            )
+    results = {name: EvaluationResult.merged(parts) for name, parts in methods.items() if parts}
+    fps: dict[str, float] = {}
+    for name, parts in methods.items():
+        frames = sum(p.num_frames() for p in parts)
+        seconds = sum(p.num_frames() / max(p.meta.get("fps", 0), 1e-9) for p in parts)
+        fps[name] = frames / seconds if seconds else 0.0
+    return results, fps, datasets
+
+
+def beats_baselines(results: dict) -> dict[str, bool]:
+    """Class -> whether MCSTN beats every baseline on both Success and Precision."""
+    return {
+        cat: all(
+            results["MCSTN"].success(cat) > results[b].success(cat)
+            and results["MCSTN"].precision(cat) > results[b].precision(cat)
+            for b in results
+            if b != "MCSTN"
+        )
+        for cat in results["MCSTN"].categories
+    }
+
+
+def write_figures(out: Path, results: dict, datasets: dict, gif: bool = True) -> None:
+    """curves.png of every method and, with ``gif``, the BEV animation of the longest tracklet."""
+    from mcstn.viz.curves import plot_curves
+
     plot_curves(results, out / "curves.png")
-    if not args.no_gif and results["MCSTN"].tracklets:
+    if gif and results["MCSTN"].tracklets:
         from mcstn.viz.animation import render_tracklet_gif
 
         best = max(results["MCSTN"].tracklets, key=len)
         dataset = datasets[best.category]
         tracklet = next(t for t in dataset.tracklets if t.id == best.tracklet_id)
         render_tracklet_gif(dataset, tracklet, best.pred_boxes, out / "tracklet.gif", max_frames=80)
-    print(
-        f"wrote {out}/summary.json, table.txt, curves.png, tracklet.gif "
-        f"(total {time.perf_counter() - t0:.0f} s)"
-    )
-    return 0
