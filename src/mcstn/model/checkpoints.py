@@ -1,6 +1,8 @@
 """Checkpoint and weights files of the network, and the weights shipped inside the package:
 atomic writes, safe loading (``torch.load(weights_only=True)``), config checks, fp16 export,
-and :func:`load_network` (a path or a shipped name such as ``synthetic-car``).
+and :func:`load_network` (a path or a shipped name such as ``synthetic-car``), with
+:func:`network_config_for_run`: which config fields a run may change when it loads a trained
+network (test-time fields: applied; fields the network fixes: refused).
 
 Two file kinds share one reader. A training checkpoint (``format="mcstn-checkpoint"``) holds
 ``model`` (state dict), the optimiser/scheduler/RNG states of :mod:`mcstn.training`, and
