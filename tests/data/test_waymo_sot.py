@@ -15,9 +15,6 @@ from mcstn.data.registry import build_dataset
 from mcstn.data.tracklets import TrackingDataset
 from mcstn.data.waymo_sot import WaymoSOT, resolve_difficulty
 from mcstn.errors import DataError, ScanError
-from mcstn.evaluation.metrics import precision, success
-from mcstn.evaluation.results import EvaluationResult, TrackletResult
-from mcstn.evaluation.waymo_table import difficulty_summary, waymo_table
 from mcstn.geometry.boxes import normalize_angle, points_in_box
 from mcstn.simulator.layouts import boxes_to_world, convert_world, ego_trajectory
 
@@ -193,55 +190,6 @@ def test_build_dataset_dispatch(waymo):
     assert len(build_dataset(cfg, "easy")) == 2
     cfg.max_tracklets = 3
     assert len(build_dataset(cfg, "test", category="vehicle")) == 3
-
-
-def _result(specs):
-    """Tracklets (id, category, frames, centre offset in m) with pred = GT shifted in x."""
-    tracks = []
-    for tid, cat, n, offset in specs:
-        gt = np.tile([0.0, 0.0, 0.0, 2.0, 4.0, 1.5, 0.0], (n, 1))
-        pred = gt.copy()
-        pred[:, 0] += offset
-        tracks.append(TrackletResult.from_boxes(tid, cat, pred, gt))
-    return EvaluationResult(tracks)
-
-
-def test_waymo_table_numbers():
-    specs = [
-        ("a", "vehicle", 10, 0.0),
-        ("b", "vehicle", 30, 1.0),
-        ("c", "vehicle", 20, 0.5),
-        ("d", "vehicle", 5, 3.0),
-        ("p", "pedestrian", 4, 0.2),
-        ("q", "pedestrian", 6, 0.0),
-    ]
-    result = _result(specs)
-    diffs = {"a": "easy", "b": "medium", "c": "hard", "d": "easy", "p": "easy", "q": "hard"}
-    summary = difficulty_summary(result, diffs)
-    veh = summary["vehicle"]
-    assert [veh[r]["frames"] for r in ("Easy", "Medium", "Hard", "Mean")] == [15, 30, 20, 65]
-    # offsets 0 m (IoU 1), 0.5 m along a 4 m box (IoU 3.5/4.5), 1 m (IoU 3/5), 3 m (IoU 1/7)
-    easy_ious = np.r_[np.ones(10), np.full(5, 1 / 7)]
-    assert np.isclose(veh["Easy"]["success"], success(easy_ious))
-    assert np.isclose(veh["Easy"]["precision"], precision(np.r_[np.zeros(10), np.full(5, 3.0)]))
-    assert np.isclose(veh["Medium"]["success"], success(np.full(30, 3 / 5)))
-    assert np.isclose(veh["Hard"]["precision"], precision(np.full(20, 0.5)))
-    # Mean = frame-weighted mean of the three rows = the pooled class
-    for key in ("success", "precision"):
-        weighted = sum(veh[r][key] * veh[r]["frames"] for r in ("Easy", "Medium", "Hard")) / 65
-        assert np.isclose(veh["Mean"][key], weighted)
-    assert np.isclose(veh["Mean"]["success"], result.success("vehicle"))
-    assert summary["pedestrian"]["Medium"]["frames"] == 0
-    assert summary["pedestrian"]["Medium"]["success"] == 0.0
-    text = waymo_table(result, diffs, title="Waymo — test")
-    lines = text.splitlines()
-    assert lines[0] == "Waymo — test"
-    assert "vehicle" in lines[1] and "pedestrian" in lines[1] and "Precision" in lines[2]
-    mean = [line for line in lines if line.startswith("Mean")][0].split("|")
-    assert mean[1].strip() == "65" and mean[2].strip() == f"{veh['Mean']['success']:.1f}"
-    assert mean[4].strip() == "10"
-    text = waymo_table(result, {k: v for k, v in diffs.items() if k != "d"})
-    assert "1 tracklet(s) without a difficulty" in text
 
 
 def _write_real_layout(root):

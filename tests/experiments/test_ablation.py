@@ -10,7 +10,8 @@ import pytest
 
 from mcstn.cli.main import main
 from mcstn.config import load_experiment, save_config
-from mcstn.experiments import paper
+from mcstn.evaluation.tables import paper_numbers as paper
+from mcstn.evaluation.tables.ablation import ablation_tables
 from mcstn.experiments.ablation import (
     STUDIES,
     Study,
@@ -19,7 +20,6 @@ from mcstn.experiments.ablation import (
     plan_jobs,
     run_study,
 )
-from mcstn.experiments.report import ablation_tables
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"

@@ -95,10 +95,10 @@ def test_kitti_checkpoint_on_nuscenes_and_waymo_then_report(setup, capsys):
     assert all(c.isdigit() for c in cells)
     assert sum(int(c) for c in cells[:3]) == int(cells[3])  # Easy + Medium + Hard = Mean
     assert "no difficulty lists" not in waymo_part
-    # same numbers as the per-frame per-difficulty table of mcstn.evaluation.waymo_table
+    # same numbers as the per-frame per-difficulty table of mcstn.evaluation.tables.waymo
     from mcstn.data.waymo_sot import WaymoSOT
     from mcstn.evaluation.results import EvaluationResult
-    from mcstn.evaluation.waymo_table import difficulty_summary
+    from mcstn.evaluation.tables.waymo import difficulty_summary
 
     result = EvaluationResult.from_json(tmp / "e_waymo" / "result.json")
     exact = difficulty_summary(result, WaymoSOT(waymo, category="vehicle").difficulties())

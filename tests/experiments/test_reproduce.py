@@ -12,7 +12,7 @@ import yaml
 from mcstn.cli.main import main
 from mcstn.data.kitti import KittiTracking
 from mcstn.errors import ConfigError
-from mcstn.experiments import paper
+from mcstn.evaluation.tables import paper_numbers as paper
 from mcstn.experiments.reproduce import RELEASE_OVERRIDES, plan_runs, resolve_classes
 from mcstn.simulator import LidarSensor, generate_world
 

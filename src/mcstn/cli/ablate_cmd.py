@@ -42,8 +42,8 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mcstn.config import load_experiment, to_dict
+    from mcstn.evaluation.tables.ablation import ablation_tables
     from mcstn.experiments.ablation import get_study, is_finished, plan_jobs, run_study
-    from mcstn.experiments.report import ablation_tables
 
     study = get_study(args.study)
     base = load_experiment(args.config, args.overrides)

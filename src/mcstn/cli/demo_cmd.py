@@ -28,8 +28,9 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mcstn.data.kitti import KittiTracking
-    from mcstn.evaluation.results import EvaluationResult, format_comparison_table
+    from mcstn.evaluation.results import EvaluationResult
     from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
+    from mcstn.evaluation.tables.comparison import format_comparison_table
     from mcstn.model.checkpoints import load_network
     from mcstn.simulator import generate_world
     from mcstn.tracking import baseline_trackers

@@ -93,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
         return run_seeds(args)
     from mcstn.data.registry import build_dataset
     from mcstn.evaluation.outputs import write_evaluation
-    from mcstn.evaluation.results import EvaluationResult, format_comparison_table
+    from mcstn.evaluation.results import EvaluationResult
     from mcstn.evaluation.runner import evaluate_tracking, select_tracklets
+    from mcstn.evaluation.tables.comparison import format_comparison_table
     from mcstn.model.checkpoints import load_network, with_test_time_fields
 
     cfg = load_experiment_from_args(args)

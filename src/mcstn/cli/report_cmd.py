@@ -39,12 +39,9 @@ def parse_dir(text: str, default_label: str = "Ours") -> tuple[str, Path]:
 
 
 def build_tables(dirs: list[str], digits: int = 1, waymo_root: str | None = None) -> list:
-    from mcstn.experiments.report import (
-        ReportError,
-        ablation_tables,
-        dataset_tables,
-        read_eval_dir,
-    )
+    from mcstn.evaluation.tables.ablation import ablation_tables
+    from mcstn.evaluation.tables.eval_dirs import ReportError, read_eval_dir
+    from mcstn.evaluation.tables.paper_layout import dataset_tables
 
     sources, tables = [], []
     for text in dirs:
@@ -63,7 +60,7 @@ def build_tables(dirs: list[str], digits: int = 1, waymo_root: str | None = None
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.experiments.report import render
+    from mcstn.evaluation.tables.render import render
 
     tables = build_tables(args.dirs, args.digits, args.waymo_root)
     print(render(tables, "text"), end="")

@@ -112,13 +112,13 @@ def dry_run(args: argparse.Namespace, runs) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from mcstn.evaluation.seeds import seed_list
+    from mcstn.evaluation.tables.reproduce import pooled_statistics, write_tables
     from mcstn.experiments.reproduce import (
         evaluate_baselines,
         evaluate_run,
         parity_overrides,
         train_run,
     )
-    from mcstn.experiments.reproduce_table import pooled_statistics, write_tables
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")

@@ -237,7 +237,7 @@ class WaymoSOT(TrackletSummaries):
 
     # ------------------------------------------------------------------ summaries
     def difficulties(self) -> dict[str, str]:
-        """tracklet id -> difficulty (input of :func:`mcstn.evaluation.waymo_table`)."""
+        """tracklet id -> difficulty (input of :mod:`mcstn.evaluation.tables.waymo`)."""
         return {t.id: t.meta["difficulty"] for t in self.tracklets}
 
     def stats(self) -> dict[str, dict[str, int]]:

@@ -316,7 +316,8 @@ def _case_rows(method: str, cases: Sequence[DiagnosticCase], errors: Mapping) ->
 def format_diagnostic_table(summary: Mapping[str, Mapping], title: str | None = None) -> str:
     """One row per class, start and method: objects, mean 3D IoU, BEV centre error and the
     errors along the box's length / width (mean |error| / signed bias), metres."""
-    from mcstn.evaluation.results import _render, order_categories
+    from mcstn.evaluation.results import order_categories
+    from mcstn.evaluation.tables.render import aligned_lines as _render
 
     head = [
         [

@@ -10,7 +10,8 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from mcstn.config import ExperimentConfig, save_config
-from mcstn.evaluation.results import EvaluationResult, format_comparison_table
+from mcstn.evaluation.results import EvaluationResult
+from mcstn.evaluation.tables.comparison import format_comparison_table
 
 
 def method_slug(name: str) -> str:

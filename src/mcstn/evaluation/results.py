@@ -8,8 +8,6 @@ Categories pool all frames of all their tracklets into one curve (first frame in
 
 from __future__ import annotations
 
-import csv
-import json
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,8 +15,16 @@ from typing import Any
 
 import numpy as np
 
+from mcstn.evaluation.frame_records import FrameRecord, frame_records, tracklet_from_records
 from mcstn.evaluation.metrics import precision, success
-from mcstn.geometry.boxes import BOX_FIELDS, as_boxes, center_distance
+from mcstn.evaluation.result_csv import write_frames_csv, write_tracklets_csv
+from mcstn.evaluation.result_json import (
+    read_result_json,
+    tracklet_from_dict,
+    tracklet_to_dict,
+    write_result_json,
+)
+from mcstn.geometry.boxes import as_boxes, center_distance
 from mcstn.geometry.iou import IOU_MODES, iou3d
 
 MEAN = "Mean"
@@ -36,7 +42,8 @@ CATEGORY_ORDER = (
 )
 
 
-def _check_mode(mode: str) -> str:
+def check_mode(mode: str) -> str:
+    """``mode`` if it is a known IoU mode (exact / legacy), else ValueError."""
     if mode not in IOU_MODES:
         raise ValueError(f"unknown IoU mode {mode!r}; expected one of {IOU_MODES}")
     return mode
@@ -47,51 +54,6 @@ def order_categories(categories: Iterable[str]) -> list[str]:
     cats = set(categories)
     known = [c for c in CATEGORY_ORDER if c in cats]
     return known + sorted(cats - set(known))
-
-
-@dataclass
-class FrameRecord:
-    """One evaluated frame. ``pred_box``/``gt_box`` (7,) sensor frame; ``distance`` metres."""
-
-    tracklet_id: str
-    frame_index: int
-    category: str
-    pred_box: np.ndarray
-    gt_box: np.ndarray
-    iou_exact: float
-    iou_legacy: float
-    distance: float
-    search_points: int = 0
-    no_points: bool = False
-    missing_scan: bool = False
-
-    @classmethod
-    def from_boxes(
-        cls,
-        tracklet_id: str,
-        frame_index: int,
-        category: str,
-        pred_box: np.ndarray,
-        gt_box: np.ndarray,
-        search_points: int = 0,
-        no_points: bool = False,
-        missing_scan: bool = False,
-    ) -> FrameRecord:
-        """Build a record, computing both IoUs and the centre distance from the boxes."""
-        pred, gt = as_boxes(pred_box).copy(), as_boxes(gt_box).copy()
-        return cls(
-            tracklet_id=str(tracklet_id),
-            frame_index=int(frame_index),
-            category=str(category),
-            pred_box=pred,
-            gt_box=gt,
-            iou_exact=float(iou3d(pred, gt, "exact")),
-            iou_legacy=float(iou3d(pred, gt, "legacy")),
-            distance=float(center_distance(pred, gt)),
-            search_points=int(search_points),
-            no_points=bool(no_points),
-            missing_scan=bool(missing_scan),
-        )
 
 
 def _column(values: Any, n: int, dtype: Any, default: Any) -> np.ndarray:
@@ -175,57 +137,18 @@ class TrackletResult:
         category: str | None = None,
     ) -> TrackletResult:
         """Build from frame records of one tracklet (their stored IoUs are kept as given)."""
-        recs = list(records)
-        if not recs and (tracklet_id is None or category is None):
-            raise ValueError("an empty tracklet needs tracklet_id and category")
-        tid = str(tracklet_id if tracklet_id is not None else recs[0].tracklet_id)
-        cat = str(category if category is not None else recs[0].category)
-        if any(r.tracklet_id != tid or r.category != cat for r in recs):
-            raise ValueError("all records must belong to the same tracklet and category")
-        boxes = np.zeros((0, 7))
-        return cls(
-            tracklet_id=tid,
-            category=cat,
-            scene=str(scene),
-            track_id=str(track_id),
-            frame_indices=np.array([r.frame_index for r in recs], dtype=np.int64),
-            pred_boxes=np.array([r.pred_box for r in recs], dtype=np.float64).reshape(-1, 7)
-            if recs
-            else boxes,
-            gt_boxes=np.array([r.gt_box for r in recs], dtype=np.float64).reshape(-1, 7)
-            if recs
-            else boxes.copy(),
-            iou_exact=np.array([r.iou_exact for r in recs], dtype=np.float64),
-            iou_legacy=np.array([r.iou_legacy for r in recs], dtype=np.float64),
-            distances=np.array([r.distance for r in recs], dtype=np.float64),
-            search_points=np.array([r.search_points for r in recs], dtype=np.int64),
-            no_points=np.array([r.no_points for r in recs], dtype=bool),
-            missing_scan=np.array([r.missing_scan for r in recs], dtype=bool),
-        )
+        return tracklet_from_records(records, scene, track_id, tracklet_id, category)
 
     def __len__(self) -> int:
         return len(self.frame_indices)
 
     def records(self) -> Iterator[FrameRecord]:
-        """The frames as :class:`FrameRecord` objects."""
-        for i in range(len(self)):
-            yield FrameRecord(
-                tracklet_id=self.tracklet_id,
-                frame_index=int(self.frame_indices[i]),
-                category=self.category,
-                pred_box=self.pred_boxes[i].copy(),
-                gt_box=self.gt_boxes[i].copy(),
-                iou_exact=float(self.iou_exact[i]),
-                iou_legacy=float(self.iou_legacy[i]),
-                distance=float(self.distances[i]),
-                search_points=int(self.search_points[i]),
-                no_points=bool(self.no_points[i]),
-                missing_scan=bool(self.missing_scan[i]),
-            )
+        """The frames as :class:`~mcstn.evaluation.frame_records.FrameRecord` objects."""
+        return frame_records(self)
 
     def ious(self, mode: str = "exact") -> np.ndarray:
         """Per-frame 3D IoU (N,) of the chosen mode."""
-        return self.iou_exact if _check_mode(mode) == "exact" else self.iou_legacy
+        return self.iou_exact if check_mode(mode) == "exact" else self.iou_legacy
 
     def success(self, mode: str = "exact") -> float:
         """Success (0–100) of this tracklet alone."""
@@ -252,44 +175,12 @@ class TrackletResult:
 
     def to_dict(self) -> dict[str, Any]:
         """Everything, as JSON-ready lists (inverse: :meth:`from_dict`)."""
-        return {
-            "tracklet_id": self.tracklet_id,
-            "category": self.category,
-            "scene": self.scene,
-            "track_id": self.track_id,
-            "frame_indices": self.frame_indices.tolist(),
-            "pred_boxes": self.pred_boxes.tolist(),
-            "gt_boxes": self.gt_boxes.tolist(),
-            "iou_exact": self.iou_exact.tolist(),
-            "iou_legacy": self.iou_legacy.tolist(),
-            "distances": self.distances.tolist(),
-            "search_points": self.search_points.tolist(),
-            "no_points": self.no_points.tolist(),
-            "missing_scan": self.missing_scan.tolist(),
-            "scores": None if self.scores is None else self.scores.tolist(),
-        }
+        return tracklet_to_dict(self)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrackletResult:
         """Inverse of :meth:`to_dict`."""
-        return cls(
-            tracklet_id=str(data["tracklet_id"]),
-            category=str(data["category"]),
-            scene=str(data.get("scene", "")),
-            track_id=str(data.get("track_id", "")),
-            frame_indices=np.asarray(data["frame_indices"], dtype=np.int64),
-            pred_boxes=np.asarray(data["pred_boxes"], dtype=np.float64).reshape(-1, 7),
-            gt_boxes=np.asarray(data["gt_boxes"], dtype=np.float64).reshape(-1, 7),
-            iou_exact=np.asarray(data["iou_exact"], dtype=np.float64),
-            iou_legacy=np.asarray(data["iou_legacy"], dtype=np.float64),
-            distances=np.asarray(data["distances"], dtype=np.float64),
-            search_points=np.asarray(data["search_points"], dtype=np.int64),
-            no_points=np.asarray(data["no_points"], dtype=bool),
-            missing_scan=np.asarray(data["missing_scan"], dtype=bool),
-            scores=None
-            if data.get("scores") is None
-            else np.asarray(data["scores"], dtype=np.float64),
-        )
+        return tracklet_from_dict(data)
 
 
 @dataclass
@@ -306,7 +197,7 @@ class EvaluationResult:
     notes: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        _check_mode(self.iou_mode)
+        check_mode(self.iou_mode)
         tracklets, self.tracklets = list(self.tracklets), []
         for t in tracklets:
             self.add(t)
@@ -341,7 +232,7 @@ class EvaluationResult:
             return cls(iou_mode=iou_mode or "exact")
         out = results[0].merge(*results[1:])
         if iou_mode is not None:
-            out.iou_mode = _check_mode(iou_mode)
+            out.iou_mode = check_mode(iou_mode)
         return out
 
     # ----------------------------------------------------------------- queries
@@ -364,7 +255,7 @@ class EvaluationResult:
 
     def ious(self, category: str | None = None, mode: str | None = None) -> np.ndarray:
         """Pooled per-frame IoUs of ``category`` (all categories for None / "Mean")."""
-        mode = _check_mode(mode or self.iou_mode)
+        mode = check_mode(mode or self.iou_mode)
         parts = [t.ious(mode) for t in self.select(category)]
         return np.concatenate(parts) if parts else np.zeros(0)
 
@@ -412,21 +303,9 @@ class EvaluationResult:
     ) -> str:
         """Text table, one row per category plus Mean: ``Category | Frames | Success |
         Precision`` (Success in ``mode``, default the primary one)."""
-        mode = _check_mode(mode or self.iou_mode)
-        header = ["Category", "Frames", "Success", "Precision"]
-        body = [
-            [cat, str(self.num_frames(cat)), f"{self.success(cat, mode):.{digits}f}"]
-            + [f"{self.precision(cat):.{digits}f}"]
-            for cat in [*self.categories, MEAN]
-        ]
-        lines = []
-        heading = " — ".join(s for s in (title, method_name) if s)
-        if heading:
-            lines.append(heading)
-        lines.extend(_render([header], body, align_left=1))
-        lines.append(f"IoU: {mode}")
-        lines.extend(self.notes)
-        return "\n".join(lines)
+        from mcstn.evaluation.tables.comparison import category_table
+
+        return category_table(self, title, method_name, mode, digits).text()
 
     def to_dict(self, include_frames: bool = True) -> dict[str, Any]:
         """JSON-ready dict: summary, per-tracklet summaries and (optionally) all frames."""
@@ -443,183 +322,28 @@ class EvaluationResult:
 
     def to_json(self, path: str | Path, include_frames: bool = True) -> Path:
         """Write :meth:`to_dict` as JSON; returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(include_frames), indent=2, default=_json_default))
-        return path
+        return write_result_json(self, path, include_frames)
 
     @classmethod
     def from_json(cls, path: str | Path) -> EvaluationResult:
         """Read a file written by :meth:`to_json` with ``include_frames=True``."""
-        data = json.loads(Path(path).read_text())
-        if "tracklets" not in data:
-            raise ValueError(f"{path} holds no per-frame data (written with include_frames=False)")
-        return cls(
-            tracklets=[TrackletResult.from_dict(t) for t in data["tracklets"]],
-            iou_mode=data.get("iou_mode", "exact"),
-            meta=dict(data.get("meta", {})),
-            notes=list(data.get("notes", [])),
-        )
+        return read_result_json(path)
 
     def write_tracklets_csv(self, path: str | Path) -> Path:
         """One row per tracklet: ids, frames, success_exact, success_legacy, precision, flags."""
-        rows = [t.summary() for t in self.tracklets]
-        fields = [
-            "tracklet_id",
-            "category",
-            "scene",
-            "track_id",
-            "frames",
-            "success_exact",
-            "success_legacy",
-            "precision",
-            "no_points_frames",
-            "missing_scan_frames",
-        ]
-        return _write_csv(path, fields, rows)
+        return write_tracklets_csv(self, path)
 
     def write_frames_csv(self, path: str | Path) -> Path:
         """One row per frame: ids, frame index, IoUs, distance (m), search points, flags and
         both boxes (``pred_x`` … ``gt_yaw``, sensor frame)."""
-        fields = [
-            "tracklet_id",
-            "category",
-            "scene",
-            "track_id",
-            "frame_index",
-            "iou_exact",
-            "iou_legacy",
-            "distance",
-            "search_points",
-            "no_points",
-            "missing_scan",
-            *(f"pred_{f}" for f in BOX_FIELDS),
-            *(f"gt_{f}" for f in BOX_FIELDS),
-        ]
-
-        def rows() -> Iterator[dict[str, Any]]:
-            for t in self.tracklets:
-                for i in range(len(t)):
-                    row = {
-                        "tracklet_id": t.tracklet_id,
-                        "category": t.category,
-                        "scene": t.scene,
-                        "track_id": t.track_id,
-                        "frame_index": int(t.frame_indices[i]),
-                        "iou_exact": repr(float(t.iou_exact[i])),
-                        "iou_legacy": repr(float(t.iou_legacy[i])),
-                        "distance": repr(float(t.distances[i])),
-                        "search_points": int(t.search_points[i]),
-                        "no_points": int(t.no_points[i]),
-                        "missing_scan": int(t.missing_scan[i]),
-                    }
-                    for j, f in enumerate(BOX_FIELDS):
-                        row[f"pred_{f}"] = repr(float(t.pred_boxes[i, j]))
-                        row[f"gt_{f}"] = repr(float(t.gt_boxes[i, j]))
-                    yield row
-
-        return _write_csv(path, fields, rows())
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj)!r}")
-
-
-def _write_csv(path: str | Path, fields: list[str], rows: Iterable[Mapping[str, Any]]) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow(row)
-    return path
-
-
-def _render(header: list[list[str]], body: list[list[str]], align_left: int = 1) -> list[str]:
-    """Align a text table; the first ``align_left`` columns are left-aligned, others right."""
-    rows = header + body
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-
-    def fmt(row: list[str]) -> str:
-        cells = [
-            c.ljust(w) if i < align_left else c.rjust(w)
-            for i, (c, w) in enumerate(zip(row, widths))
-        ]
-        return " | ".join(cells).rstrip()
-
-    rule = "-+-".join("-" * w for w in widths)
-    return [fmt(r) for r in header] + [rule] + [fmt(r) for r in body]
-
-
-def format_comparison_table(
-    results: Mapping[str, EvaluationResult],
-    categories: Iterable[str] | None = None,
-    mode: str | None = None,
-    digits: int = 1,
-    title: str | None = None,
-) -> str:
-    """Methods side by side: one row per method, one ``Success / Precision`` column per
-    category and for Mean; the header shows each category's frame count (from the first
-    method; a ``*`` marks categories whose frame counts differ between methods).
-
-    ``mode`` overrides every result's primary IoU mode.
-    """
-    if not results:
-        raise ValueError("no results to compare")
-    names = list(results)
-    if categories is None:
-        cats = order_categories(c for r in results.values() for c in r.categories)
-    else:
-        cats = list(categories)
-    cats = [c for c in cats if c != MEAN] + [MEAN]
-    first = results[names[0]]
-    head1, head2 = ["Method"], [""]
-    mismatched = []
-    for cat in cats:
-        counts = {r.num_frames(cat) for r in results.values()}
-        star = "*" if len(counts) > 1 else ""
-        if star:
-            mismatched.append(cat)
-        head1.append(f"{cat} ({first.num_frames(cat)}){star}")
-        head2.append("Succ / Prec")
-    body = []
-    for name in names:
-        res = results[name]
-        row = [name]
-        for cat in cats:
-            succ, prec = res.success(cat, mode or res.iou_mode), res.precision(cat)
-            row.append(f"{succ:.{digits}f} / {prec:.{digits}f}")
-        body.append(row)
-    lines = [title] if title else []
-    lines.extend(_render([head1, head2], body, align_left=1))
-    modes = sorted({mode or r.iou_mode for r in results.values()})
-    lines.append(f"IoU: {', '.join(modes)}")
-    if mismatched:
-        detail = "; ".join(
-            f"{c}: " + ", ".join(f"{n}={results[n].num_frames(c)}" for n in names)
-            for c in mismatched
-        )
-        lines.append(f"* frame counts differ between methods ({detail})")
-    notes: list[str] = []
-    for r in results.values():
-        notes.extend(n for n in r.notes if n not in notes)
-    lines.extend(notes)
-    return "\n".join(lines)
+        return write_frames_csv(self, path)
 
 
 __all__ = [
     "CATEGORY_ORDER",
     "MEAN",
     "EvaluationResult",
-    "FrameRecord",
     "TrackletResult",
-    "format_comparison_table",
+    "check_mode",
     "order_categories",
 ]

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from mcstn.config import ExperimentConfig
-from mcstn.evaluation.results import MEAN, EvaluationResult, _render, order_categories
+from mcstn.evaluation.results import MEAN, EvaluationResult, order_categories
+from mcstn.evaluation.tables.render import Table
 
 
 def seed_list(base: int, count: int) -> list[int]:
@@ -117,18 +118,14 @@ class SeedStatistics:
 
     def table(self, title: str | None = None, digits: int = 1) -> str:
         """Text table: ``Category | Frames | Success | Precision``, cells ``mean ± std``."""
-        header = ["Category", "Frames", "Success", "Precision"]
         body = []
         for cat in self.rows:
             (s, s_sd), (p, p_sd) = self.success(cat), self.precision(cat)
-            body.append(
-                [cat, str(self.rows[cat]["frames"])]
-                + [self._value(s, s_sd, digits), self._value(p, p_sd, digits)]
-            )
-        lines = [title] if title else []
-        lines.extend(_render([header], body, align_left=1))
-        lines.append(f"IoU: {self.iou_mode}; {self.describe_seeds()}")
-        return "\n".join(lines)
+            cells = [str(self.rows[cat]["frames"]), self._value(s, s_sd, digits)]
+            body.append((cat, [*cells, self._value(p, p_sd, digits)]))
+        groups = [("", ["Frames", "Success", "Precision"])]
+        notes = [f"IoU: {self.iou_mode}; {self.describe_seeds()}"]
+        return Table(title, "Category", groups, body, notes).text()
 
 
 def write_seed_statistics(stats: SeedStatistics, out_dir: Path, title: str | None = None) -> Path:

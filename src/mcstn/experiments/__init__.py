@@ -1,2 +1,3 @@
-"""The paper's experiments: ablation studies (:mod:`.ablation`), paper-layout tables
-(:mod:`.report`) and the paper's own numbers (:mod:`.paper`)."""
+"""The paper's experiments: ablation studies (:mod:`.ablation`) and the one-command
+reproduction of the KITTI table (:mod:`.reproduce`); their tables and the paper's own numbers
+are in :mod:`mcstn.evaluation.tables`."""

@@ -36,7 +36,7 @@ from typing import Any
 
 from mcstn.config import ExperimentConfig, from_dict, merge_overrides, save_config, to_dict
 from mcstn.errors import ConfigError, MCSTNError
-from mcstn.experiments import paper
+from mcstn.evaluation.tables import paper_numbers as paper
 
 SPLITS = ("val", "test")
 EVAL_FILES = ("summary.json", "result.json", "config.yaml")
@@ -503,7 +503,8 @@ def aggregate(
 
 def write_outputs(results: dict[str, Any], study_dir: str | Path, plot: bool = True) -> dict:
     """results.json, table.txt / table.md / table.tex (and plot.png) in ``study_dir``."""
-    from mcstn.experiments.report import ablation_tables, plot_ablation, render
+    from mcstn.evaluation.tables.ablation import ablation_tables, plot_ablation
+    from mcstn.evaluation.tables.render import render
 
     study_dir = Path(study_dir)
     study_dir.mkdir(parents=True, exist_ok=True)

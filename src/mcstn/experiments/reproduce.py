@@ -6,7 +6,7 @@ defaults, which are the same recipe) on the given KITTI ``training/`` root; :fun
 trains it into ``OUT/<class>/train/`` (re-running continues from ``last.pt``; a finished run is
 left alone); :func:`evaluate_run` tracks the test split (scenes 19-20) once per sampling seed
 into ``OUT/<class>/eval_test/seed_<s>/`` (a finished seed is read back, not re-run).
-:mod:`mcstn.experiments.reproduce_table` writes the paper-layout table.
+:mod:`mcstn.evaluation.tables.reproduce` writes the paper-layout table.
 
 ``parity="release"`` switches every known difference from the authors' release the release's
 way (:data:`RELEASE_OVERRIDES`, design §3, §4, §6, §7); ``"clean"`` keeps this project's

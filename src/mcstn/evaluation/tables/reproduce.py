@@ -10,12 +10,24 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from mcstn.evaluation.results import EvaluationResult
 from mcstn.evaluation.seeds import SeedStatistics
-from mcstn.experiments import paper
+from mcstn.evaluation.tables import paper_numbers as paper
+from mcstn.evaluation.tables.render import Table, TableStyle, fmt_pair
+
+# the table of mcstn reproduce: centred columns, plain notes, a top float, no group bars
+REPRODUCE_STYLE = TableStyle(
+    markdown_align=("---", ":-:"),
+    markdown_escape=False,
+    note_prefix="",
+    latex_placement="t",
+    latex_group_bars=False,
+    latex_symbols={"±": "$\\pm$", "_": "\\_"},
+)
 
 
 def pooled_statistics(
@@ -37,46 +49,31 @@ def table_rows(
     """(columns, rows of cells): the paper's row, this run's (mean ± std), the baselines',
     and the frame counts of this run."""
     columns = [c for c in paper.KITTI if c in stats.rows]  # paper order, Mean last
-
-    def pair(s: float, p: float) -> str:
-        return f"{s:.{digits}f} / {p:.{digits}f}"
-
-    rows = [[paper.METHOD] + [pair(*paper.KITTI[c]) for c in columns]]
+    rows = [[paper.METHOD] + [fmt_pair(*paper.KITTI[c], digits) for c in columns]]
     rows.append([label] + [stats.cell(c, digits) for c in columns])
     for name, result in (baselines or {}).items():
-        rows.append([name] + [pair(result.success(c), result.precision(c)) for c in columns])
+        rows.append(
+            [name] + [fmt_pair(result.success(c), result.precision(c), digits) for c in columns]
+        )
     rows.append(["Frames (this run)"] + [str(stats.rows[c]["frames"]) for c in columns])
     return columns, rows
 
 
 def header(columns: Sequence[str]) -> list[str]:
+    """``Method`` and each column with the paper's frame count, e.g. ``Car (6424)``."""
     return ["Method"] + [f"{c} ({paper.KITTI_FRAMES[c]})" for c in columns]
 
 
-def markdown_table(columns: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+def reproduce_table(
+    columns: Sequence[str],
+    rows: Sequence[Sequence[str]],
+    caption: str,
+    notes: Sequence[str] = (),
+) -> Table:
+    """The rows of :func:`table_rows` as a :class:`Table` in :data:`REPRODUCE_STYLE`."""
+    body = [(r[0], list(r[1:])) for r in rows]
     head = header(columns)
-    rule = "|" + "|".join(["---"] + [":-:"] * len(columns)) + "|"
-    lines = ["| " + " | ".join(head) + " |", rule]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
-def latex_table(columns: Sequence[str], rows: Sequence[Sequence[str]], caption: str) -> str:
-    def tex(cell: str) -> str:
-        return cell.replace("±", r"$\pm$").replace("_", r"\_")
-
-    lines = [
-        r"\begin{table}[t]",
-        r"\centering",
-        f"\\caption{{{tex(caption)}}}",
-        r"\begin{tabular}{l" + "c" * len(columns) + "}",
-        r"\toprule",
-        " & ".join(tex(h) for h in header(columns)) + r" \\",
-        r"\midrule",
-    ]
-    lines += [" & ".join(tex(c) for c in r) + r" \\" for r in rows]
-    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(lines)
+    return Table(caption, head[0], [("", head[1:])], body, list(notes), style=REPRODUCE_STYLE)
 
 
 def write_tables(
@@ -91,11 +88,10 @@ def write_tables(
     out_dir.mkdir(parents=True, exist_ok=True)
     columns, rows = table_rows(stats, label, baselines)
     caption = f"KITTI test split (scenes 19-20), Success / Precision; {stats.describe_seeds()}"
-    md = [f"**{caption}**", "", markdown_table(columns, rows), "", f"IoU: {stats.iou_mode}"]
-    md += list(notes)
+    table = reproduce_table(columns, rows, caption, [f"IoU: {stats.iou_mode}", *notes])
     paths = {"md": out_dir / "table.md", "tex": out_dir / "table.tex"}
-    paths["md"].write_text("\n".join(md) + "\n")
-    paths["tex"].write_text(latex_table(columns, rows, caption) + "\n")
+    paths["md"].write_text(table.markdown() + "\n")
+    paths["tex"].write_text(replace(table, notes=[]).latex() + "\n")  # the notes: Markdown only
     data: dict[str, Any] = {
         "label": label,
         "seeds": stats.to_dict(),
@@ -109,4 +105,11 @@ def write_tables(
     return paths
 
 
-__all__ = ["latex_table", "markdown_table", "pooled_statistics", "table_rows", "write_tables"]
+__all__ = [
+    "REPRODUCE_STYLE",
+    "header",
+    "pooled_statistics",
+    "reproduce_table",
+    "table_rows",
+    "write_tables",
+]
