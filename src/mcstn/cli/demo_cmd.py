@@ -27,7 +27,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.evaluation.results import format_comparison_table
+    from mcstn.evaluation.tables.comparison import format_comparison_table
 
     out = Path(args.out)
     t0 = time.perf_counter()

@@ -169,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "seeds", 1) != 1:
         return run_seeds(args)
     from mcstn.evaluation.outputs import write_evaluation
-    from mcstn.evaluation.results import format_comparison_table
+    from mcstn.evaluation.tables.comparison import format_comparison_table
 
     run_cfg = load_experiment_from_args(args)
     if args.rerun:

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from mcstn.config import ExperimentConfig
-from mcstn.experiments import paper
+from mcstn.evaluation.tables import paper_numbers as paper
 from mcstn.experiments.ablation.jobs import SPLITS
 from mcstn.experiments.ablation.studies import Study
 
@@ -71,7 +71,8 @@ def aggregate(
 
 def write_outputs(results: dict[str, Any], study_dir: str | Path, plot: bool = True) -> dict:
     """results.json, table.txt / table.md / table.tex (and plot.png) in ``study_dir``."""
-    from mcstn.experiments.report import ablation_tables, plot_ablation, render
+    from mcstn.evaluation.tables.ablation import ablation_tables, plot_ablation
+    from mcstn.evaluation.tables.render import render
 
     study_dir = Path(study_dir)
     study_dir.mkdir(parents=True, exist_ok=True)

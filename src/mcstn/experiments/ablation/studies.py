@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mcstn.config import ExperimentConfig, from_dict, merge_overrides, to_dict
 from mcstn.errors import ConfigError
-from mcstn.experiments import paper
+from mcstn.evaluation.tables import paper_numbers as paper
 
 
 @dataclass(frozen=True)
