@@ -10,7 +10,8 @@ from mcstn.config.schema import AugmentConfig
 from mcstn.errors import ConfigError
 from mcstn.geometry.boxes import points_from_box_frame
 from mcstn.samples.augment import Augmentation, augment_points, draw_augmentation
-from mcstn.samples.pairs import SampleSettings, make_sample
+from mcstn.samples.pairs import make_sample
+from mcstn.samples.settings import SampleSettings
 
 
 class CarFrames:

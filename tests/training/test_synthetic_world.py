@@ -9,7 +9,9 @@ import pytest
 
 from mcstn.config import load_experiment
 from mcstn.data.kitti import KittiTracking
-from mcstn.samples.pairs import CropCache, SampleDataset, SampleSettings
+from mcstn.samples.cache import CropCache
+from mcstn.samples.dataset import SampleDataset
+from mcstn.samples.settings import SampleSettings
 from mcstn.training.trainer import Trainer
 
 synthetic = pytest.importorskip("mcstn.simulator")

@@ -27,6 +27,7 @@ from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.errors import MCSTNError
+from mcstn.model.grid import cell_centres, point_cells
 from mcstn.model.pillars import Pillars, PointAssignment, voxelize
 
 OPSET = 18  # ScatterElements(reduction="max") needs opset >= 18
@@ -60,9 +61,7 @@ def _decorate(cfg: ModelConfig, a: PointAssignment) -> Tensor:
     sums = pts.new_zeros(a.num_slots, 3).scatter_add(0, slot[:, None].expand(-1, 3), pts)
     cnt = pts.new_zeros(a.num_slots).scatter_add(0, slot, torch.ones_like(pts[:, 0]))
     mean = sums / cnt.clamp_min(1.0)[:, None]
-    origin = pts.new_tensor([-cfg.cube[0], -cfg.cube[1]])
-    ij = torch.floor((pts[:, :2] - origin) / cfg.cell_size).clamp(0, cfg.grid_size - 1)
-    centre = origin + (ij + 0.5) * cfg.cell_size
+    centre = cell_centres(point_cells(pts[:, :2], cfg), cfg)
     return torch.cat([pts, pts - mean[slot], pts[:, :2] - centre, pts[:, 2:3]], dim=1)
 
 

@@ -6,6 +6,7 @@ import torch
 from torch import Tensor
 
 from mcstn.config.schema import ModelConfig
+from mcstn.model.grid import grid_to_metres
 from mcstn.model.targets import yaw_from_output
 
 # legacy_clamp (the release, design §3): one-sided limits on the decoded metric offsets and the
@@ -51,8 +52,8 @@ def decode_peak(
     logit = heat.reshape(B, G * W).gather(1, index[:, None])[:, 0]  # (B,)
     iy = torch.div(index, W, rounding_mode="floor").to(off.dtype)
     ix = (index % W).to(off.dtype)
-    x = (ix + off[:, 0] - W / 2) * cfg.cell_size
-    y = (iy + off[:, 1] - G / 2) * cfg.cell_size
+    x = grid_to_metres(ix + off[:, 0], cfg, W)
+    y = grid_to_metres(iy + off[:, 1], cfg, G)
     yaw = yaw_from_output(off[:, 2], cfg)
     offsets = torch.stack([x, y, z, yaw], dim=1)
     if cfg.legacy_clamp:

@@ -1,7 +1,8 @@
 """Dynamic pillarization (design §2): points → non-empty pillars of a 32 × 32 BEV grid, batched.
 
 Points are in the reference box's canonical frame (metres). Cell (ix, iy) covers
-x ∈ [−cube_x + ix·cell, −cube_x + (ix+1)·cell), likewise y; flat cell id = iy·G + ix.
+x ∈ [−cube_x + ix·cell, −cube_x + (ix+1)·cell), likewise y; flat cell id = iy·G + ix
+(:mod:`mcstn.model.grid`).
 Pillars of one sample are kept in raster (iy, ix) order, so the result does not depend on the
 order or padding of the points. Tokens are padded to the batch's max pillar count with a mask.
 """
@@ -15,6 +16,7 @@ from torch import Tensor, nn
 
 from mcstn.config.schema import ModelConfig
 from mcstn.model.fastpath import FoldedWeights, linear_bn_relu, use_fused_path
+from mcstn.model.grid import cell_centres, point_cells
 
 
 @dataclass
@@ -54,8 +56,7 @@ def voxelize(
     G = cfg.grid_size
     GG = G * G
     dev = points.device
-    origin = points.new_tensor([-cfg.cube[0], -cfg.cube[1]])
-    ij = torch.floor((points[..., :2] - origin) / cfg.cell_size).long().clamp_(0, G - 1)  # (B,N,2)
+    ij = point_cells(points[..., :2], cfg, torch.long)  # (B, N, 2)
     cell = ij[..., 1] * G + ij[..., 0]  # (B, N) iy*G + ix
     flat = (cell + torch.arange(B, device=dev)[:, None] * GG).reshape(-1)  # (B*N,)
     pts = points.reshape(-1, 3)
@@ -106,9 +107,7 @@ class PillarEncoder(nn.Module):
         sums = pts.new_zeros(a.num_slots, 3).index_add_(0, slot, pts)
         cnt = pts.new_zeros(a.num_slots).index_add_(0, slot, pts.new_ones(slot.shape[0]))
         mean = sums / cnt.clamp_min(1.0)[:, None]  # (B*M, 3)
-        origin = pts.new_tensor([-cfg.cube[0], -cfg.cube[1]])
-        ij = torch.floor((pts[:, :2] - origin) / cfg.cell_size).clamp_(0, cfg.grid_size - 1)
-        centre = origin + (ij + 0.5) * cfg.cell_size  # (P, 2)
+        centre = cell_centres(point_cells(pts[:, :2], cfg), cfg)  # (P, 2)
         return torch.cat([pts, pts - mean[slot], pts[:, :2] - centre, pts[:, 2:3]], dim=1)
 
     @staticmethod

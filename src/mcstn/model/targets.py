@@ -1,7 +1,7 @@
 """Training targets of design §4 on the G × G BEV grid, batched (exact inverse of decode).
 
 Cell (ix, iy) spans x ∈ [(ix − G/2)·cell, (ix − G/2 + 1)·cell) in the search (reference
-canonical) frame, metres. Continuous centre in cells: c = x / cell + G/2.
+canonical) frame, metres. Continuous centre in cells: c = x / cell + G/2 (:mod:`.grid`).
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import torch
 from torch import Tensor
 
 from mcstn.config.schema import ModelConfig
+from mcstn.model.grid import metres_to_grid
 
 
 def yaw_to_target(yaw: Tensor, cfg: ModelConfig) -> Tensor:
@@ -35,15 +36,14 @@ def encode_targets(gt: Tensor, box_size: Tensor, cfg: ModelConfig) -> dict[str, 
     center_index (B,) flat iy·G + ix of the centre cell.
     """
     G = cfg.grid_size
-    cell = cfg.cell_size
     r = cfg.loss.offset_radius
     gt = gt.float()
     box_size = box_size.to(gt)
     B = gt.shape[0]
     dev = gt.device
     x, y, z, yaw = gt.unbind(1)
-    cx = x / cell + G / 2  # (B,) continuous centre, cells
-    cy = y / cell + G / 2
+    cx = metres_to_grid(x, cfg)  # (B,) continuous centre, cells
+    cy = metres_to_grid(y, cfg)
     ix0 = torch.floor(cx).clamp(0, G - 1)  # (B,)
     iy0 = torch.floor(cy).clamp(0, G - 1)
     # BEV rectangle of the 4 ground corners (l along heading = local x, w along local y)
@@ -53,8 +53,8 @@ def encode_targets(gt: Tensor, box_size: Tensor, cfg: ModelConfig) -> dict[str, 
     lx = sx[None] * length[:, None] / 2  # (B, 4)
     ly = sy[None] * w[:, None] / 2
     cos, sin = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
-    corner_x = (x[:, None] + cos * lx - sin * ly) / cell + G / 2  # (B, 4) cells
-    corner_y = (y[:, None] + sin * lx + cos * ly) / cell + G / 2
+    corner_x = metres_to_grid(x[:, None] + cos * lx - sin * ly, cfg)  # (B, 4) cells
+    corner_y = metres_to_grid(y[:, None] + sin * lx + cos * ly, cfg)
     x_lo, x_hi = torch.floor(corner_x.min(1).values), torch.floor(corner_x.max(1).values)
     y_lo, y_hi = torch.floor(corner_y.min(1).values), torch.floor(corner_y.max(1).values)
 

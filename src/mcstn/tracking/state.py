@@ -17,13 +17,10 @@ from mcstn.geometry.crops import ScanWindow, tracking_window
 
 
 def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSettings:
-    """The crop numbers of design §1 as configured."""
-    return CropSettings(
-        scale=tracker_cfg.crop_scale,
-        search_margin_xy=tracker_cfg.search_margin_xy,
-        search_margin_z=tracker_cfg.search_margin_z,
-        cube=tuple(model_cfg.cube),
-    )
+    """The crop numbers of design §1 as configured (the same as the training samples')."""
+    from mcstn.samples.settings import crop_settings as configured_crops
+
+    return configured_crops(tracker_cfg, model_cfg)
 
 
 def check_points(points: np.ndarray) -> np.ndarray:

@@ -25,6 +25,7 @@ from mcstn.model.checkpoints import (
     VERSION,
     _unwrap,
     atomic_torch_save,
+    load_model_weights,
 )
 
 # ----------------------------------------------------------------------------- RNG states
@@ -101,6 +102,42 @@ def save_checkpoint(
         "metrics": metrics or {},
     }
     atomic_torch_save(state, path)
+
+
+def restore_training_state(
+    ckpt: dict[str, Any],
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    scheduler: Any,
+    scaler: Any,
+    cfg: ExperimentConfig,
+) -> None:
+    """Load a training checkpoint's model, optimizer, scheduler, AMP scaler (``scaler`` None:
+    left alone) and RNG states (the checkpoint must be loaded to the CPU)."""
+    load_model_weights(model, ckpt, cfg)
+    if ckpt.get("optimizer"):
+        optimizer.load_state_dict(ckpt["optimizer"])
+    if ckpt.get("scheduler"):
+        scheduler.load_state_dict(ckpt["scheduler"])
+    if ckpt.get("scaler") and scaler is not None:
+        scaler.load_state_dict(ckpt["scaler"])
+    restore_rng_states(ckpt.get("rng", {}))
+
+
+def resume_warnings(saved: dict[str, Any], cfg: ExperimentConfig) -> list[str]:
+    """Warnings for the settings that differ between a checkpoint's config ``saved`` (a dict)
+    and ``cfg`` and keep a resumed run from repeating the original exactly."""
+    now = to_dict(cfg)
+    out = []
+    for section, key in (("train", "seed"), ("train", "batch_size"), ("samples", None)):
+        a = (saved.get(section) or {}) if key is None else (saved.get(section) or {}).get(key)
+        b = now[section] if key is None else now[section][key]
+        if a != b:
+            out.append(
+                f"warning: {section}{'.' + key if key else ''} differs from the "
+                "checkpoint's; the resumed run will not repeat the original exactly"
+            )
+    return out
 
 
 def checkpoint_under_test(out_dir: str | Path, choice: str = "best") -> Path:
