@@ -17,10 +17,8 @@ from mcstn.data.nuscenes import (
     interpolate_pose,
     quat_from_yaw,
     quat_yaw,
-    read_split_file,
-    scene_splits,
-    tracking_class,
 )
+from mcstn.data.nuscenes_tables import read_split_file, scene_splits, tracking_class
 from mcstn.data.registry import build_dataset
 from mcstn.data.tracklets import TrackingDataset
 from mcstn.errors import DataError, ScanError

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from mcstn.config.schema import DataConfig
-from mcstn.data.nuscenes import NuScenesTracking, tracking_class
+from mcstn.data.nuscenes import NuScenesTracking
+from mcstn.data.nuscenes_tables import tracking_class
 from mcstn.data.nuscenes_view import image_box
 from mcstn.data.registry import build_dataset
 from mcstn.errors import DataError

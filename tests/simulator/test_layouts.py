@@ -21,8 +21,8 @@ from mcstn.simulator.layouts import (
     ego_trajectory,
     register_format_options,
     run_format,
-    token,
 )
+from mcstn.simulator.nuscenes_layout import token
 
 HEX32 = re.compile(r"^[0-9a-f]{32}$")
 # (track id, class, global start (x, y, z), velocity (m/s), yaw0, yaw rate, (w, l, h), points)

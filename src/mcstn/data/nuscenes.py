@@ -16,18 +16,17 @@
 * ``view="front"`` keeps only the key-frame boxes that project into the CAM_FRONT image, as
   the devkit's KITTI export does (the paper's tracklet set, :mod:`.nuscenes_view`);
   ``"360"`` keeps every box. A tracklet then runs from its first to its last box in view.
+
+Classes, splits and the table index: :mod:`.nuscenes_tables`; poses: :mod:`.nuscenes_poses`.
 """
 
 from __future__ import annotations
 
-import logging
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from mcstn.data.files import read_json_list
 from mcstn.data.nuscenes_poses import (  # noqa: F401 - re-exported (the reader's API)
     global_to_sensor,
     interpolate_pose,
@@ -38,108 +37,18 @@ from mcstn.data.nuscenes_poses import (  # noqa: F401 - re-exported (the reader'
     quat_yaw,
     slerp,
 )
+from mcstn.data.nuscenes_tables import (
+    TABLES,
+    NuScenesTables,
+    load_table,
+    locate_tables,
+    resolve_categories,
+    select_scenes,
+)
 from mcstn.data.nuscenes_view import CAMERA_CHANNEL, IMAGE_SIZE, VIEWS, in_front_view
 from mcstn.data.scans import ScanCache, read_scan
-from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
+from mcstn.data.tracklets import Tracklet, TrackletSummaries
 from mcstn.errors import DataError
-
-log = logging.getLogger(__name__)
-
-LIDAR_CHANNEL = "LIDAR_TOP"
-TRACKED_CLASSES = ("car", "pedestrian", "truck", "bicycle")
-# devkit category -> tracking class (human.pedestrian.* -> pedestrian, handled by prefix)
-CATEGORY_MAP = {
-    "vehicle.car": "car",
-    "vehicle.truck": "truck",
-    "vehicle.bicycle": "bicycle",
-    "vehicle.bus.bendy": "bus",
-    "vehicle.bus.rigid": "bus",
-    "vehicle.motorcycle": "motorcycle",
-    "vehicle.trailer": "trailer",
-}
-KNOWN_CLASSES = (*TRACKED_CLASSES, "bus", "motorcycle", "trailer")
-# human.pedestrian.* categories that are not the pedestrian class (devkit detection classes)
-NOT_PEDESTRIANS = (
-    "human.pedestrian.stroller",
-    "human.pedestrian.wheelchair",
-    "human.pedestrian.personal_mobility",
-)
-TABLES = (
-    "scene",
-    "sample",
-    "sample_data",
-    "sample_annotation",
-    "instance",
-    "category",
-    "calibrated_sensor",
-    "ego_pose",
-    "sensor",
-)
-
-
-# ---------------------------------------------------------------------- tables and splits
-def tracking_class(category_name: str) -> str | None:
-    """Tracking class of a devkit category name (``vehicle.car`` -> ``car``,
-    ``human.pedestrian.*`` but strollers, wheelchairs and personal mobility devices ->
-    ``pedestrian``), or None when it is not tracked."""
-    if category_name in NOT_PEDESTRIANS:
-        return None
-    if category_name.startswith("human.pedestrian."):
-        return "pedestrian"
-    return CATEGORY_MAP.get(category_name)
-
-
-def resolve_categories(category: str | Iterable[str]) -> tuple[str, ...]:
-    """nuScenes tracking classes: ``"all"`` = car, pedestrian, truck, bicycle; case-insensitive;
-    comma-separated string or list."""
-    others = ", ".join(KNOWN_CLASSES[len(TRACKED_CLASSES) :])
-    accepted = f"{', '.join(TRACKED_CLASSES)} (or {others})"
-    return select_classes(category, TRACKED_CLASSES, KNOWN_CLASSES, "nuScenes", accepted)
-
-
-def read_split_file(path: str | Path) -> dict[str, list[str]]:
-    """Scene lists ``{split_name: [scene names]}`` from a YAML or JSON file."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise DataError(f"{path}: split file not found") from None
-    except (OSError, yaml.YAMLError) as exc:
-        raise DataError(f"{path}: cannot read split file ({exc})") from None
-    if not isinstance(data, dict) or not all(
-        isinstance(v, list) and all(isinstance(s, str) for s in v) for v in data.values()
-    ):
-        raise DataError(f"{path}: split file must map split names to lists of scene names")
-    return {str(k): list(v) for k, v in data.items()}
-
-
-def scene_splits(split_file: str | Path | None = None) -> dict[str, list[str]]:
-    """Scene lists by split name: from ``split_file`` when given, else from the devkit's
-    ``create_splits_scenes()`` (train, val, test, train_track, train_detect, mini_*)."""
-    if split_file is not None:
-        return read_split_file(split_file)
-    try:
-        from nuscenes.utils.splits import create_splits_scenes
-    except ImportError:
-        raise DataError(
-            "nuScenes split lists need the devkit (pip install nuscenes-devkit) or a split file "
-            "(data.split_file: YAML/JSON {split_name: [scene names]})"
-        ) from None
-    return {k: list(v) for k, v in create_splits_scenes(verbose=False).items()}
-
-
-def default_version(split: str) -> str:
-    """Table folder for a split name: mini_* -> v1.0-mini, test -> v1.0-test, else trainval."""
-    if split.startswith("mini"):
-        return "v1.0-mini"
-    if split == "test":
-        return "v1.0-test"
-    return "v1.0-trainval"
-
-
-def load_table(table_dir: Path, name: str) -> list[dict]:
-    """One JSON table (a list of records) of a nuScenes version folder."""
-    return read_json_list(table_dir / f"{name}.json", "nuScenes table")
 
 
 # ---------------------------------------------------------------------- dataset
@@ -147,7 +56,8 @@ class NuScenesTracking(TrackletSummaries):
     """Tracklets of one nuScenes split (scenes by name) and class(es), LIDAR_TOP sweeps.
 
     ``root``: dataset root holding ``<version>/`` tables and ``samples/``, ``sweeps/``.
-    ``version``: table folder (None: by split, see :func:`default_version`, or the only
+    ``version``: table folder (None: by split, see
+    :func:`~mcstn.data.nuscenes_tables.default_version`, or the only
     ``v1.0-*`` folder present). ``split``: a split name (from ``split_file`` or the devkit),
     ``"all"`` (every scene of the tables), or scene names (list or comma-separated).
     ``skip_empty_first``: drop tracklets whose first annotation has ``num_lidar_pts == 0``.
@@ -185,14 +95,14 @@ class NuScenesTracking(TrackletSummaries):
         self.missing = missing
         self._scans = ScanCache(self.scan_cache_size, missing)
         self.missing_frames: set[str] = self._scans.missing  # sample_data tokens
-        self.table_dir, self.data_root = self._locate(version, split)
+        self.table_dir, self.data_root = locate_tables(self.root, version, split)
         self.version = self.table_dir.name
         self.skipped_empty: list[str] = []  # ids of tracklets dropped by skip_empty_first
 
         t = {name: load_table(self.table_dir, name) for name in TABLES}
         try:
-            self._index(t)
-            self.scenes = self._select_scenes(t["scene"], split, split_file)
+            self.tables = NuScenesTables(t, self.table_dir)
+            self.scenes = select_scenes(t["scene"], split, split_file, self.table_dir)
             self.tracklets: list[Tracklet] = []
             for scene in self.scenes:
                 self.tracklets.extend(self._scene_tracklets(scene))
@@ -205,107 +115,12 @@ class NuScenesTracking(TrackletSummaries):
         if missing == "error":
             self._check_sweeps()
 
-    # ------------------------------------------------------------------ construction
-    def _locate(self, version: str | None, split) -> tuple[Path, Path]:
-        if (self.root / "scene.json").is_file():  # root is the version folder itself
-            return self.root, self.root.parent
-        if version is None:
-            version = default_version(split if isinstance(split, str) else "")
-            if not (self.root / version).is_dir():
-                present = sorted(p.name for p in self.root.glob("v1.0-*") if p.is_dir())
-                if len(present) == 1:
-                    version = present[0]
-        table_dir = self.root / version
-        if not (table_dir / "scene.json").is_file():
-            raise DataError(f"{table_dir}: no nuScenes tables (scene.json) found")
-        return table_dir, self.root
-
-    def _index(self, t: dict[str, list[dict]]) -> None:
-        lidar_sensors = {s["token"] for s in t["sensor"] if s.get("channel") == LIDAR_CHANNEL}
-        if not lidar_sensors:
-            raise DataError(f"{self.table_dir}: sensor.json has no {LIDAR_CHANNEL} sensor")
-        self.calibrated_sensor = {
-            c["token"]: c for c in t["calibrated_sensor"] if c["sensor_token"] in lidar_sensors
-        }
-        self.sample_data = {
-            d["token"]: d
-            for d in t["sample_data"]
-            if d["calibrated_sensor_token"] in self.calibrated_sensor
-        }
-        self.ego_pose = {e["token"]: e for e in t["ego_pose"]}
-        self.sample = {s["token"]: s for s in t["sample"]}
-        self.key_lidar = {  # sample token -> its LIDAR_TOP key-frame sample_data token
-            d["sample_token"]: d["token"] for d in self.sample_data.values() if d["is_key_frame"]
-        }
-        categories = {c["token"]: c["name"] for c in t["category"]}
-        self.instance_class = {
-            i["token"]: tracking_class(categories[i["category_token"]]) for i in t["instance"]
-        }
-        cameras = {s["token"] for s in t["sensor"] if s.get("channel") == CAMERA_CHANNEL}
-        self.camera_calibration = {
-            c["token"]: c for c in t["calibrated_sensor"] if c["sensor_token"] in cameras
-        }
-        self.key_camera = {  # sample token -> its CAM_FRONT key-frame sample_data record
-            d["sample_token"]: d
-            for d in t["sample_data"]
-            if d["is_key_frame"] and d["calibrated_sensor_token"] in self.camera_calibration
-        }
-        self.annotations_by_sample: dict[str, list[dict]] = {}
-        for a in t["sample_annotation"]:
-            self.annotations_by_sample.setdefault(a["sample_token"], []).append(a)
-
-    def _select_scenes(self, scenes: list[dict], split, split_file) -> list[dict]:
-        by_name = {s["name"]: s for s in scenes}
-        if isinstance(split, str) and split.strip().lower() == "all":
-            return sorted(scenes, key=lambda s: s["name"])
-        if isinstance(split, str) and not split.startswith("scene-"):
-            lists = scene_splits(split_file)
-            if split not in lists:
-                raise DataError(f"unknown nuScenes split {split!r}: use one of {sorted(lists)}")
-            names = lists[split]
-        elif isinstance(split, str):
-            names = [s.strip() for s in split.split(",") if s.strip()]
-        else:
-            names = [str(s) for s in split]
-        chosen = [by_name[n] for n in names if n in by_name]
-        if not chosen:
-            raise DataError(f"{self.table_dir}: none of the scenes of split {split!r} is present")
-        if len(chosen) < len(names):
-            log.info(
-                "nuScenes split %r: %d of %d scenes are in %s",
-                split,
-                len(chosen),
-                len(names),
-                self.version,
-            )
-        return sorted(chosen, key=lambda s: s["name"])
-
-    def _sweep_chain(self, scene: dict) -> tuple[list[str], dict[str, int]]:
-        """LIDAR_TOP sample_data tokens from the scene's first to its last key frame, and the
-        chain index of each sample token."""
-        first = self.key_lidar.get(scene["first_sample_token"])
-        last = self.key_lidar.get(scene["last_sample_token"])
-        if first is None or last is None:
-            raise DataError(f"scene {scene['name']}: a key frame has no {LIDAR_CHANNEL} data")
-        chain, token = [], first
-        while token and token in self.sample_data:
-            chain.append(token)
-            if token == last:
-                break
-            token = self.sample_data[token]["next"]
-        index = {
-            self.sample_data[tok]["sample_token"]: i
-            for i, tok in enumerate(chain)
-            if self.sample_data[tok]["is_key_frame"]
-        }
-        return chain, index
-
     def _scene_tracklets(self, scene: dict) -> list[Tracklet]:
-        chain, key_index = self._sweep_chain(scene)
+        chain, key_index = self.tables.sweep_chain(scene)
         per_instance: dict[str, list[tuple[int, dict]]] = {}
         for sample_token, i in key_index.items():
-            for ann in self.annotations_by_sample.get(sample_token, []):
-                if self.instance_class.get(ann["instance_token"]) not in self.categories:
+            for ann in self.tables.annotations_by_sample.get(sample_token, []):
+                if self.tables.instance_class.get(ann["instance_token"]) not in self.categories:
                     continue
                 if self.view == "front" and not self._in_front_view(ann, chain[i]):
                     continue
@@ -322,7 +137,7 @@ class NuScenesTracking(TrackletSummaries):
     def _make_tracklet(
         self, scene_name: str, instance: str, anns: list[tuple[int, dict]], chain: list[str]
     ) -> Tracklet | None:
-        category = self.instance_class[instance]
+        category = self.tables.instance_class[instance]
         if self.skip_empty_first and int(anns[0][1].get("num_lidar_pts", 1)) == 0:
             self.skipped_empty.append(f"{scene_name}-{instance}")
             return None
@@ -343,17 +158,17 @@ class NuScenesTracking(TrackletSummaries):
             if self.key_frames_only or k + 1 == len(anns):
                 continue
             i1, a1 = anns[k + 1]
-            t0 = self.sample_data[chain[i0]]["timestamp"]
-            t1 = self.sample_data[chain[i1]]["timestamp"]
+            t0 = self.tables.sample_data[chain[i0]]["timestamp"]
+            t1 = self.tables.sample_data[chain[i1]]["timestamp"]
             for i in range(i0 + 1, i1):
-                ti = self.sample_data[chain[i]]["timestamp"]
+                ti = self.tables.sample_data[chain[i]]["timestamp"]
                 alpha = (ti - t0) / (t1 - t0) if t1 != t0 else 0.0
                 c, q = interpolate_pose(c0, q0, a1["translation"], a1["rotation"], alpha)
                 add(i, c, s0, q, None)  # size of the earlier key frame
         tokens = [chain[i] for i in frames]
-        records = [self.sample_data[tok] for tok in tokens]
-        egos = [self.ego_pose[sd["ego_pose_token"]] for sd in records]
-        sensors = [self.calibrated_sensor[sd["calibrated_sensor_token"]] for sd in records]
+        records = [self.tables.sample_data[tok] for tok in tokens]
+        egos = [self.tables.ego_pose[sd["ego_pose_token"]] for sd in records]
+        sensors = [self.tables.calibrated_sensor[sd["calibrated_sensor_token"]] for sd in records]
         boxes = global_to_sensor(
             np.asarray(centers, dtype=np.float64),
             np.asarray(sizes, dtype=np.float64),
@@ -365,7 +180,7 @@ class NuScenesTracking(TrackletSummaries):
             "scored": scored,
             "instance_token": instance,
             "sample_data_tokens": tokens,
-            "timestamps": [int(self.sample_data[tok]["timestamp"]) for tok in tokens],
+            "timestamps": [int(self.tables.sample_data[tok]["timestamp"]) for tok in tokens],
             "annotation_tokens": ann_tokens,
             "num_lidar_pts": npts,
         }
@@ -373,20 +188,20 @@ class NuScenesTracking(TrackletSummaries):
 
     def _in_front_view(self, ann: dict, lidar_token: str) -> bool:
         """Whether the key-frame box ``ann`` projects into its sample's CAM_FRONT image."""
-        camera = self.key_camera.get(ann["sample_token"])
+        camera = self.tables.key_camera.get(ann["sample_token"])
         if camera is None:
             raise DataError(
                 f"{self.table_dir}: sample {ann['sample_token']} has no {CAMERA_CHANNEL} key "
                 "frame: the front view needs it (use data.nuscenes_view=360)"
             )
-        lidar = self.sample_data[lidar_token]
-        lidar_cs = self.calibrated_sensor[lidar["calibrated_sensor_token"]]
-        camera_cs = self.camera_calibration[camera["calibrated_sensor_token"]]
+        lidar = self.tables.sample_data[lidar_token]
+        lidar_cs = self.tables.calibrated_sensor[lidar["calibrated_sensor_token"]]
+        camera_cs = self.tables.camera_calibration[camera["calibrated_sensor_token"]]
         box = global_to_sensor(
             ann["translation"],
             ann["size"],
             ann["rotation"],
-            self.ego_pose[lidar["ego_pose_token"]],
+            self.tables.ego_pose[lidar["ego_pose_token"]],
             lidar_cs,
         )[0]
 
@@ -416,7 +231,7 @@ class NuScenesTracking(TrackletSummaries):
     # ------------------------------------------------------------------ scans
     def scan_path(self, sample_data_token: str) -> Path:
         """Path of the ``.pcd.bin`` of a LIDAR_TOP sample_data record."""
-        return self.data_root / self.sample_data[sample_data_token]["filename"]
+        return self.data_root / self.tables.sample_data[sample_data_token]["filename"]
 
     def load_sweep(self, sample_data_token: str) -> np.ndarray:
         """Points (N, 4) float32 (x, y, z, intensity) of one sweep in its sensor frame (m)."""
@@ -465,11 +280,7 @@ def read_pcd_bin(path: str | Path) -> np.ndarray:
 
 
 __all__ = [
-    "CATEGORY_MAP",
-    "LIDAR_CHANNEL",
-    "TRACKED_CLASSES",
     "NuScenesTracking",
-    "default_version",
     "global_to_sensor",
     "interpolate_pose",
     "quat_conjugate",
@@ -478,9 +289,5 @@ __all__ = [
     "quat_to_matrix",
     "quat_yaw",
     "read_pcd_bin",
-    "read_split_file",
-    "resolve_categories",
-    "scene_splits",
     "slerp",
-    "tracking_class",
 ]

@@ -14,6 +14,8 @@ by :func:`vehicle_style`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from mcstn.geometry.boxes import rotation_z
@@ -91,45 +93,82 @@ class _Body:
         )
 
 
-def vehicle_parts(parts, cls: str, size, style: dict) -> None:
-    """Add a car or van of label size ``size`` = (w, l, h) m to ``parts``."""
+@dataclass(frozen=True)
+class _Outline:
+    """The numbers a vehicle's parts are placed by (metres, canonical frame; fractions of the
+    label height ``h`` / car ``length`` already applied)."""
+
+    van: bool
+    body_type: str
+    paint: float
+    h: float
+    length: float  # the car itself, inside its label box
+    width: float
+    cx: float  # the car's centre x in its label box
+    ground: float
+    top: float
+    front: float
+    rear: float
+    r_wheel: float
+    sill: float
+    belt: float
+    nose: float
+    tail: float
+    glass: float  # porosity of the glass
+
+
+def _outline(cls: str, size, style: dict) -> _Outline:
+    """Margins, ends, sill and belt line of a car or van of label size (w, l, h) m."""
     w, l, h = (float(v) for v in size)
-    style = style or {}
     van = cls == "Van"
-    body_type = style.get("body", "van" if van else "sedan")
-    paint = float(style.get("paint", 0.35))
-    body = _Body(parts, paint)
     mx = min(float(style.get("margin_x", 0.08)), 0.08 * l)
     my = min(float(style.get("margin_y", 0.06)), 0.1 * w)
     mz = min(float(style.get("margin_z", 0.03)), 0.05 * h)
-    length, width = l - 2 * mx, w - 2 * my  # the car itself, inside its label box
+    length, width = l - 2 * mx, w - 2 * my
     cx = float(np.clip(style.get("offset_x", 0.0), -mx, mx))
     ground = -h / 2.0
-    top = h / 2.0 - mz
-    front, rear = cx + length / 2, cx - length / 2
-    r_wheel = min(0.36 if van else 0.33, 0.22 * h)
-    sill = ground + style.get("clearance", 0.13) * h
-    belt = ground + style.get("belt", 0.5 if van else 0.6) * h
-    nose = style.get("nose", 0.06 if van else 0.13) * length
-    tail = style.get("tail", 0.03 if van else 0.09) * length
-    glass = float(style.get("glass_porosity", 0.7))
+    return _Outline(
+        van=van,
+        body_type=style.get("body", "van" if van else "sedan"),
+        paint=float(style.get("paint", 0.35)),
+        h=h,
+        length=length,
+        width=width,
+        cx=cx,
+        ground=ground,
+        top=h / 2.0 - mz,
+        front=cx + length / 2,
+        rear=cx - length / 2,
+        r_wheel=min(0.36 if van else 0.33, 0.22 * h),
+        sill=ground + style.get("clearance", 0.13) * h,
+        belt=ground + style.get("belt", 0.5 if van else 0.6) * h,
+        nose=style.get("nose", 0.06 if van else 0.13) * length,
+        tail=style.get("tail", 0.03 if van else 0.09) * length,
+        glass=float(style.get("glass_porosity", 0.7)),
+    )
 
-    # wheels: black tyres under the wheel arches
-    x_wheel = length / 2 - max(0.17 * length, r_wheel + 0.3)
+
+def _add_wheels(body: _Body, o: _Outline) -> None:
+    """Black tyres under the wheel arches."""
+    x_wheel = o.length / 2 - max(0.17 * o.length, o.r_wheel + 0.3)
     for sx in (-1, 1):
         for sy in (-1, 1):
             body.block(
-                cx + sx * x_wheel - r_wheel,
-                cx + sx * x_wheel + r_wheel,
+                o.cx + sx * x_wheel - o.r_wheel,
+                o.cx + sx * x_wheel + o.r_wheel,
                 0.2,
-                ground,
-                ground + 2 * r_wheel,
+                o.ground,
+                o.ground + 2 * o.r_wheel,
                 TYRE_ALBEDO,
-                y=sy * (width / 2 - 0.12),
+                y=sy * (o.width / 2 - 0.12),
             )
-    # lower body between the ends: full width, sills above the ground
-    body.block(rear + tail, front - nose, width, sill, belt)
-    # ends rounded in plan: a wide step, then a narrower bumper (stepped approximation)
+
+
+def _add_lower_body(body: _Body, o: _Outline) -> float:
+    """The lower body between the ends (full width, sills above the ground) and the ends,
+    rounded in plan: a wide step, then a narrower bumper -> the bumpers' top z (m)."""
+    front, rear, nose, tail, sill, belt, h = o.front, o.rear, o.nose, o.tail, o.sill, o.belt, o.h
+    body.block(rear + tail, front - nose, o.width, sill, belt)
     bumper_top = sill + 0.55 * (belt - sill)
     for x_in, x_out, frac, z_hi in (
         (front - nose, front - 0.45 * nose, 0.96, belt - 0.03 * h),
@@ -138,30 +177,39 @@ def vehicle_parts(parts, cls: str, size, style: dict) -> None:
         (rear, rear + 0.5 * tail, 0.82, bumper_top + 0.08 * h),
     ):
         lo, hi = min(x_in, x_out), max(x_in, x_out)
-        body.block(lo, hi, frac * width, sill + 0.03 * h, z_hi)
-    # bonnet: slopes down from the windscreen's foot to the nose
-    cabin_len = style.get("cabin", 0.6 if van else 0.47) * length
-    if van or body_type == "suv":
-        cabin_rear = rear + 0.04 * length
+        body.block(lo, hi, frac * o.width, sill + 0.03 * h, z_hi)
+    return bumper_top
+
+
+def _cabin(o: _Outline, style: dict) -> tuple[float, float, float]:
+    """(length, rear x, front x) of the cabin (m) by body type."""
+    length = o.length
+    cabin_len = style.get("cabin", 0.6 if o.van else 0.47) * length
+    if o.van or o.body_type == "suv":
+        cabin_rear = o.rear + 0.04 * length
     else:
-        cabin_rear = cx - 0.3 * length if body_type == "sedan" else rear + 0.08 * length
-    cabin_front = min(cabin_rear + cabin_len, front - 0.5 * nose)
-    if body_type == "suv":
-        cabin_front = min(cabin_rear + 0.62 * length, front - nose)
-    body.panel((front - 0.3 * nose, bumper_top + 0.04 * h), (cabin_front, belt), 0.92 * width)
-    # glass house: windscreen and rear window sloped, side glass see-through, opaque roof
+        cabin_rear = o.cx - 0.3 * length if o.body_type == "sedan" else o.rear + 0.08 * length
+    cabin_front = min(cabin_rear + cabin_len, o.front - 0.5 * o.nose)
+    if o.body_type == "suv":
+        cabin_front = min(cabin_rear + 0.62 * length, o.front - o.nose)
+    return cabin_len, cabin_rear, cabin_front
+
+
+def _add_glass_house(body: _Body, o: _Outline, cabin_rear: float, cabin_front: float) -> None:
+    """Windscreen and rear window sloped, side glass see-through, opaque roof."""
+    length, width, top, belt, glass = o.length, o.width, o.top, o.belt, o.glass
     roof_w = 0.82 * width
-    rake = 0.1 * length if not van else 0.04 * length
-    roof_front, roof_rear = cabin_front - rake, cabin_rear + (0.06 if van else 0.1) * length
-    if body_type in ("suv", "van"):
+    rake = 0.1 * length if not o.van else 0.04 * length
+    roof_front, roof_rear = cabin_front - rake, cabin_rear + (0.06 if o.van else 0.1) * length
+    if o.body_type in ("suv", "van"):
         roof_rear = cabin_rear + 0.02 * length
     body.panel((cabin_front, belt), (roof_front, top - 0.03), roof_w, 0.04, GLASS_ALBEDO, glass)
-    rear_albedo, rear_porosity = (paint, 0.2) if van else (GLASS_ALBEDO, glass)
+    rear_albedo, rear_porosity = (o.paint, 0.2) if o.van else (GLASS_ALBEDO, glass)
     body.panel(
         (roof_rear, top - 0.03), (cabin_rear, belt), roof_w, 0.04, rear_albedo, rear_porosity
     )
     body.block(roof_rear, roof_front, roof_w, top - 0.06, top)
-    side_albedo, side_porosity = (paint, 0.1) if van else (GLASS_ALBEDO, glass)
+    side_albedo, side_porosity = (o.paint, 0.1) if o.van else (GLASS_ALBEDO, glass)
     for sy in (-1, 1):
         body.block(
             roof_rear,
@@ -173,10 +221,26 @@ def vehicle_parts(parts, cls: str, size, style: dict) -> None:
             side_porosity,
             y=sy * (0.44 * width),
         )
+
+
+def vehicle_parts(parts, cls: str, size, style: dict) -> None:
+    """Add a car or van of label size ``size`` = (w, l, h) m to ``parts``: wheels, lower body
+    and ends, bonnet, glass house, a sedan's boot deck, seats (in this order)."""
+    style = style or {}
+    o = _outline(cls, size, style)
+    body = _Body(parts, o.paint)
+    _add_wheels(body, o)
+    bumper_top = _add_lower_body(body, o)
+    cabin_len, cabin_rear, cabin_front = _cabin(o, style)
+    # bonnet: slopes down from the windscreen's foot to the nose
+    bonnet_foot = (o.front - 0.3 * o.nose, bumper_top + 0.04 * o.h)
+    body.panel(bonnet_foot, (cabin_front, o.belt), 0.92 * o.width)
+    _add_glass_house(body, o, cabin_rear, cabin_front)
     # the boot deck of a sedan, between the rear window and the tail
-    if body_type == "sedan":
-        body.panel((cabin_rear, belt), (rear + 0.5 * tail, belt - 0.04 * h), 0.92 * width)
+    if o.body_type == "sedan":
+        boot_end = (o.rear + 0.5 * o.tail, o.belt - 0.04 * o.h)
+        body.panel((cabin_rear, o.belt), boot_end, 0.92 * o.width)
     # seats and headrests behind the glass
     for seat_x in (cabin_front - 0.3 * cabin_len, cabin_front - 0.72 * cabin_len):
-        seat_lo, seat_hi = belt - 0.2 * h, belt + 0.18 * h
-        body.block(seat_x - 0.2, seat_x + 0.15, 0.75 * width, seat_lo, seat_hi, SEAT_ALBEDO)
+        seat_lo, seat_hi = o.belt - 0.2 * o.h, o.belt + 0.18 * o.h
+        body.block(seat_x - 0.2, seat_x + 0.15, 0.75 * o.width, seat_lo, seat_hi, SEAT_ALBEDO)

@@ -48,7 +48,7 @@ from mcstn.training.resume import (
     save_checkpoint,
 )
 from mcstn.training.sample_sets import prepare_sample_sets
-from mcstn.training.validation import mean_validation_loss, tracking_scores
+from mcstn.training.validation import compare_with_best, mean_validation_loss, tracking_scores
 
 
 def resolve_device(name: str) -> torch.device:
@@ -372,19 +372,8 @@ class Trainer:
         D.barrier(self.dist)
 
     def _is_better(self, row: dict[str, Any]) -> bool:
-        """Best = highest val Success; without tracking validation, lowest val loss."""
-        if "val_success" in row:
-            if self.best_key != "val_success":
-                self.best_key, self.best = "val_success", None
-            value, higher = row["val_success"], True
-        elif "val_loss" in row and not (self.best_key == "val_success" and self.best is not None):
-            self.best_key = "val_loss"
-            value, higher = row["val_loss"], False
-        else:
-            return False
-        better = self.best is None or (value > self.best if higher else value < self.best)
-        if better:
-            self.best = float(value)
+        """Whether ``row``'s epoch is the best so far (updates ``best`` / ``best_key``)."""
+        better, self.best, self.best_key = compare_with_best(row, self.best, self.best_key)
         return better
 
 

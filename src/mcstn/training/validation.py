@@ -1,6 +1,6 @@
 """Per-epoch validation of a training run (design §4): which val samples the loss is measured
 on, their mean loss parts over all ranks, and the tracking Success / Precision of the model on
-val tracklets."""
+val tracklets; which epoch is the best."""
 
 from __future__ import annotations
 
@@ -67,3 +67,24 @@ def tracking_scores(
     rows = summary.get("categories", summary)  # {"categories": {..., "Mean": {...}}}
     mean = rows["Mean"]
     return {"val_success": float(mean["success"]), "val_precision": float(mean["precision"])}
+
+
+def compare_with_best(
+    row: dict[str, Any], best: float | None, best_key: str
+) -> tuple[bool, float | None, str]:
+    """Whether the epoch of metrics ``row`` beats ``best`` (the value of ``best_key``) ->
+    (better, new best, new best key). Best = highest val Success; without tracking
+    validation, lowest val loss (a Success, once seen, is never replaced by a loss)."""
+    if "val_success" in row:
+        if best_key != "val_success":
+            best_key, best = "val_success", None
+        value, higher = row["val_success"], True
+    elif "val_loss" in row and not (best_key == "val_success" and best is not None):
+        best_key = "val_loss"
+        value, higher = row["val_loss"], False
+    else:
+        return False, best, best_key
+    better = best is None or (value > best if higher else value < best)
+    if better:
+        best = float(value)
+    return better, best, best_key
