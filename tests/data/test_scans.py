@@ -83,7 +83,7 @@ def test_empty_and_missing(tmp_path):
     with pytest.raises(ScanError, match=r"gone\.bin.*not found"):
         read_scan(tmp_path / "gone.bin")
     with pytest.raises(ScanError, match="unknown scan format"):
-        read_scan(tmp_path / "x.ply")
+        read_scan(tmp_path / "x.xyz")
 
 
 def test_truncated_pcd_and_bad_npy(tmp_path, points):

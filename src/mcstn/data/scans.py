@@ -1,7 +1,9 @@
-"""Point-cloud files: KITTI ``.bin`` (float32 x, y, z, reflectance), ``.npy`` (N x >=3) and
+"""Point-cloud files: KITTI ``.bin`` (float32 x, y, z, reflectance), ``.npy`` (N x >=3),
 ``.pcd`` (PCL's layout, :mod:`mcstn.data.pcd`: ascii, binary or binary_compressed; fields
-x y z [intensity], padding skipped). Points are in the file's sensor frame,
-metres; readers return (N, 4) float32 (x, y, z, intensity; intensity 0 when absent)."""
+x y z [intensity], padding skipped), and with the ``[recordings]`` extra ``.ply``
+(:mod:`mcstn.data.ply`) and ``.las`` / ``.laz`` (:mod:`mcstn.data.las`). Points are in the
+file's sensor frame, metres; readers return (N, 4) float32 (x, y, z, intensity; intensity 0
+when absent)."""
 
 from __future__ import annotations
 
@@ -17,7 +19,8 @@ from mcstn.errors import ScanError
 
 log = logging.getLogger(__name__)
 
-SCAN_SUFFIXES = (".bin", ".npy", ".pcd")
+SCAN_SUFFIXES = (".bin", ".npy", ".pcd", ".ply", ".las", ".laz")
+SUFFIX_LIST = ".bin, .npy, .pcd, .ply, .las or .laz"
 # what numpy / parsing may raise on a corrupt file; all become ScanError
 _READ_ERRORS = (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, MemoryError)
 _READ_ERRORS += (OverflowError, SyntaxError)
@@ -34,7 +37,7 @@ def read_scan(
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in SCAN_SUFFIXES:
-        raise ScanError(f"{path}: unknown scan format {suffix!r} (use .bin, .npy or .pcd)")
+        raise ScanError(f"{path}: unknown scan format {suffix!r} (use {SUFFIX_LIST})")
     try:
         size = path.stat().st_size
     except FileNotFoundError:
@@ -51,8 +54,8 @@ def read_scan(
         elif suffix == ".npy":
             points = _read_npy(path)
         else:
-            pcd = read_pcd(path)
-            points = _to_xyzi(pcd[:, :3], pcd[:, 3])
+            cloud = _OTHER_READERS[suffix](path)  # (N, 4) float64
+            points = _to_xyzi(cloud[:, :3], cloud[:, 3])
     except ScanError:
         raise
     except _READ_ERRORS as exc:
@@ -64,6 +67,22 @@ def read_scan(
         points = points[finite]
     points = np.ascontiguousarray(points, dtype=np.float32)
     return (points, dropped) if return_dropped else points
+
+
+def _read_ply(path: Path) -> np.ndarray:
+    from mcstn.data.ply import read_ply
+
+    return read_ply(path)
+
+
+def _read_las(path: Path) -> np.ndarray:
+    from mcstn.data.las import read_las
+
+    return read_las(path)
+
+
+# suffix -> reader of (N, 4) float64 x, y, z, intensity
+_OTHER_READERS = {".pcd": read_pcd, ".ply": _read_ply, ".las": _read_las, ".laz": _read_las}
 
 
 def _read_bin(path: Path, size: int, columns: int = 4) -> np.ndarray:
@@ -133,7 +152,7 @@ def write_npy(path: str | Path, points: np.ndarray) -> None:
 
 
 def list_scans(directory: str | Path) -> list[Path]:
-    """Scan files (.bin, .npy, .pcd) in ``directory``, sorted by name."""
+    """Scan files (.bin, .npy, .pcd, .ply, .las, .laz) in ``directory``, sorted by name."""
     directory = Path(directory)
     if not directory.is_dir():
         raise ScanError(f"{directory}: scan directory not found")
@@ -143,7 +162,15 @@ def list_scans(directory: str | Path) -> list[Path]:
     )
 
 
-__all__ = ["SCAN_SUFFIXES", "list_scans", "read_scan", "write_bin", "write_npy", "write_pcd"]
+__all__ = [
+    "SCAN_SUFFIXES",
+    "SUFFIX_LIST",
+    "list_scans",
+    "read_scan",
+    "write_bin",
+    "write_npy",
+    "write_pcd",
+]
 
 
 class ScanCache:
