@@ -133,3 +133,19 @@ def test_stats_nuscenes_without_split_lists_says_how(synthetic_layouts, capsys):
     rc = main(["data", "stats", "--dataset", "nuscenes", "--root", str(base / "nus")])
     assert rc == 1
     assert "--split-file" in capsys.readouterr().err
+
+
+def test_stats_on_a_tree_without_the_default_split_suggests_split_all(
+    synthetic_layouts, tmp_path, capsys
+):
+    """A one-scene tree (scene 0000): the default split (train, scenes 0-16) lacks scene 1."""
+    import shutil
+
+    base, _, _ = synthetic_layouts
+    one = tmp_path / "one"
+    shutil.copytree(base / "kitti", one)
+    (one / "label_02" / "0001.txt").unlink()
+    assert main(["data", "stats", "--root", str(one)]) == 1
+    err = capsys.readouterr().err
+    assert "holds scenes 0" in err and "--split all" in err
+    assert main(["data", "stats", "--root", str(one), "--split", "all"]) == 0

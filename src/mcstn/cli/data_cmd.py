@@ -26,7 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     stats.add_argument(
         "--split",
         default=None,
-        help="KITTI: train, val, test, all or scene indices like '0,3,5-7' (default train); "
+        help="KITTI: train (scenes 0-16), val (17-18), test (19-20), all (every scene of the "
+        "tree) or scene indices like 0, 19-20 or 0,3,5-7 (default train); "
         "nuScenes: a split name, all or scene names (default val); "
         "Waymo: easy, medium, hard or all (default all)",
     )
@@ -67,6 +68,8 @@ def _stats(args: argparse.Namespace) -> int:
     except DataError as exc:
         if dataset_name == "nuscenes" and not args.split_file and "split file" in str(exc):
             raise DataError(f"{exc}; here: --split-file FILE, or --split all") from None
+        if dataset_name == "kitti" and "not found" in str(exc):
+            raise DataError(f"{exc}{kitti_split_hint(args.root, split)}") from None
         raise
     stats = dataset.stats()
     scenes = scene_names(dataset)
@@ -78,6 +81,21 @@ def _stats(args: argparse.Namespace) -> int:
     print(f"{args.dataset} split {split} ({len(scenes)} scenes: {', '.join(map(str, shown))})")
     print(stats_table(stats))
     return 0
+
+
+def kitti_split_hint(root: str, split: str) -> str:
+    """What to try when a KITTI split names scenes the tree lacks: the scenes it holds."""
+    from pathlib import Path
+
+    labels = Path(root) / "label_02"
+    held = sorted(int(p.stem) for p in labels.glob("*.txt") if p.stem.isdigit())
+    if not held:
+        return ""
+    shown = ",".join(map(str, held)) if len(held) <= 12 else f"{held[0]}-{held[-1]}"
+    return (
+        f"; split {split!r} names scenes this tree lacks (it holds scenes {shown}): "
+        f"--split all reads every scene of the tree, --split {held[0]} one"
+    )
 
 
 def scene_names(dataset) -> list:

@@ -28,7 +28,12 @@ def register(subparsers) -> None:
         help="checkpoint, weights file or shipped model name; repeat as Car=a.pt "
         "Pedestrian=b.pt to use one model per category",
     )
-    p.add_argument("--split", default="test", help="train / val / test / all")
+    p.add_argument(
+        "--split",
+        default="test",
+        help="train, val, test, all, or KITTI scene indices such as 0, 19-20 or 0,3,5-7 "
+        "(default test)",
+    )
     p.add_argument("--category", default=None, help="Car, Pedestrian, Van, Cyclist or all")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--max-tracklets", type=int, default=None)

@@ -1,4 +1,5 @@
-"""``mcstn model``: inspect the network (layer table, parameter count, FLOPs, named configs)."""
+"""``mcstn model``: inspect the network (layer table, parameter count, FLOPs, named configs)
+and list the shipped weights."""
 
 from __future__ import annotations
 
@@ -22,6 +23,9 @@ def register(subparsers) -> None:
 
     p = sub.add_parser("list", help="registered model names")
     p.set_defaults(func=_list)
+
+    p = sub.add_parser("weights", help="the weights shipped in the package (--checkpoint NAME)")
+    p.set_defaults(func=_weights)
 
     parser.set_defaults(func=lambda args: _help(parser))
 
@@ -57,4 +61,20 @@ def _list(args: argparse.Namespace) -> int:
     for name in list_models():
         doc = (_REGISTRY[name].__doc__ or "").strip().splitlines()
         print(f"{name:<24} {doc[0] if doc else ''}")
+    return 0
+
+
+def _weights(args: argparse.Namespace) -> int:
+    from mcstn.model.checkpoints import pretrained_models
+
+    models = pretrained_models()
+    print(f"{'name':<24} {'class':<12} {'epoch':>5}  {'val Success':>11}  file")
+    for name, entry in sorted(models.items()):
+        best = entry.get("best_val")
+        best_text = f"{best:.1f}" if isinstance(best, int | float) else "-"
+        print(
+            f"{name:<24} {entry.get('category', '-'):<12} {entry.get('epoch', '-'):>5}  "
+            f"{best_text:>11}  {entry.get('file', '-')}"
+        )
+    print("use one with --checkpoint NAME (mcstn track, eval, diagnose, export)")
     return 0

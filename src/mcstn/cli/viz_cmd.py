@@ -1,4 +1,5 @@
-"""``mcstn viz``: BEV frames / GIF of an evaluated tracklet, and Success/Precision curves."""
+"""``mcstn viz``: BEV frames / GIF of an evaluated tracklet, pictures of ``mcstn track``
+output, Success/Precision curves and Rerun recordings of evaluations."""
 
 from __future__ import annotations
 
@@ -14,13 +15,17 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="viz_command", metavar="WHAT", required=True)
 
     t = sub.add_parser("tracklet", help="BEV PNG frames + GIF of one tracklet of an evaluation")
-    add_config_args(t, required=True)
+    add_config_args(t)  # default: the folder's config.yaml
     t.add_argument("--eval-dir", required=True, help="output folder of mcstn eval")
     t.add_argument("--tracklet", default=None, help="tracklet id (default: the longest)")
-    t.add_argument("--split", default="test")
+    t.add_argument(
+        "--split", default=None, help="the evaluated split (default: the folder's, else test)"
+    )
     t.add_argument("--out", required=True, help="output folder")
     t.add_argument("--max-frames", type=int, default=None)
     t.set_defaults(func=run_tracklet)
+
+    register_track(sub)
 
     c = sub.add_parser("curves", help="Success / Precision curves of evaluations")
     c.add_argument("eval_dirs", nargs="+", help="folders of mcstn eval (name=DIR to label)")
@@ -51,13 +56,80 @@ def _load_result(eval_dir: Path):
     return EvaluationResult.from_json(path)
 
 
+def register_track(sub) -> None:
+    k = sub.add_parser(
+        "track", help="mcstn track output drawn over its scans: BEV PNG, GIF or Rerun .rrd"
+    )
+    k.add_argument("--scans", required=True, help="the scans given to mcstn track")
+    k.add_argument("--topic", default=None, help="PointCloud2 topic of a recording")
+    k.add_argument("--boxes", required=True, help="mcstn track's JSON or CSV")
+    k.add_argument(
+        "--labels",
+        default=None,
+        help="boxes to compare with (drawn dashed), in the same JSON / CSV layout, matched by "
+        "track_id",
+    )
+    k.add_argument(
+        "--out",
+        required=True,
+        help="F.png (one frame), F.gif (every frame) or F.rrd (a Rerun recording, [viz])",
+    )
+    k.add_argument("--frame", type=int, default=None, help="PNG: the frame (default: the last)")
+    k.add_argument("--max-frames", type=int, default=None, help="GIF: the first N frames")
+    k.add_argument("--fps", type=float, default=5.0, help="GIF: frames per second")
+    k.set_defaults(func=run_track)
+
+
+def run_track(args: argparse.Namespace) -> int:
+    from mcstn.data.recordings import open_scans
+    from mcstn.data.track_files import read_tracks
+    from mcstn.viz import track_views
+
+    out = Path(args.out)
+    kinds = {".png": "png", ".gif": "gif", ".rrd": "rrd"}
+    if out.suffix.lower() not in kinds:
+        raise ConfigError(f"--out {out}: name a .png, .gif or .rrd file")
+    if out.suffix.lower() == ".rrd":
+        from mcstn.viz.rerun import import_rerun
+
+        import_rerun()
+    tracks = read_tracks(args.boxes)
+    labels = read_tracks(args.labels) if args.labels else None
+    scans = open_scans(args.scans, args.topic)
+    last = max(f for t in tracks for f in t.frames)
+    if last >= len(scans):
+        raise ConfigError(
+            f"{args.boxes} reaches frame {last}; {args.scans} holds {len(scans)} scans "
+            "(the scans given to mcstn track?)"
+        )
+    kind = kinds[out.suffix.lower()]
+    if kind == "png":
+        written = track_views.write_track_png(out, scans, tracks, labels, args.frame)
+    elif kind == "gif":
+        written = track_views.write_track_gif(out, scans, tracks, labels, args.fps, args.max_frames)
+    else:
+        written = track_views.write_track_recording(out, scans, tracks, labels)
+    print(f"wrote {written} ({len(tracks)} track{'s' * (len(tracks) != 1)})")
+    return 0
+
+
+def eval_config(args: argparse.Namespace, eval_dir: Path):
+    """``--config`` (+ ``--set``), or the evaluation folder's own ``config.yaml``."""
+    from mcstn.config import load_experiment
+
+    config = args.config or eval_dir / "config.yaml"
+    if not Path(config).is_file():
+        raise ConfigError(f"{eval_dir}: no config.yaml; give --config")
+    return load_experiment(config, args.overrides)
+
+
 def run_tracklet(args: argparse.Namespace) -> int:
-    from mcstn.cli.common import load_experiment_from_args
     from mcstn.data.registry import build_dataset
     from mcstn.viz.animation import render_tracklet_gif
 
-    cfg = load_experiment_from_args(args)
+    cfg = eval_config(args, Path(args.eval_dir))
     result = _load_result(Path(args.eval_dir))
+    split = args.split or result.meta.get("split") or "test"
     if args.tracklet is None:
         chosen = max(result.tracklets, key=len)
     else:
@@ -65,10 +137,10 @@ def run_tracklet(args: argparse.Namespace) -> int:
         if not matches:
             raise ConfigError(f"tracklet {args.tracklet!r} is not in {args.eval_dir}")
         chosen = matches[0]
-    dataset = build_dataset(cfg.data, args.split, chosen.category)
+    dataset = build_dataset(cfg.data, split, chosen.category)
     tracklet = next((t for t in dataset.tracklets if t.id == chosen.tracklet_id), None)
     if tracklet is None:
-        raise ConfigError(f"tracklet {chosen.tracklet_id} is not in the {args.split} split")
+        raise ConfigError(f"tracklet {chosen.tracklet_id} is not in the {split} split")
     out = Path(args.out)
     gif = render_tracklet_gif(
         dataset,
@@ -96,7 +168,6 @@ def run_curves(args: argparse.Namespace) -> int:
 
 
 def run_rerun(args: argparse.Namespace) -> int:
-    from mcstn.config import load_experiment
     from mcstn.viz.rerun import import_rerun, write_evaluation_recording
 
     import_rerun()
@@ -108,10 +179,7 @@ def run_rerun(args: argparse.Namespace) -> int:
             Path(folder)
         )
     first = Path(args.eval_dirs[0].partition("=")[2] or args.eval_dirs[0])
-    config = args.config or first / "config.yaml"
-    if not Path(config).is_file():
-        raise ConfigError(f"{first}: no config.yaml; give --config")
-    cfg = load_experiment(config, args.overrides)
+    cfg = eval_config(args, first)
     primary = next(iter(results.values()))
     split = args.split or primary.meta.get("split") or "test"
     write_evaluation_recording(args.out, results, cfg, split, args.tracklet, args.max_scan_points)

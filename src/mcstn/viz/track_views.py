@@ -23,10 +23,12 @@ MARGIN = 10.0  # metres shown around the tracks' boxes
 
 
 def track_extent(series: list[TrackSeries], margin: float = MARGIN) -> tuple[float, ...]:
-    """(xmin, xmax, ymin, ymax) around every box of ``series`` plus ``margin`` metres."""
+    """(xmin, xmax, ymin, ymax): a square around every box of ``series`` plus ``margin``
+    metres."""
     centres = np.concatenate([s.boxes[:, :2] for s in series if s.rows])
     lo, hi = centres.min(0) - margin, centres.max(0) + margin
-    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+    middle, half = (lo + hi) / 2, float((hi - lo).max()) / 2
+    return middle[0] - half, middle[0] + half, middle[1] - half, middle[1] + half
 
 
 def matching_labels(tracks: list[TrackSeries], labels: list[TrackSeries] | None) -> list:

@@ -1,0 +1,95 @@
+"""The errors of issue 25 item 6, each saying what to do: checkpoints, --out, --scans, --box,
+--set on track, and the commands that list what exists (model weights, --split help)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from mcstn.cli.main import main
+
+from .track_scenes import CAR, box_arg, tiny_checkpoint, two_object_scans, write_scan_folder
+
+
+@pytest.fixture
+def folder(tmp_path, rng):
+    path = tmp_path / "scans"
+    write_scan_folder(path, two_object_scans(rng, 3))
+    return path
+
+
+def _track(folder, *extra) -> int:
+    return main(["track", "--scans", str(folder), f"--box={box_arg(CAR)}", *map(str, extra)])
+
+
+def test_unknown_checkpoint_name_lists_the_shipped_ones(tmp_path, folder, capsys):
+    assert _track(folder, "--checkpoint", "synthetic-cat", "--out", tmp_path / "o.json") == 1
+    err = capsys.readouterr().err
+    assert "synthetic-cat: no such file or shipped model" in err
+    assert "synthetic-car, synthetic-pedestrian (mcstn model weights lists them)" in err
+
+
+def test_model_weights_lists_the_shipped_names(capsys):
+    assert main(["model", "weights"]) == 0
+    out = capsys.readouterr().out
+    assert "synthetic-car " in out and "synthetic-pedestrian " in out and "Pedestrian" in out
+
+
+def test_a_foreign_checkpoint_file_is_a_one_line_error(tmp_path, folder, capsys):
+    (tmp_path / "cfg.yaml").write_text("model:\n  name: mcstn\n")
+    assert _track(folder, "--checkpoint", tmp_path / "cfg.yaml", "--out", tmp_path / "o.json") == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "cfg.yaml: not a checkpoint (a text file)" in err
+
+
+def test_out_never_overwrites_one_output_with_another(tmp_path, folder, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "t.pt")
+    assert _track(folder, "--checkpoint", ckpt, "--out", tmp_path / "run" / "b.csv") == 0
+    assert "-> " + str(tmp_path / "run" / "b.json") in capsys.readouterr().out
+    assert json.loads((tmp_path / "run" / "b.json").read_text())["frames"]
+    assert (tmp_path / "run" / "b.csv").read_text().startswith("frame,file,")
+    argv = ["--checkpoint", ckpt, "--out", tmp_path / "c.json", "--rerun", tmp_path / "c.csv"]
+    assert _track(folder, *argv) == 1
+    assert "would overwrite the track output" in capsys.readouterr().err
+
+
+def test_a_file_as_scans_says_it_is_not_a_folder_or_recording(tmp_path, capsys):
+    (tmp_path / "scans.txt").write_text("x")
+    ckpt = tiny_checkpoint(tmp_path / "t.pt")
+    argv = ["--checkpoint", ckpt, "--out", tmp_path / "o.json"]
+    assert _track(tmp_path / "scans.txt", *argv) == 1
+    err = capsys.readouterr().err
+    assert "is a file but not a recording" in err and "a ROS 1 .bag" in err
+
+
+def test_a_box_of_spaces_shows_the_expected_form(tmp_path, folder, capsys):
+    argv = ["track", "--scans", str(folder), "--box", "1 2 3 4 5 6 7", "--method", "previous"]
+    assert main([*argv, "--out", str(tmp_path / "o.json")]) == 1
+    err = capsys.readouterr().err
+    assert "7 comma-separated numbers x,y,z,w,l,h,yaw" in err
+    assert "--box 1,2,3,4,5,6,7" in err
+
+
+def test_track_takes_tracker_overrides_as_the_readme_shows(tmp_path, folder, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "t.pt")
+    argv = ["--checkpoint", ckpt, "--out", tmp_path / "o.json"]
+    assert _track(folder, *argv, "--set", "tracker.on_no_points=keep") == 0
+    assert _track(folder, *argv, "--set", "tracker.on_no_points=constant_velocity") == 0
+    assert _track(folder, *argv, "--set", "tracker.on_no_points=sometimes") == 1
+    assert "on_no_points" in capsys.readouterr().err
+    assert _track(folder, *argv, "--set", "model.num_heads=2") == 1
+    assert "takes tracker.* overrides only" in capsys.readouterr().err
+
+
+def test_box_needs_a_checkpoint_for_mcstn(tmp_path, folder, capsys):
+    assert _track(folder, "--out", tmp_path / "o.json") == 1
+    assert "--checkpoint is needed with --box" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [["eval"], ["data", "stats"]])
+def test_split_help_shows_the_scene_syntax(command, capsys):
+    with pytest.raises(SystemExit):
+        main([*command, "--help"])
+    assert "19-20" in capsys.readouterr().out
