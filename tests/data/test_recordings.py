@@ -120,3 +120,21 @@ def test_open_scans_says_what_a_source_must_be(tmp_path, rng):
         ScanError, match="no .bin.*found; it holds a recording: --scans .*drive.bag"
     ):
         open_scans(tmp_path / "empty")
+
+
+def test_a_labelled_sequence_in_the_kitti_layout_reads_back(tmp_path, rng):
+    from mcstn.data.kitti import KittiTracking
+    from mcstn.data.kitti_writer import write_kitti_scene
+
+    scans = [scan_points(rng, 50) for _ in range(3)]
+    car = np.array([12.0, -3.0, -0.8, 1.8, 4.4, 1.6, 0.3])
+    labels = [(f, 4, "Car", car + [f * 0.5, 0, 0, 0, 0, 0, 0]) for f in range(3)]
+    labels.append((1, 9, "Pedestrian", np.array([5.0, 2.0, -0.9, 0.6, 0.8, 1.7, -1.0])))
+    assert write_kitti_scene(tmp_path / "kitti", 2, scans, labels) == 3
+    cars = KittiTracking(tmp_path / "kitti", split="2", category="Car")
+    (tracklet,) = cars.tracklets
+    assert tracklet.id == "2-4" and tracklet.frames == [0, 1, 2]
+    np.testing.assert_allclose(tracklet.boxes, [b for _, _, _, b in labels[:3]], atol=1e-5)
+    np.testing.assert_array_equal(cars.load_points(tracklet, 2), scans[2])
+    people = KittiTracking(tmp_path / "kitti", split="all", category="Pedestrian")
+    assert [t.frames for t in people.tracklets] == [[1]]
