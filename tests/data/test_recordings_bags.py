@@ -69,6 +69,12 @@ def test_a_bag_without_pointcloud2_topic_says_so(tmp_path, rng):
         open_scans(path)
 
 
+def test_a_topic_without_messages_says_so(tmp_path):
+    path = write_bag(tmp_path / "quiet.bag", [], [], topic="/points", extra_topic=None)
+    with pytest.raises(ScanError, match="topic /points holds no messages"):
+        open_scans(path)
+
+
 def test_several_pointcloud2_topics_need_topic(tmp_path, rng):
     from rosbags.rosbag1 import Writer
     from rosbags.typesys import Stores, get_typestore

@@ -100,6 +100,8 @@ class RecordingScans(ScanSequence):
             self.log_times.append(int(log_time))
             stamp = stamp_seconds(msg)
             self.timestamps.append(stamp if stamp is not None else log_time * 1e-9)
+        if not self.log_times:
+            raise ScanError(f"{self.source}: topic {self.topic} holds no messages")
         self.names = [f"{self.source.name}#{i}" for i in range(len(self.log_times))]
 
     def topics(self) -> dict[str, str]:
