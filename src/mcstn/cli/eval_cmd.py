@@ -33,7 +33,12 @@ def register(subparsers) -> None:
     add_config_args(p, required=True)
     add_device_arg(p)
     add_checkpoints_arg(p, required=True)
-    p.add_argument("--split", default="test", help="train / val / test / all")
+    p.add_argument(
+        "--split",
+        default="test",
+        help="train, val, test, all, or KITTI scene indices such as 0, 19-20 or 0,3,5-7 "
+        "(default test)",
+    )
     p.add_argument("--category", default=None, help="Car, Pedestrian, Van, Cyclist or all")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--max-tracklets", type=int, default=None)
