@@ -203,6 +203,11 @@ class TrackerConfig:
     # torch.compile the network (TorchInductor): faster frames after a one-off compile of
     # about 40 s on 2 CPU cores; falls back to eager with a warning where compiling fails
     compile: bool = False
+    # first-frame calibration (design §3.3): at init the network steps on the first scan
+    # from the given box and from ``calibration_starts - 1`` displaced starts; its mean error
+    # there (box frame) is removed from every later prediction and fed back into the state
+    calibration: bool = False
+    calibration_starts: int = 8
 
 
 @dataclass

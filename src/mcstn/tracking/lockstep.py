@@ -17,7 +17,7 @@ from mcstn.config import ExperimentConfig
 from mcstn.model.compiled import compile_network
 from mcstn.progress import Progress
 from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import finish_step, predict_boxes
+from mcstn.tracking.tracker import calibrate, finish_step, predict_boxes
 
 
 def tracklet_seed(seed: int, tracklet_id: str) -> np.random.Generator:
@@ -131,6 +131,8 @@ def track_lockstep(
                 points, missing = _load(dataset, tracklet, 0)
                 rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
                 state = start_state(points, tracklet.boxes[0], settings, rng)
+                if cfg.tracker.calibration:
+                    calibrate(state, points, model, cfg, cfg.tracker, settings, device)
                 run.add(tracklet.boxes[0], 1.0, 0, False, missing)  # frame 0: the given box
                 bar.update(1)
                 if run.complete:

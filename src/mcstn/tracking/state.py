@@ -7,6 +7,7 @@ canonical frame of a reference box (metres; x forward, y left, z up).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -83,6 +84,7 @@ class TrackState:
     previous_template: np.ndarray  # (K, 3) canonical points of the last prediction ×scale
     rng: np.random.Generator
     history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
+    calibration: Any = None  # mcstn.tracking.calibration.Calibration, when calibrated
 
     @property
     def velocity(self) -> np.ndarray:

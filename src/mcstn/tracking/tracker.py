@@ -13,6 +13,7 @@ from mcstn.errors import TrackerInputError
 from mcstn.geometry import apply_offset
 from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
+from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
 from mcstn.tracking.state import (
     StepInputs,
     TrackState,
@@ -90,12 +91,35 @@ def finish_step(
     settings,
 ) -> TrackResult:
     """Apply the no-points policy, record the prediction in ``state`` and report it."""
-    if inputs.no_points:
-        fallback = fallback_box(state, tracker_cfg.on_no_points)
-        if fallback is not None:
-            box, score = fallback, 0.0
+    fallback = fallback_box(state, tracker_cfg.on_no_points) if inputs.no_points else None
+    if fallback is not None:
+        box, score = fallback, 0.0
+    elif state.calibration is not None:
+        box = state.calibration.correct(box)
     advance(state, points, box, settings, inputs.window)
     return TrackResult(state.previous_box.copy(), score, inputs.search_count, inputs.no_points)
+
+
+def calibrate(
+    state: TrackState,
+    points: np.ndarray,
+    model: torch.nn.Module,
+    cfg: ExperimentConfig,
+    tracker_cfg: TrackerConfig,
+    settings,
+    device: torch.device,
+) -> None:
+    """First-frame calibration of ``state`` on its first scan ``points`` (design §3.3): one
+    batched network step from ``tracker_cfg.calibration_starts`` known starts."""
+    offsets = start_offsets(
+        state.first_box, tracker_cfg.calibration_starts, cfg.samples.first_sigma, state.rng
+    )
+    inputs = calibration_inputs(state, points, settings, cfg.model, offsets, tracker_cfg.min_points)
+    if not inputs:
+        return
+    generator = torch.Generator().manual_seed(int(tracker_cfg.seed))  # legacy_clamp noise
+    boxes, _ = predict_boxes(model, cfg.model, inputs, device, tracker_cfg.precision, generator)
+    state.calibration = fit_calibration(boxes, state.first_box)
 
 
 class Tracker:
@@ -144,6 +168,16 @@ class Tracker:
         a ``numpy.random.Generator`` or anything ``default_rng`` takes) drives point sampling."""
         seed = self.tracker_config.seed if seed is None else seed
         self.state = start_state(points, box, self.settings, np.random.default_rng(seed))
+        if self.tracker_config.calibration:
+            calibrate(
+                self.state,
+                check_points(points),
+                self.model,
+                self.config,
+                self.tracker_config,
+                self.settings,
+                self.device,
+            )
         # noise of legacy_clamp (off by default): its own stream, from the configured seed
         self.clamp_generator = torch.Generator().manual_seed(int(self.tracker_config.seed))
 

@@ -1,0 +1,84 @@
+"""First-frame calibration (design §3.3): the network's systematic error on the very object it
+is about to track, measured on the first scan, where the true box is known, and removed from
+every later prediction.
+
+At ``init`` the network runs once on a small batch built from the first scan alone: the
+template is the given box's crop (first and previous template alike, as at the first tracking
+step) and each search region is cut around a start box whose offset from the given box is
+known: the given box itself and boxes displaced by the training sampler's first-candidate
+offsets (:func:`mcstn.samples.pairs.draw_search_offset`). The error of each prediction is the
+offset that moves the given box onto it, in the given box's frame; their mean is the bias.
+Every later network box is moved back by the bias (in its own frame) before it becomes the
+tracker's state, so the next step starts from the corrected box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcstn.config import ModelConfig
+from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
+from mcstn.geometry.boxes import box_offset
+from mcstn.samples.pairs import draw_search_offset
+from mcstn.tracking.state import StepInputs, TrackState
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A constant error of the network in the box frame, removed from its predictions."""
+
+    bias: np.ndarray  # (4,) dx (along), dy (across), dz (up) in metres, dyaw in radians
+    starts: int  # network steps it was measured with
+
+    def correct(self, boxes: np.ndarray) -> np.ndarray:
+        """Boxes (..., 7) with the bias undone: the exact inverse of
+        ``apply_offset(truth, bias)`` (yaw first, then the shift in the corrected frame)."""
+        turned = np.array(boxes, dtype=np.float64)
+        turned[..., 6] -= self.bias[3]
+        return apply_offset(turned, np.concatenate([-self.bias[:3], [0.0]]))
+
+
+def start_offsets(box: np.ndarray, count: int, sigma, rng: np.random.Generator) -> np.ndarray:
+    """(count, 4) known start offsets (box frame, metres / radians): zero, then ``count - 1``
+    draws of the training sampler's search offset with ``sigma`` = (x, y, z m, yaw °)."""
+    offsets = np.zeros((count, 4))
+    for k in range(1, count):
+        offsets[k] = draw_search_offset(rng, box, sigma)
+    return offsets
+
+
+def calibration_inputs(
+    state: TrackState,
+    points: np.ndarray,
+    settings: CropSettings,
+    model_cfg: ModelConfig,
+    offsets: np.ndarray,
+    min_points: int = 3,
+) -> list[StepInputs]:
+    """Network inputs on the first scan ``points`` from each start ``box + offset``; starts
+    whose search region holds fewer than ``min_points`` points are left out."""
+    box = state.first_box
+    template_points = np.concatenate([state.first_template, state.previous_template], 0)
+    inputs = []
+    for reference in apply_offset(box, offsets):
+        region = crop_search_region(points, reference, settings)
+        search, empty = sample_points(region, model_cfg.search_points, state.rng, min_points)
+        if empty:
+            continue
+        template, _ = sample_points(template_points, model_cfg.template_points, state.rng, 3)
+        inputs.append(
+            StepInputs(template, search, reference, len(region), len(template_points), False)
+        )
+    return inputs
+
+
+def fit_calibration(predicted: np.ndarray, truth: np.ndarray) -> Calibration | None:
+    """The mean error of the predictions (K, 7) against the true box (7,), in its frame;
+    None without predictions."""
+    predicted = np.asarray(predicted, dtype=np.float64).reshape(-1, 7)
+    if not len(predicted):
+        return None
+    errors = box_offset(predicted, np.broadcast_to(truth, predicted.shape))  # (K, 4)
+    return Calibration(bias=errors.mean(axis=0), starts=len(predicted))
