@@ -6,7 +6,7 @@ import torch
 
 from mcstn.cli.main import main
 from mcstn.config import ExperimentConfig, ModelConfig, save_config
-from mcstn.evaluation.diagnose import SUMMARY_KEYS
+from mcstn.evaluation.diagnose_errors import SUMMARY_KEYS
 from mcstn.model import MCSTN
 from mcstn.model.checkpoints import save_weights
 from mcstn.simulator import generate_world

@@ -6,17 +6,19 @@ from mcstn.config import ExperimentConfig, ModelConfig
 from mcstn.data.tracklets import Tracklet
 from mcstn.errors import ConfigError
 from mcstn.evaluation.diagnose import (
-    SETTINGS,
-    SUMMARY_KEYS,
     DiagnosticOptions,
     baseline_boxes,
     collect_objects,
     diagnose_dataset,
-    format_diagnostic_table,
     make_cases,
     network_boxes,
     parse_index_list,
     select_frame_keys,
+)
+from mcstn.evaluation.diagnose_errors import (
+    SETTINGS,
+    SUMMARY_KEYS,
+    format_diagnostic_table,
     step_errors,
 )
 from mcstn.model import MCSTN
@@ -68,7 +70,7 @@ def test_frame_selection_and_objects_with_enough_points():
     keys = select_frame_keys(world, DiagnosticOptions(frames=[0, 2]))
     assert keys == [(0, 0), (0, 2), (1, 0), (1, 2)]
     assert select_frame_keys(world, DiagnosticOptions(max_frames=2)) == [(0, 0), (1, 2)]
-    objects, scans = collect_objects(world, keys, min_points=20)
+    objects, scans, _ = collect_objects(world, keys, min_points=20)
     assert len(objects) == 8  # car and pedestrian of 4 scans; the 5-point car is left out
     assert set(scans) == set(keys)
     assert all(o.points >= 20 for o in objects)
@@ -83,7 +85,7 @@ def test_parse_index_list():
 
 def test_displaced_starts_are_seeded_and_move_the_box():
     world = StillWorld()
-    objects, _ = collect_objects(world, [(0, 0)], 20)
+    objects, _, _ = collect_objects(world, [(0, 0)], 20)
     options = DiagnosticOptions(offsets=3, offset_sigma=(0.5, 0.5, 0.1, 5.0), seed=4)
     cases = make_cases(objects, options)
     again = make_cases(objects, options)
@@ -125,14 +127,22 @@ def test_previous_box_keeps_the_true_box_and_network_gives_finite_boxes():
         "MCSTN": lambda cases, scans: network_boxes(model, cfg, cases, scans),
         "Previous box": lambda cases, scans: baseline_boxes(PreviousBoxTracker, cases, scans),
         "Kalman (CV)": lambda cases, scans: baseline_boxes(KalmanTracker, cases, scans),
+        "MCSTN + calibration": lambda cases, scans: network_boxes(
+            model, cfg, cases, scans, calibrated=True
+        ),
     }
     options = DiagnosticOptions(offsets=2, seed=1)
     summary, rows = diagnose_dataset(world, methods, options)
     assert set(summary) == {"Car", "Pedestrian"}
     for part in summary.values():
         assert part["objects"] == 6 and part["scans"] == 6
+        # calibration zeroes the same-scan errors by construction: measured on the next scan
+        assert "MCSTN + calibration" not in part["zero_offset"]
+        assert "MCSTN + calibration" not in part["displaced"]
+        assert part["next_scan"]["MCSTN + calibration"]["objects"] == 4  # frames 0, 1 -> 1, 2
         for setting in SETTINGS:
-            assert set(part[setting]) == set(methods)
+            expected = set(methods) - ({"MCSTN + calibration"} if setting != "next_scan" else set())
+            assert set(part[setting]) == expected
             for s in part[setting].values():
                 assert set(s) == set(SUMMARY_KEYS)
                 assert all(np.isfinite(v) for v in s.values())
@@ -141,6 +151,7 @@ def test_previous_box_keeps_the_true_box_and_network_gives_finite_boxes():
         displaced = part["displaced"]["Previous box"]
         assert displaced["objects"] == 12 and displaced["iou3d"] < 1.0
         assert displaced["centre_error_m"] > 0.0
-    assert len(rows) == 3 * (12 + 24)
+        assert part["next_scan"]["Previous box"]["iou3d"] == pytest.approx(1.0)  # at rest
+    assert len(rows) == 3 * (12 + 24 + 8) + 8
     table = format_diagnostic_table(summary, "title")
     assert "Previous box" in table and "displaced" in table and "Pedestrian" in table

@@ -48,6 +48,12 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the displacements")
     p.add_argument("--no-baselines", action="store_true", help="the network only")
+    p.add_argument(
+        "--no-next-scan",
+        action="store_true",
+        help="skip the next-scan step (start on one scan, step once in the next from its true "
+        "box; the network raw and with first-frame calibration)",
+    )
     p.add_argument("--out", default="diagnose_out", help="output folder")
     p.set_defaults(func=run)
 
@@ -67,7 +73,7 @@ def parse_sigma(text: str) -> tuple[float, float, float, float]:
 
 def _methods(args, cfg, category: str, checkpoints: dict):
     """The network (when a checkpoint covers ``category``) and the baselines, by name."""
-    from mcstn.evaluation.diagnose import NETWORK, baseline_boxes, network_boxes
+    from mcstn.evaluation.diagnose import CALIBRATED, NETWORK, baseline_boxes, network_boxes
     from mcstn.model.checkpoints import load_network
     from mcstn.tracking.baselines import baseline_trackers
 
@@ -80,10 +86,12 @@ def _methods(args, cfg, category: str, checkpoints: dict):
         model, ckpt_cfg = load_network(source, args.device)
         cfg.model = ckpt_cfg.model  # the network is the checkpoint's
 
-        def predict(cases, scans, model=model):
-            return network_boxes(model, cfg, cases, scans, args.device)
+        def predict(cases, scans, model=model, calibrated=False):
+            return network_boxes(model, cfg, cases, scans, args.device, calibrated)
 
         methods[NETWORK] = predict
+        if not args.no_next_scan:  # calibration is measured on the next scan only
+            methods[CALIBRATED] = lambda cases, scans: predict(cases, scans, calibrated=True)
     if not args.no_baselines:
         for name, make in baseline_trackers().items():
             methods[name] = lambda cases, scans, make=make: baseline_boxes(
@@ -97,13 +105,8 @@ def _methods(args, cfg, category: str, checkpoints: dict):
 def run(args: argparse.Namespace) -> int:
     from mcstn.cli.eval_cmd import DATASET_CATEGORIES, parse_checkpoints
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.diagnose import (
-        DiagnosticOptions,
-        diagnose_dataset,
-        format_diagnostic_table,
-        parse_index_list,
-        write_case_rows,
-    )
+    from mcstn.evaluation.diagnose import DiagnosticOptions, diagnose_dataset, parse_index_list
+    from mcstn.evaluation.diagnose_errors import format_diagnostic_table, write_case_rows
 
     t0 = time.perf_counter()
     cfg = load_experiment_from_args(args)
@@ -116,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
         offsets=args.offsets,
         offset_sigma=parse_sigma(args.offset_sigma),
         seed=args.seed,
+        next_scan=not args.no_next_scan,
     )
     category = args.category or cfg.data.category
     categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]

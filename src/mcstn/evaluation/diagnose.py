@@ -1,14 +1,13 @@
-"""The zero-motion diagnostic: one tracking step on the very scan the template came from.
+"""The zero-motion diagnostic: one tracking step on the very scan the template came from,
+and the "next scan" step that tests what the tracker learns from the first frame.
 
 For every labelled object of the chosen frames with at least ``min_points`` scan points inside
 its box: template = the true box's crop of that scan, start (the previous box) = the true box
 or a seeded displaced copy of it, and one tracking step on THE SAME scan. A tracker that
 understands the points keeps the true box (zero offset) or returns to it (displaced).
-
-Errors are measured in the true box's canonical frame (metres): along its length (x) and width
-(y) axes, ``*_error`` = mean absolute value, ``*_bias`` = mean signed value (prediction minus
-truth); ``range_bias`` is the signed error along the sensor-to-object direction in the ground
-plane (negative: towards the sensor); ``centre_error`` is the BEV centre distance.
+"Next scan": the tracker starts on that scan and box (the network calibrated there when asked,
+design §3.3), then steps once from the object's true box in the next labelled scan of its
+tracklet; the error is against that scan's true box. Errors: :mod:`diagnose_errors`.
 """
 
 from __future__ import annotations
@@ -22,25 +21,14 @@ import torch
 
 from mcstn.config import ExperimentConfig
 from mcstn.errors import ConfigError
-from mcstn.geometry import apply_offset, boxes_to_box_frame, crop_template, iou3d, points_in_box
+from mcstn.evaluation.diagnose_errors import SETTINGS, case_rows, step_errors, summarize_errors
+from mcstn.geometry import apply_offset, points_in_box
 from mcstn.tracking.lockstep import tracklet_seed
-from mcstn.tracking.state import TrackState, check_points, crop_settings, step_inputs
-from mcstn.tracking.tracker import fallback_box, predict_boxes
+from mcstn.tracking.state import check_points, crop_settings, start_state, step_inputs
+from mcstn.tracking.tracker import calibrate, fallback_box, predict_boxes
 
 NETWORK = "MCSTN"
-SETTINGS = ("zero_offset", "displaced")
-SUMMARY_KEYS = (
-    "objects",
-    "iou3d",
-    "centre_error_m",
-    "length_error_m",
-    "length_bias_m",
-    "width_error_m",
-    "width_bias_m",
-    "range_bias_m",
-    "z_bias_m",
-    "yaw_error_deg",
-)
+CALIBRATED = "MCSTN + calibration"
 
 
 @dataclass
@@ -53,6 +41,7 @@ class DiagnosticOptions:
     offsets: int = 2  # displaced starts per object
     offset_sigma: tuple[float, float, float, float] = (0.5, 0.5, 0.1, 5.0)  # x y z (m), yaw (°)
     seed: int = 0
+    next_scan: bool = True  # also step from the true box in each object's next scan
 
 
 @dataclass
@@ -70,13 +59,31 @@ class DiagnosticObject:
 class DiagnosticCase:
     """One tracking step to run: an object and the box it starts from."""
 
-    obj: DiagnosticObject
+    obj: DiagnosticObject  # the object and scan the tracker starts on
     start: np.ndarray  # (7,) previous box, sensor frame
     offset_index: int  # 0: the true box; 1..N: displaced
+    target: DiagnosticObject | None = None  # "next scan": the object one labelled scan later
 
     @property
     def name(self) -> str:
-        return f"{self.obj.tracklet.id}/{self.obj.key[1]}/{self.offset_index}"
+        suffix = "/next" if self.target is not None else ""
+        return f"{self.obj.tracklet.id}/{self.obj.key[1]}/{self.offset_index}{suffix}"
+
+    @property
+    def truth(self) -> np.ndarray:
+        """The true box (7,) the step's prediction is scored against."""
+        return (self.target or self.obj).box
+
+    @property
+    def scan_key(self) -> tuple:
+        """The (scene, frame) of the scan the step runs on."""
+        return (self.target or self.obj).key
+
+    @property
+    def setting(self) -> str:
+        if self.target is not None:
+            return "next_scan"
+        return "displaced" if self.offset_index else "zero_offset"
 
 
 def parse_index_list(spec: str | None) -> list[int] | None:
@@ -118,32 +125,58 @@ def select_frame_keys(dataset, options: DiagnosticOptions) -> list[tuple]:
     return ordered
 
 
+def _scan(dataset, tracklet, index: int, scans: dict) -> np.ndarray:
+    key = (tracklet.scene, tracklet.frames[index])
+    if key not in scans:
+        raw = dataset.load_points(tracklet, index)
+        scans[key] = check_points(raw) if len(raw) else np.zeros((0, 3), np.float32)
+    return scans[key]
+
+
 def collect_objects(
-    dataset, keys: Iterable[tuple], min_points: int
-) -> tuple[list[DiagnosticObject], dict[tuple, np.ndarray]]:
+    dataset, keys: Iterable[tuple], min_points: int, next_scan: bool = False
+) -> tuple[list[DiagnosticObject], dict[tuple, np.ndarray], dict[int, DiagnosticObject]]:
     """The labelled objects of the scans ``keys`` with at least ``min_points`` points inside
-    their true box, and those scans ((N, 3) float32, sensor frame) by key."""
+    their true box, those scans ((N, 3) float32, sensor frame) by key, and (with
+    ``next_scan``) each object's next labelled frame by ``id(object)`` where it too holds
+    ``min_points``."""
     chosen = set(keys)
     scans: dict[tuple, np.ndarray] = {}
-    objects = []
+    objects, following = [], {}
     for tracklet in dataset.tracklets:
         for index, frame in enumerate(tracklet.frames):
-            key = (tracklet.scene, frame)
-            if key not in chosen:
+            if (tracklet.scene, frame) not in chosen:
                 continue
-            if key not in scans:
-                raw = dataset.load_points(tracklet, index)
-                scans[key] = check_points(raw) if len(raw) else np.zeros((0, 3), np.float32)
-            box = tracklet.boxes[index]
-            count = int(points_in_box(scans[key], box).sum())
-            if count >= min_points:
-                objects.append(DiagnosticObject(tracklet, index, box.copy(), count, key))
-    return objects, scans
+            obj = _object(dataset, tracklet, index, scans, min_points)
+            if obj is None:
+                continue
+            objects.append(obj)
+            if next_scan and index + 1 < len(tracklet.frames):
+                later = _object(dataset, tracklet, index + 1, scans, min_points)
+                if later is not None:
+                    following[id(obj)] = later
+    return objects, scans, following
 
 
-def make_cases(objects: Sequence[DiagnosticObject], options: DiagnosticOptions) -> list:
+def _object(dataset, tracklet, index, scans, min_points) -> DiagnosticObject | None:
+    scan = _scan(dataset, tracklet, index, scans)
+    box = tracklet.boxes[index]
+    count = int(points_in_box(scan, box).sum())
+    if count < min_points:
+        return None
+    return DiagnosticObject(
+        tracklet, index, box.copy(), count, (tracklet.scene, tracklet.frames[index])
+    )
+
+
+def make_cases(
+    objects: Sequence[DiagnosticObject],
+    options: DiagnosticOptions,
+    following: Mapping[int, DiagnosticObject] | None = None,
+) -> list:
     """Each object from its true box, then from ``options.offsets`` displaced boxes: offsets
-    drawn N(0, sigma) in the true box's frame, seeded by the seed, tracklet and frame."""
+    drawn N(0, sigma) in the true box's frame, seeded by the seed, tracklet and frame; then
+    each object with a next scan in ``following`` (by ``id``) from that scan's true box."""
     sigma = np.asarray(options.offset_sigma, dtype=np.float64)
     sigma = np.array([sigma[0], sigma[1], sigma[2], np.radians(sigma[3])])
     cases = []
@@ -155,6 +188,10 @@ def make_cases(objects: Sequence[DiagnosticObject], options: DiagnosticOptions) 
         rng = np.random.default_rng([options.seed, crc, int(obj.key[1])])
         starts = apply_offset(obj.box, rng.normal(size=(options.offsets, 4)) * sigma)
         cases.extend(DiagnosticCase(obj, start, k + 1) for k, start in enumerate(starts))
+    for obj in objects:
+        later = (following or {}).get(id(obj))
+        if later is not None:
+            cases.append(DiagnosticCase(obj, later.box.copy(), 0, later))
     return cases
 
 
@@ -164,35 +201,43 @@ def network_boxes(
     cases: Sequence[DiagnosticCase],
     scans: Mapping[tuple, np.ndarray],
     device: str | torch.device = "cpu",
+    calibrated: bool = False,
 ) -> np.ndarray:
     """MCSTN's box (B, 7) after one step per case, ``cfg.eval.batch_size`` cases per forward
     pass. Template = the true box's crop (first and previous template alike); search region
-    around the case's start; the tracker's no-points policy applies."""
+    around the case's start in the case's scan; the tracker's no-points policy applies.
+    ``calibrated``: next-scan cases are calibrated on their first scan (design §3.3) and the
+    other cases, which calibration would solve by construction, are NaN (not measured)."""
     settings = crop_settings(cfg.tracker, cfg.model)
     batch = max(int(cfg.eval.batch_size), 1)
-    out = []
-    for begin in range(0, len(cases), batch):
+    out = np.full((len(cases), 7), np.nan)
+    measured = [i for i, c in enumerate(cases) if not calibrated or c.target is not None]
+    for begin in range(0, len(measured), batch):
+        chunk = measured[begin : begin + batch]
         states, inputs = [], []
-        for case in cases[begin : begin + batch]:
+        for i in chunk:
+            case = cases[i]
             scan = scans[case.obj.key]
-            template = crop_template(scan, case.obj.box, settings)
-            state = TrackState(
-                first_box=case.obj.box.copy(),
-                first_template=template,
-                previous_box=case.start.copy(),
-                previous_template=template,
-                rng=tracklet_seed(cfg.tracker.seed, case.name),
-                history=[case.start.copy()],
+            state = start_state(
+                scan, case.obj.box, settings, tracklet_seed(cfg.tracker.seed, case.name)
             )
+            if calibrated:
+                calibrate(state, scan, model, cfg, cfg.tracker, settings, torch.device(device))
+            state.previous_box = case.start.copy()
             states.append(state)
-            inputs.append(step_inputs(state, scan, settings, cfg.model, cfg.tracker.min_points))
+            step = step_inputs(
+                state, scans[case.scan_key], settings, cfg.model, cfg.tracker.min_points
+            )
+            inputs.append(step)
         boxes, _ = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
-        for state, step, box in zip(states, inputs, boxes):
+        for i, state, step, box in zip(chunk, states, inputs, boxes):
             fallback = fallback_box(state, cfg.tracker.on_no_points) if step.no_points else None
+            if fallback is None and state.calibration is not None:
+                box = state.calibration.correct(box)
             box = np.array(box if fallback is None else fallback, dtype=np.float64)
             box[3:6] = state.first_box[3:6]
-            out.append(box)
-    return np.array(out).reshape(-1, 7)
+            out[i] = box
+    return out
 
 
 def baseline_boxes(
@@ -202,55 +247,16 @@ def baseline_boxes(
     seed: int = 0,
 ) -> np.ndarray:
     """A non-learned tracker's box (B, 7) after one step per case: ``init`` on the true box,
-    ``restart_from`` the start when displaced, ``track`` on the same scan."""
+    ``restart_from`` the start when displaced or in the next scan, ``track`` on the case's
+    scan."""
     out = []
     for case in cases:
-        scan = scans[case.obj.key]
         tracker = make_tracker()
-        tracker.init(scan, case.obj.box, seed=tracklet_seed(seed, case.name))
-        if case.offset_index:
+        tracker.init(scans[case.obj.key], case.obj.box, seed=tracklet_seed(seed, case.name))
+        if case.offset_index or case.target is not None:
             tracker.restart_from(case.start)
-        out.append(tracker.track(scan).box)
+        out.append(tracker.track(scans[case.scan_key]).box)
     return np.array(out, dtype=np.float64).reshape(-1, 7)
-
-
-def step_errors(pred: np.ndarray, true: np.ndarray, iou_mode: str = "exact") -> dict:
-    """Per-case errors (each (B,)) of predicted boxes against the true boxes (see module)."""
-    local = boxes_to_box_frame(pred, true)
-    radial = true[:, :2] / np.maximum(np.linalg.norm(true[:, :2], axis=1, keepdims=True), 1e-9)
-    yaw = np.abs(local[:, 6])
-    return {
-        "iou3d": iou3d(pred, true, iou_mode),
-        "centre_error_m": np.hypot(local[:, 0], local[:, 1]),
-        "length_m": local[:, 0],
-        "width_m": local[:, 1],
-        "range_m": np.sum((pred[:, :2] - true[:, :2]) * radial, axis=1),
-        "z_m": local[:, 2],
-        "yaw_error_deg": np.degrees(np.minimum(yaw, np.pi - yaw)),  # a half turn is no error
-    }
-
-
-def summarize_errors(errors: Mapping[str, np.ndarray]) -> dict:
-    """Means over the cases of :func:`step_errors` (keys: :data:`SUMMARY_KEYS`)."""
-    n = len(errors["iou3d"])
-    if n == 0:
-        return {"objects": 0, **{k: None for k in SUMMARY_KEYS[1:]}}
-
-    def mean(values) -> float:
-        return float(np.mean(values))
-
-    return {
-        "objects": n,
-        "iou3d": mean(errors["iou3d"]),
-        "centre_error_m": mean(errors["centre_error_m"]),
-        "length_error_m": mean(np.abs(errors["length_m"])),
-        "length_bias_m": mean(errors["length_m"]),
-        "width_error_m": mean(np.abs(errors["width_m"])),
-        "width_bias_m": mean(errors["width_m"]),
-        "range_bias_m": mean(errors["range_m"]),
-        "z_bias_m": mean(errors["z_m"]),
-        "yaw_error_deg": mean(errors["yaw_error_deg"]),
-    }
 
 
 BoxPredictor = Callable[[Sequence[DiagnosticCase], Mapping[tuple, np.ndarray]], np.ndarray]
@@ -265,13 +271,16 @@ def diagnose_dataset(
     """Run every method on the dataset's cases; returns (per-class summary, per-case rows).
 
     Summary: ``{category: {"objects", "scans", "frames", "zero_offset": {method: summary},
-    "displaced": {method: summary}}}`` with the summaries of :func:`summarize_errors`."""
+    "displaced": {...}, "next_scan": {...}}}`` with the summaries of
+    :func:`~mcstn.evaluation.diagnose_errors.summarize_errors`."""
     keys = select_frame_keys(dataset, options)
-    objects, scans = collect_objects(dataset, keys, options.min_points)
-    cases = make_cases(objects, options)
+    objects, scans, following = collect_objects(
+        dataset, keys, options.min_points, options.next_scan
+    )
+    cases = make_cases(objects, options, following)
     category = np.array([c.obj.tracklet.category for c in cases], dtype=object)
-    displaced = np.array([c.offset_index > 0 for c in cases], dtype=bool)
-    true = np.array([c.obj.box for c in cases]).reshape(-1, 7)
+    setting_of = np.array([c.setting for c in cases], dtype=object)
+    true = np.array([c.truth for c in cases]).reshape(-1, 7)
     summary: dict = {}
     for cat in sorted(set(category.tolist())):
         members = [o for o in objects if o.tracklet.category == cat]
@@ -286,83 +295,11 @@ def diagnose_dataset(
         pred = predict(cases, scans) if cases else np.zeros((0, 7))
         errors = step_errors(pred, true, iou_mode)
         for cat in summary:
-            for setting, mask in zip(SETTINGS, (~displaced, displaced)):
-                keep = (category == cat) & mask
+            for setting in SETTINGS:
+                keep = (category == cat) & (setting_of == setting)
                 part = {k: v[keep] for k, v in errors.items()}
+                if keep.any() and not np.isfinite(part["iou3d"]).any():
+                    continue  # the method does not measure this setting
                 summary[cat][setting][name] = summarize_errors(part)
-        rows.extend(_case_rows(name, cases, errors))
+        rows.extend(case_rows(name, cases, errors))
     return summary, rows
-
-
-def _case_rows(method: str, cases: Sequence[DiagnosticCase], errors: Mapping) -> list[dict]:
-    rows = []
-    for i, case in enumerate(cases):
-        rows.append(
-            {
-                "method": method,
-                "category": case.obj.tracklet.category,
-                "tracklet": case.obj.tracklet.id,
-                "scene": case.obj.key[0],
-                "frame": case.obj.key[1],
-                "offset_index": case.offset_index,
-                "points_in_box": case.obj.points,
-                "range_m": float(np.hypot(*case.obj.box[:2])),
-                **{k: float(v[i]) for k, v in errors.items()},
-            }
-        )
-    return rows
-
-
-def format_diagnostic_table(summary: Mapping[str, Mapping], title: str | None = None) -> str:
-    """One row per class, start and method: objects, mean 3D IoU, BEV centre error and the
-    errors along the box's length / width (mean |error| / signed bias), metres."""
-    from mcstn.evaluation.results import _render, order_categories
-
-    head = [
-        [
-            "Class",
-            "Start",
-            "Method",
-            "Objects",
-            "IoU 3D",
-            "Centre err (m)",
-            "Length err / bias (m)",
-            "Width err / bias (m)",
-            "Range bias (m)",
-        ]
-    ]
-    body = []
-    for cat in order_categories(summary):
-        for setting in SETTINGS:
-            for name, s in summary[cat][setting].items():
-                if not s["objects"]:
-                    continue
-                body.append(
-                    [
-                        cat,
-                        "true box" if setting == "zero_offset" else "displaced",
-                        name,
-                        str(s["objects"]),
-                        f"{s['iou3d']:.3f}",
-                        f"{s['centre_error_m']:.3f}",
-                        f"{s['length_error_m']:.3f} / {s['length_bias_m']:+.3f}",
-                        f"{s['width_error_m']:.3f} / {s['width_bias_m']:+.3f}",
-                        f"{s['range_bias_m']:+.3f}",
-                    ]
-                )
-    lines = [title] if title else []
-    if not body:
-        return "\n".join([*lines, "no labelled object with enough points in the chosen frames"])
-    lines.extend(_render(head, body, align_left=3))
-    return "\n".join(lines)
-
-
-def write_case_rows(rows: Sequence[Mapping], path) -> None:
-    """One CSV line per case and method (the rows of :func:`diagnose_dataset`)."""
-    import csv
-
-    fields = list(rows[0]) if rows else ["method", "category", "tracklet"]
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
