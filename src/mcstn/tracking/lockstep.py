@@ -67,6 +67,72 @@ def _load(dataset, tracklet, index: int) -> tuple[np.ndarray, bool]:
     return points, len(points) == 0
 
 
+class _LockstepSteps:
+    """The per-step work of :func:`track_lockstep`: starting a tracklet, and one batched step
+    of all active tracklets (crops in threads, one forward pass, results recorded)."""
+
+    def __init__(self, model, cfg: ExperimentConfig, dataset, device, workers, crop_threads):
+        self.model, self.cfg, self.dataset, self.device = model, cfg, dataset, device
+        self.settings = crop_settings(cfg.tracker, cfg.model)
+        self.clamp_generator = torch.Generator().manual_seed(int(cfg.tracker.seed))
+        self.pool = ThreadPoolExecutor(workers) if workers and workers > 0 else None
+        self.crop_pool = ThreadPoolExecutor(crop_threads) if crop_threads > 1 else None
+        self.network_seconds = 0.0
+
+    def close(self) -> None:
+        for executor in (self.pool, self.crop_pool):
+            if executor is not None:
+                executor.shutdown(wait=False, cancel_futures=True)
+
+    def start(self, tracklet) -> tuple[TrackletRun, TrackState]:
+        """Frame 0: the given box (calibrated on the first scan when configured)."""
+        cfg, run = self.cfg, TrackletRun(tracklet)
+        points, missing = _load(self.dataset, tracklet, 0)
+        rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
+        state = start_state(points, tracklet.boxes[0], self.settings, rng)
+        if cfg.tracker.calibration:
+            calibrate(state, points, self.model, cfg, cfg.tracker, self.settings, self.device)
+        run.add(tracklet.boxes[0], 1.0, 0, False, missing)
+        return run, state
+
+    def _load_many(self, items: Iterable[tuple]) -> list[tuple[np.ndarray, bool]]:
+        jobs = [(self.dataset, t, i) for t, i in items]
+        if self.pool is None:
+            return [_load(*job) for job in jobs]
+        return list(self.pool.map(lambda job: _load(*job), jobs))
+
+    def _per_tracklet(self, fn, *columns) -> list:
+        """``fn`` over the active tracklets (numpy crops release the GIL: threads overlap)."""
+        if self.crop_pool is None or len(columns[0]) < 2:
+            return list(map(fn, *columns))
+        return list(self.crop_pool.map(fn, *columns))
+
+    def _crop(self, state, scan):
+        cfg = self.cfg
+        return step_inputs(state, scan, self.settings, cfg.model, cfg.tracker.min_points)
+
+    def _finish(self, state, scan, step, box, score):
+        return finish_step(state, scan, step, box, float(score), self.cfg.tracker, self.settings)
+
+    def step(self, active: list[tuple[TrackletRun, TrackState]]) -> None:
+        """One frame further for every active tracklet: one batched forward pass."""
+        import time
+
+        cfg = self.cfg
+        loaded = self._load_many((run.tracklet, len(run.boxes)) for run, _ in active)
+        states = [state for _, state in active]
+        scans = [scan for scan, _ in loaded]
+        inputs = self._per_tracklet(self._crop, states, scans)
+        network_start = time.perf_counter()
+        boxes, scores = predict_boxes(
+            self.model, cfg.model, inputs, self.device, cfg.tracker.precision, self.clamp_generator
+        )
+        self.network_seconds += time.perf_counter() - network_start
+        results = self._per_tracklet(self._finish, states, scans, inputs, list(boxes), list(scores))
+        for (run, _), (_, missing), result in zip(active, loaded, results):
+            run.add(result.box, result.score, result.search_points, result.lost, missing)
+
+
 def track_lockstep(
     model: torch.nn.Module,
     cfg: ExperimentConfig,
@@ -94,82 +160,34 @@ def track_lockstep(
     workers = cfg.eval.workers if workers is None else workers
     crop_threads = cfg.eval.crop_threads if crop_threads is None else crop_threads
     crop_threads = torch.get_num_threads() if crop_threads is None else crop_threads
-    settings = crop_settings(cfg.tracker, cfg.model)
-    clamp_generator = torch.Generator().manual_seed(int(cfg.tracker.seed))  # legacy_clamp noise
+    steps = _LockstepSteps(model, cfg, dataset, device, workers, crop_threads)
     queue = list(tracklets)[::-1]  # pop() from the end keeps the given order
     active: list[tuple[TrackletRun, TrackState]] = []
     done: list[TrackletRun] = []
-    total = sum(len(t.frames) for t in tracklets)
-    bar = Progress(total, "tracking", unit="frames", enabled=progress)
-    pool = ThreadPoolExecutor(workers) if workers and workers > 0 else None
-    crop_pool = ThreadPoolExecutor(crop_threads) if crop_threads > 1 else None
-    start, interrupted, network_seconds = time.perf_counter(), False, 0.0
-
-    def load_many(items: Iterable[tuple]) -> list[tuple[np.ndarray, bool]]:
-        jobs = [(dataset, t, i) for t, i in items]
-        if pool is None:
-            return [_load(*job) for job in jobs]
-        return list(pool.map(lambda job: _load(*job), jobs))
-
-    def crop(state, scan):
-        return step_inputs(state, scan, settings, cfg.model, cfg.tracker.min_points)
-
-    def finish(state, scan, step, box, score):
-        return finish_step(state, scan, step, box, float(score), cfg.tracker, settings)
-
-    def per_tracklet(fn, *columns) -> list:
-        """``fn`` over the active tracklets (numpy crops release the GIL: threads overlap)."""
-        if crop_pool is None or len(columns[0]) < 2:
-            return list(map(fn, *columns))
-        return list(crop_pool.map(fn, *columns))
-
+    bar = Progress(
+        sum(len(t.frames) for t in tracklets), "tracking", unit="frames", enabled=progress
+    )
+    start, interrupted = time.perf_counter(), False
     try:
         while queue or active:
             while queue and len(active) < batch_size:
-                tracklet = queue.pop()
-                run = TrackletRun(tracklet)
-                points, missing = _load(dataset, tracklet, 0)
-                rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
-                state = start_state(points, tracklet.boxes[0], settings, rng)
-                if cfg.tracker.calibration:
-                    calibrate(state, points, model, cfg, cfg.tracker, settings, device)
-                run.add(tracklet.boxes[0], 1.0, 0, False, missing)  # frame 0: the given box
+                run, state = steps.start(queue.pop())
                 bar.update(1)
-                if run.complete:
-                    done.append(run)
-                else:
-                    active.append((run, state))
+                (done.append(run) if run.complete else active.append((run, state)))
             if not active:
                 continue
-            loaded = load_many((run.tracklet, len(run.boxes)) for run, _ in active)
-            states = [state for _, state in active]
-            scans = [scan for scan, _ in loaded]
-            inputs = per_tracklet(crop, states, scans)
-            network_start = time.perf_counter()
-            boxes, scores = predict_boxes(
-                model, cfg.model, inputs, device, cfg.tracker.precision, clamp_generator
-            )
-            network_seconds += time.perf_counter() - network_start
-            results = per_tracklet(finish, states, scans, inputs, list(boxes), list(scores))
-            still_active = []
-            for (run, state), (_, missing), result in zip(active, loaded, results):
-                run.add(result.box, result.score, result.search_points, result.lost, missing)
-                if run.complete:
-                    done.append(run)
-                else:
-                    still_active.append((run, state))
+            steps.step(active)
             bar.update(len(active))
-            active = still_active
+            done.extend(run for run, _ in active if run.complete)
+            active = [(run, state) for run, state in active if not run.complete]
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        for executor in (pool, crop_pool):
-            if executor is not None:
-                executor.shutdown(wait=False, cancel_futures=True)
+        steps.close()
         bar.close()
     seconds = time.perf_counter() - start
     frames = sum(len(r.boxes) for r in done)
-    return LockstepOutcome(done, interrupted, frames, seconds, network_seconds)
+    return LockstepOutcome(done, interrupted, frames, seconds, steps.network_seconds)
 
 
 def track_sequential(
