@@ -25,7 +25,7 @@ def test_untrained_tracker_gives_valid_boxes(toy_dataset, tiny_config):
         assert result.box.shape == (7,) and np.isfinite(result.box).all()
         np.testing.assert_allclose(result.box[3:6], tracklet.boxes[0][3:6])  # size kept
         assert 0.0 <= result.score <= 1.0
-        assert result.search_points > 0 and not result.lost
+        assert result.search_points > 0 and not result.no_points
         # the prediction stays inside the previous search region (the grid covers ±4.8 m)
         assert np.abs(result.box[:2] - tracker.state.history[-2][:2]).max() < 4.8 * 1.5
 

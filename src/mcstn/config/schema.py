@@ -208,6 +208,17 @@ class TrackerConfig:
     # there (box frame) is removed from every later prediction and fed back into the state
     calibration: bool = False
     calibration_starts: int = 8
+    # the displaced starts' offsets: the training sampler's first-candidate sigma times this
+    # (0: every start at the given box, each with its own point sample)
+    calibration_spread: float = 1.0
+    # evidence that the object is lost (design §3.4; the flag never changes a box): no points
+    # in the search region, a heatmap score below ``lost_score``, or a centre more than
+    # ``max_deviation_m`` (per nominal frame) off the constant-velocity prediction
+    lost_score: float = 0.0
+    max_deviation_m: float = 1.5
+    # motion prior for long gaps between scans (used when scans carry timestamps): the search
+    # region moves on by the constant-velocity prediction for the time beyond one frame
+    frame_interval_s: float = 0.1
 
 
 @dataclass

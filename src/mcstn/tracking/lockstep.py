@@ -130,7 +130,7 @@ class _LockstepSteps:
         self.network_seconds += time.perf_counter() - network_start
         results = self._per_tracklet(self._finish, states, scans, inputs, list(boxes), list(scores))
         for (run, _), (_, missing), result in zip(active, loaded, results):
-            run.add(result.box, result.score, result.search_points, result.lost, missing)
+            run.add(result.box, result.score, result.search_points, result.no_points, missing)
 
 
 def track_lockstep(
@@ -230,7 +230,7 @@ def track_sequential(
             for run, tracker in active:
                 points, missing = _load(dataset, run.tracklet, len(run.boxes))
                 result = tracker.track(points)
-                run.add(result.box, result.score, result.search_points, result.lost, missing)
+                run.add(result.box, result.score, result.search_points, result.no_points, missing)
                 (done.append(run) if run.complete else still_active.append((run, tracker)))
             bar.update(len(active))
             active = still_active

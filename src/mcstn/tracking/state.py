@@ -82,6 +82,7 @@ class TrackState:
     rng: np.random.Generator
     history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
     calibration: Any = None  # mcstn.tracking.calibration.Calibration, when calibrated
+    timestamps: list[float] = field(default_factory=list)  # seconds, one per box; or empty
 
     @property
     def velocity(self) -> np.ndarray:
@@ -119,6 +120,27 @@ class StepInputs:
     template_count: int
     no_points: bool  # search region had too few points (network saw all-zero points)
     window: ScanWindow | None = None  # scan rows around the reference box (for advance)
+    timestamp: float | None = None  # seconds, of the scan (None: unknown)
+
+
+def search_reference(
+    state: TrackState, timestamp: float | None, frame_interval_s: float = 0.1
+) -> np.ndarray:
+    """The box the search region is centred on (design §3.4): the previous box, moved on by
+    the constant-velocity prediction for the part of the gap since the last scan beyond one
+    nominal frame ``frame_interval_s`` (the network follows one frame's motion itself). Only
+    with timestamps on the last two boxes and this scan, and a gap over 1.5 frames."""
+    previous = state.previous_box
+    if timestamp is None or len(state.timestamps) < 2 or len(state.history) < 2:
+        return previous
+    gap = float(timestamp) - state.timestamps[-1]
+    before = state.timestamps[-1] - state.timestamps[-2]
+    if gap <= 1.5 * frame_interval_s or before <= 0:
+        return previous
+    velocity = (state.history[-1][:2] - state.history[-2][:2]) / before  # (2,) m/s
+    reference = previous.copy()
+    reference[:2] += velocity * (gap - frame_interval_s)
+    return reference
 
 
 def step_inputs(
@@ -127,10 +149,13 @@ def step_inputs(
     settings: CropSettings,
     model_cfg: ModelConfig,
     min_points: int = 3,
+    timestamp: float | None = None,
+    frame_interval_s: float = 0.1,
 ) -> StepInputs:
-    """Crop and sample the search region around the previous prediction and the template
-    (first-box crop + previous-prediction crop), per design §1."""
-    reference = state.previous_box
+    """Crop and sample the search region around the previous prediction (moved on by the
+    motion prior over a long gap, :func:`search_reference`) and the template (first-box crop
+    + previous-prediction crop), per design §1."""
+    reference = search_reference(state, timestamp, frame_interval_s)
     window = tracking_window(points, reference, settings)  # one pass over the full scan
     region = crop_search_region(points, reference, settings, window)
     template_points = np.concatenate([state.first_template, state.previous_template], 0)
@@ -144,6 +169,7 @@ def step_inputs(
         template_count=len(template_points),
         no_points=empty,
         window=window,
+        timestamp=timestamp,
     )
 
 
@@ -153,11 +179,15 @@ def advance(
     new_box: np.ndarray,
     settings,
     window: ScanWindow | None = None,
+    timestamp: float | None = None,
 ) -> None:
     """Record a prediction: it becomes the previous box and its crop the previous template.
-    ``window``: the step's :class:`ScanWindow` of ``points`` (same crop, fewer points read)."""
+    ``window``: the step's :class:`ScanWindow` of ``points`` (same crop, fewer points read);
+    ``timestamp``: of the scan (seconds), kept while every scan so far had one."""
     new_box = np.asarray(new_box, dtype=np.float64).copy()
     new_box[3:6] = state.first_box[3:6]  # size fixed to the first box
     state.previous_box = new_box
     state.previous_template = crop_template(points, new_box, settings, window)
     state.history.append(new_box)
+    if timestamp is not None and len(state.timestamps) == len(state.history) - 1:
+        state.timestamps.append(float(timestamp))

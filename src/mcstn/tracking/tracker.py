@@ -32,7 +32,12 @@ class TrackResult:
     box: np.ndarray  # (7,) sensor frame; size = the first box's
     score: float  # heatmap peak (sigmoid), 0..1; 0 for non-learned trackers
     search_points: int  # points in the search region before sampling
-    lost: bool  # True when the search region had too few points ("no points" frame)
+    lost: bool  # the evidence says the object is lost (design §3.4); the box is still given
+    no_points: bool | None = None  # the search region had too few points (default: ``lost``)
+
+    def __post_init__(self) -> None:
+        if self.no_points is None:
+            self.no_points = bool(self.lost)
 
 
 def predict_boxes(
@@ -90,14 +95,40 @@ def finish_step(
     tracker_cfg: TrackerConfig,
     settings,
 ) -> TrackResult:
-    """Apply the no-points policy, record the prediction in ``state`` and report it."""
+    """Apply the no-points policy and the calibration, record the prediction in ``state`` and
+    report it with the evidence of a lost object."""
     fallback = fallback_box(state, tracker_cfg.on_no_points) if inputs.no_points else None
     if fallback is not None:
         box, score = fallback, 0.0
     elif state.calibration is not None:
         box = state.calibration.correct(box)
-    advance(state, points, box, settings, inputs.window)
-    return TrackResult(state.previous_box.copy(), score, inputs.search_count, inputs.no_points)
+    deviation = motion_deviation(state, box, inputs.timestamp, tracker_cfg.frame_interval_s)
+    lost = bool(
+        inputs.no_points
+        or score < tracker_cfg.lost_score
+        or deviation > tracker_cfg.max_deviation_m
+    )
+    advance(state, points, box, settings, inputs.window, inputs.timestamp)
+    return TrackResult(
+        state.previous_box.copy(), score, inputs.search_count, lost, inputs.no_points
+    )
+
+
+def motion_deviation(
+    state: TrackState, box: np.ndarray, timestamp: float | None, frame_interval_s: float
+) -> float:
+    """How far (metres, BEV, per nominal frame) ``box`` lies from the constant-velocity
+    prediction of the last two boxes; 0 with fewer than two boxes."""
+    if len(state.history) < 2:
+        return 0.0
+    a, b = state.history[-2], state.history[-1]
+    frames = 1.0
+    if timestamp is not None and len(state.timestamps) >= 2:
+        before = state.timestamps[-1] - state.timestamps[-2]
+        gap = float(timestamp) - state.timestamps[-1]
+        frames = gap / before if before > 0 else 1.0
+    predicted = b[:2] + (b[:2] - a[:2]) * frames
+    return float(np.hypot(*(np.asarray(box[:2]) - predicted))) / max(frames, 1.0)
 
 
 def calibrate(
@@ -111,9 +142,8 @@ def calibrate(
 ) -> None:
     """First-frame calibration of ``state`` on its first scan ``points`` (design §3.3): one
     batched network step from ``tracker_cfg.calibration_starts`` known starts."""
-    offsets = start_offsets(
-        state.first_box, tracker_cfg.calibration_starts, cfg.samples.first_sigma, state.rng
-    )
+    sigma = np.asarray(cfg.samples.first_sigma, dtype=np.float64) * tracker_cfg.calibration_spread
+    offsets = start_offsets(state.first_box, tracker_cfg.calibration_starts, sigma, state.rng)
     inputs = calibration_inputs(state, points, settings, cfg.model, offsets, tracker_cfg.min_points)
     if not inputs:
         return
@@ -171,11 +201,15 @@ class Tracker:
 
         return cls.from_checkpoint(pretrained_path(name), device, tracker_config)
 
-    def init(self, points: np.ndarray, box: np.ndarray, seed=None) -> None:
+    def init(self, points: np.ndarray, box: np.ndarray, seed=None, timestamp=None) -> None:
         """Start tracking ``box`` (7,) in the first scan ``points`` (N, >=3). ``seed`` (an int,
-        a ``numpy.random.Generator`` or anything ``default_rng`` takes) drives point sampling."""
+        a ``numpy.random.Generator`` or anything ``default_rng`` takes) drives point sampling;
+        ``timestamp`` (seconds), given here and to every ``track``, turns on the motion prior
+        for long gaps between scans (design §3.4)."""
         seed = self.tracker_config.seed if seed is None else seed
         self.state = start_state(points, box, self.settings, np.random.default_rng(seed))
+        if timestamp is not None:
+            self.state.timestamps.append(float(timestamp))
         if self.tracker_config.calibration:
             calibrate(
                 self.state,
@@ -189,13 +223,20 @@ class Tracker:
         # noise of legacy_clamp (off by default): its own stream, from the configured seed
         self.clamp_generator = torch.Generator().manual_seed(int(self.tracker_config.seed))
 
-    def track(self, points: np.ndarray) -> TrackResult:
-        """Predict the object's box in the next scan."""
+    def track(self, points: np.ndarray, timestamp: float | None = None) -> TrackResult:
+        """Predict the object's box in the next scan (``timestamp``: its time, seconds)."""
         if self.state is None:
             raise TrackerInputError("call init(points, box) before track(points)")
         points = check_points(points)
+        cfg = self.tracker_config
         inputs = step_inputs(
-            self.state, points, self.settings, self.config.model, self.tracker_config.min_points
+            self.state,
+            points,
+            self.settings,
+            self.config.model,
+            cfg.min_points,
+            timestamp,
+            cfg.frame_interval_s,
         )
         boxes, scores = predict_boxes(
             self.model,
