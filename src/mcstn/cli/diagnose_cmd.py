@@ -48,6 +48,12 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the displacements")
     p.add_argument("--no-baselines", action="store_true", help="the network only")
+    p.add_argument(
+        "--no-next-scan",
+        action="store_true",
+        help="skip the next-scan step (start on one scan, step once in the next from its true "
+        "box; the network raw and with first-frame calibration)",
+    )
     p.add_argument("--out", default="diagnose_out", help="output folder")
     p.set_defaults(func=run)
 
@@ -69,7 +75,7 @@ def _methods(args, run_cfg, category: str, checkpoints: dict):
     """(the network (when a checkpoint covers ``category``) and the baselines by name, the
     checkpoint, the run's config with that network's model section)."""
     from mcstn.config import override_keys
-    from mcstn.evaluation.diagnose import NETWORK, baseline_boxes, network_boxes
+    from mcstn.evaluation.diagnose import CALIBRATED, NETWORK, baseline_boxes, network_boxes
     from mcstn.model.checkpoints import load_network, network_config_for_run
     from mcstn.tracking.baselines import baseline_trackers
 
@@ -82,10 +88,12 @@ def _methods(args, run_cfg, category: str, checkpoints: dict):
         keys = override_keys(args.overrides)
         cfg = network_config_for_run(ckpt_cfg, run_cfg, keys, str(source))
 
-        def predict(cases, scans, model=model):
-            return network_boxes(model, cfg, cases, scans, args.device)
+        def predict(cases, scans, model=model, calibrated=False):
+            return network_boxes(model, cfg, cases, scans, args.device, calibrated)
 
         methods[NETWORK] = predict
+        if not args.no_next_scan:  # calibration is measured on the next scan only
+            methods[CALIBRATED] = lambda cases, scans: predict(cases, scans, calibrated=True)
     if not args.no_baselines:
         for name, make in baseline_trackers().items():
             methods[name] = lambda cases, scans, make=make: baseline_boxes(
@@ -100,13 +108,8 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.cli.eval_cmd import DATASET_CATEGORIES
     from mcstn.config import save_config
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.diagnose import (
-        DiagnosticOptions,
-        diagnose_dataset,
-        format_diagnostic_table,
-        parse_index_list,
-        write_case_rows,
-    )
+    from mcstn.evaluation.diagnose import DiagnosticOptions, diagnose_dataset, parse_index_list
+    from mcstn.evaluation.diagnose_errors import format_diagnostic_table, write_case_rows
 
     t0 = time.perf_counter()
     cfg = run_cfg = load_experiment_from_args(args)
@@ -119,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         offsets=args.offsets,
         offset_sigma=parse_sigma(args.offset_sigma),
         seed=args.seed,
+        next_scan=not args.no_next_scan,
     )
     category = args.category or cfg.data.category
     categories = DATASET_CATEGORIES[cfg.data.dataset] if category == "all" else [category]
