@@ -93,3 +93,16 @@ def test_calibrated_lockstep_equals_one_object_trackers(toy_dataset, tiny_config
         np.testing.assert_allclose(boxes, np.stack(by_id[run.tracklet.id].boxes), atol=1e-4)
         differs |= not np.allclose(boxes, np.stack(plain_by_id[run.tracklet.id].boxes))
     assert differs  # calibration changed the predictions of an untrained network
+
+
+def test_objects_with_few_first_points_are_not_calibrated(tiny_config, monkeypatch):
+    monkeypatch.setattr(tracker_module, "predict_boxes", _biased_oracle)
+    rng = np.random.default_rng(0)
+    scan = _static_scan(rng)  # 500 points inside the box
+    for min_points, calibrated in ((400, True), (600, False)):
+        tracker_cfg = dataclasses.replace(
+            tiny_config.tracker, calibration=True, calibration_min_points=min_points
+        )
+        tracker = Tracker(MCSTN(tiny_config.model), tiny_config, tracker_config=tracker_cfg)
+        tracker.init(scan, TRUTH)
+        assert (tracker.state.calibration is not None) is calibrated

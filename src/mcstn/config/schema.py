@@ -211,6 +211,9 @@ class TrackerConfig:
     # the displaced starts' offsets: the training sampler's first-candidate sigma times this
     # (0: every start at the given box, each with its own point sample)
     calibration_spread: float = 1.0
+    # calibrate only objects whose given box holds at least this many first-scan points (a
+    # bias measured on a few points is noise)
+    calibration_min_points: int = 0
     # evidence that the object is lost (design §3.4; the flag never changes a box): no points
     # in the search region, a heatmap score below ``lost_score``, or a centre more than
     # ``max_deviation_m`` (per nominal frame) off the constant-velocity prediction

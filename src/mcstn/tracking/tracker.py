@@ -10,7 +10,7 @@ import torch
 
 from mcstn.config import ExperimentConfig, ModelConfig, TrackerConfig
 from mcstn.errors import TrackerInputError
-from mcstn.geometry import apply_offset
+from mcstn.geometry import apply_offset, points_in_box
 from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
@@ -141,7 +141,13 @@ def calibrate(
     device: torch.device,
 ) -> None:
     """First-frame calibration of ``state`` on its first scan ``points`` (design §3.3): one
-    batched network step from ``tracker_cfg.calibration_starts`` known starts."""
+    batched network step from ``tracker_cfg.calibration_starts`` known starts; objects with
+    fewer than ``tracker_cfg.calibration_min_points`` points in the given box are left as
+    they are."""
+    if tracker_cfg.calibration_min_points > 0:
+        inside = points_in_box(points, state.first_box).sum()
+        if inside < tracker_cfg.calibration_min_points:
+            return
     sigma = np.asarray(cfg.samples.first_sigma, dtype=np.float64) * tracker_cfg.calibration_spread
     offsets = start_offsets(state.first_box, tracker_cfg.calibration_starts, sigma, state.rng)
     inputs = calibration_inputs(state, points, settings, cfg.model, offsets, tracker_cfg.min_points)
