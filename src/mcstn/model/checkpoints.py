@@ -235,6 +235,18 @@ def resolve_source(source: str | Path) -> Path:
     return path
 
 
+def shipped_tracker_defaults(path: str | Path) -> list[str]:
+    """The test-time tracker settings ``models.json`` records for a shipped weights file
+    (``"tracker": {"calibration": true}`` -> ``["tracker.calibration=true"]``), as overrides;
+    none for any other file. They were chosen after training (docs/real-lidar.md), so they
+    live beside the weights instead of inside them."""
+    path = Path(path).resolve()
+    for name, entry in pretrained_models().items():
+        if entry.get("tracker") and pretrained_path(name).resolve() == path:
+            return [f"tracker.{k}={json.dumps(v)}" for k, v in entry["tracker"].items()]
+    return []
+
+
 def load_network(
     source: str | Path, device: str | torch.device = "cpu", overrides: Sequence[str] = ()
 ):
@@ -249,6 +261,7 @@ def load_network(
     cfg = config_from_checkpoint(ckpt, str(path))
     model = MCSTN(cfg.model)
     load_model_weights(model, ckpt, cfg)
+    overrides = [*shipped_tracker_defaults(path), *overrides]
     if overrides:
         run_cfg = from_dict(ExperimentConfig, merge_overrides(to_dict(cfg), list(overrides)))
         cfg = network_config_for_run(cfg, run_cfg, override_keys(overrides), str(source))
