@@ -1,6 +1,7 @@
 """How far an object may move between two scans and still be followed: the long tracklets
 of a synthetic world (10 Hz) tracked at frame strides 1, 2, 3, ... (2 = 5 Hz, ...), by MCSTN
-(shipped weights) and the registration tracker. Prints Success / Precision per stride, and
+(shipped weights; without and with the scans' timestamps, which turn on the motion prior)
+and the registration tracker. Prints Success / Precision per stride, and
 per step size (the object's centre displacement between two tracked scans, sensor frame)
 the share of steps after which the tracker is still on the object (centre error below
 ``--on`` metres) when it was on it before the step. The numbers of docs/own-data.md:
@@ -43,10 +44,13 @@ def run_stride(dataset, tracklets, trackers: dict, stride: int) -> dict:
         truth = tracklet.boxes[index]
         scans = [dataset.load_points(tracklet, i) for i in index]
         step = np.linalg.norm(np.diff(truth[:, :2], axis=0), axis=1)
+        times = [0.1 * i for i in index]  # seconds, 10 Hz
         for name, make in trackers.items():
             tracker = make()
-            tracker.init(scans[0], truth[0], seed=0)
-            boxes = np.array([truth[0]] + [tracker.track(s).box for s in scans[1:]])
+            when = (lambda k, t=times: {"timestamp": t[k]}) if "prior" in name else (lambda k: {})
+            tracker.init(scans[0], truth[0], seed=0, **when(0))
+            tracked = [tracker.track(s, **when(k)).box for k, s in enumerate(scans[1:], 1)]
+            boxes = np.array([truth[0], *tracked])
             error = center_distance(boxes, truth)
             out[name]["iou"] += list(iou3d(boxes, truth))
             out[name]["error"] += list(error)
@@ -77,7 +81,11 @@ def main(argv=None) -> int:
     dataset = KittiTracking(args.root, split="all", category=args.category)
     tracklets = long_tracklets(dataset, args.min_frames)
     network = Tracker.from_pretrained(args.weights)
-    trackers = {"MCSTN": lambda: network, "Registration": RegistrationTracker}
+    trackers = {
+        "MCSTN": lambda: network,
+        "MCSTN + motion prior": lambda: network,  # the scans' timestamps given (design §3.4)
+        "Registration": RegistrationTracker,
+    }
     print(f"{args.category}: {len(tracklets)} tracklets of >= {args.min_frames} frames")
     steps = {name: [] for name in trackers}
     for stride in (int(s) for s in args.strides.split(",")):
