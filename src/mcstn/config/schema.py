@@ -210,7 +210,7 @@ class TrackerConfig:
     calibration_starts: int = 8
     # the displaced starts' offsets: the training sampler's first-candidate sigma times this
     # (0: every start at the given box, each with its own point sample)
-    calibration_spread: float = 1.0
+    calibration_spread: float = 0.0
     # calibrate only objects whose given box holds at least this many first-scan points (a
     # bias measured on a few points is noise)
     calibration_min_points: int = 0

@@ -29,3 +29,10 @@ train:
   lr_decay: 0.3
   out_dir: runs/synthetic_car
   val_tracklets: 20
+tracker:
+  # test-time settings of the shipped weights (docs/real-lidar.md): first-frame calibration
+  # for cars whose first box holds >= 40 points, and the score below which a frame is lost,
+  # both chosen on the simulator's validation worlds
+  calibration: true
+  calibration_min_points: 40
+  lost_score: 0.59

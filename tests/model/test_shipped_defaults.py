@@ -1,0 +1,31 @@
+"""Test-time tracker settings recorded beside the shipped weights (``models.json``)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from mcstn.model.checkpoints import (
+    load_network,
+    pretrained_models,
+    pretrained_path,
+    shipped_tracker_defaults,
+)
+
+
+def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
+    entry = pretrained_models()["synthetic-car"]
+    assert entry["tracker"]["calibration"] is True
+    expected = [f"tracker.{k}={json.dumps(v)}" for k, v in entry["tracker"].items()]
+    assert shipped_tracker_defaults(pretrained_path("synthetic-car")) == expected
+    _, cfg = load_network("synthetic-car")
+    assert cfg.tracker.calibration and cfg.tracker.calibration_min_points == 40
+    copy = shutil.copy(pretrained_path("synthetic-car"), tmp_path / "car.pt")
+    assert shipped_tracker_defaults(copy) == []
+    _, plain = load_network(copy)
+    assert plain.tracker.calibration is False  # what the file itself stores
+
+
+def test_a_run_overrides_the_shipped_settings():
+    _, cfg = load_network("synthetic-car", overrides=["tracker.calibration=false"])
+    assert cfg.tracker.calibration is False
