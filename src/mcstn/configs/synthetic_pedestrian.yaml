@@ -7,3 +7,8 @@ data:
 train:
   init_weights: runs/synthetic_pedestrian_base/best.pt
   out_dir: runs/synthetic_pedestrian
+tracker:
+  # the score below which a frame is lost (docs/real-lidar.md), chosen on the simulator's
+  # validation world; first-frame calibration stays off for pedestrians (it lowers their
+  # Success there and on PandaSet)
+  lost_score: 0.45
