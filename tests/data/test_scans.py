@@ -151,3 +151,15 @@ def test_mutated_pcd_headers_raise_only_project_errors(tmp_path, data):
         read_scan(path)
     except MCSTNError:
         pass
+
+
+def test_npy_that_is_a_zip_is_a_scan_error(tmp_path):
+    bad = tmp_path / "a.npy"
+    bad.write_bytes(b"PK\x03\x04")
+    with pytest.raises(ScanError):
+        read_scan(bad)
+    archive = tmp_path / "b.npy"
+    with open(archive, "wb") as fh:
+        np.savez(fh, x=np.zeros((3, 4)))
+    with pytest.raises(ScanError, match="one N x >=3 array"):
+        read_scan(archive)

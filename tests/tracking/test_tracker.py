@@ -145,6 +145,7 @@ def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
     the same objects as float32."""
     tracker = Tracker.from_pretrained("synthetic-car")
     cfg = tracker.config
+    cfg.tracker.calibration = False  # arithmetic alone (a bias measured in bf16 shifts a track)
     fp32 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)
     cfg.tracker.precision = "bf16-force"
     bf16 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)

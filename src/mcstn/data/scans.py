@@ -8,6 +8,7 @@ when absent)."""
 from __future__ import annotations
 
 import logging
+import zipfile
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from pathlib import Path
@@ -23,7 +24,7 @@ SCAN_SUFFIXES = (".bin", ".npy", ".pcd", ".ply", ".las", ".laz")
 SUFFIX_LIST = ".bin, .npy, .pcd, .ply, .las or .laz"
 # what numpy / parsing may raise on a corrupt file; all become ScanError
 _READ_ERRORS = (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, MemoryError)
-_READ_ERRORS += (OverflowError, SyntaxError)
+_READ_ERRORS += (OverflowError, SyntaxError, zipfile.BadZipFile)  # .npy read as .npz
 
 
 def read_scan(
@@ -96,7 +97,9 @@ def _read_bin(path: Path, size: int, columns: int = 4) -> np.ndarray:
 
 def _read_npy(path: Path) -> np.ndarray:
     arr = np.load(path, allow_pickle=False)
-    if not isinstance(arr, np.ndarray) or arr.ndim != 2 or arr.shape[1] < 3:
+    if not isinstance(arr, np.ndarray):
+        raise ScanError(f"{path}: .npy scan must be one N x >=3 array, got {type(arr).__name__}")
+    if arr.ndim != 2 or arr.shape[1] < 3:
         raise ScanError(f"{path}: .npy scan must be an N x >=3 array, got shape {arr.shape}")
     if arr.dtype.kind not in "fiu":
         raise ScanError(f"{path}: .npy scan must be numeric, got dtype {arr.dtype}")
