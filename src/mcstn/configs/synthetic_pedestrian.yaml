@@ -10,5 +10,6 @@ train:
 tracker:
   # the score below which a frame is lost (docs/real-lidar.md), chosen on the simulator's
   # validation world; first-frame calibration stays off for pedestrians (it lowers their
-  # Success there and on PandaSet)
+  # Success there and on PandaSet; the car config this file builds on turns it on)
+  calibration: false
   lost_score: 0.45
