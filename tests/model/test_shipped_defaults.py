@@ -29,3 +29,20 @@ def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
 def test_a_run_overrides_the_shipped_settings():
     _, cfg = load_network("synthetic-car", overrides=["tracker.calibration=false"])
     assert cfg.tracker.calibration is False
+
+
+def test_shipped_configs_and_weights_agree_per_class():
+    """Calibration on for cars, off for pedestrians, in the configs and beside the weights."""
+    from pathlib import Path
+
+    from mcstn.config import load_experiment
+
+    configs = Path(__file__).resolve().parents[2] / "configs"
+    for config, weights, calibrated in (
+        ("synthetic_car", "synthetic-car", True),
+        ("synthetic_pedestrian", "synthetic-pedestrian", False),
+    ):
+        run = load_experiment(configs / f"{config}.yaml").tracker
+        _, shipped = load_network(weights)
+        assert run.calibration is shipped.tracker.calibration is calibrated
+        assert run.lost_score == shipped.tracker.lost_score > 0
