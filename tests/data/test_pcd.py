@@ -8,7 +8,8 @@ import struct
 import numpy as np
 import pytest
 
-from mcstn.data.pcd import lzf_decompress, parse_header, read_pcd
+from mcstn.data import pcd
+from mcstn.data.pcd import lzf_decompress, lzf_decompress_python, parse_header, read_pcd
 from mcstn.data.scans import read_scan
 from mcstn.errors import ScanError
 
@@ -155,6 +156,56 @@ def test_lzf_known_answer_and_round_trip(rng):
         packed = lzf_compress(raw)
         assert lzf_decompress(packed, len(raw)) == raw
     assert len(lzf_compress(bytes(20000))) < 400  # the back-references were exercised
+
+
+LZF_BACKENDS = ("python", "library")
+
+
+def use_lzf_backend(monkeypatch, backend):
+    """Make :func:`lzf_decompress` use ``python-lzf`` ("library", skipped when it is not
+    installed) or the pure-Python decoder ("python")."""
+    if backend == "library":
+        monkeypatch.setattr(pcd, "_lzf_library", pytest.importorskip("lzf"))
+    else:
+        monkeypatch.setattr(pcd, "_lzf_library", None)
+
+
+def test_lzf_library_and_pure_python_decode_the_same_bytes(rng):
+    library = pytest.importorskip("lzf")
+    raw = b"".join(c.tobytes() for c in build_pcd(LABELLER_FIELDS, 3000, "binary", rng)[1].values())
+    for data in (raw, bytes(5000), rng.integers(0, 256, 4000).astype(np.uint8).tobytes()):
+        for packed in (lzf_compress(data), library.compress(data, 2 * len(data) + 64)):
+            assert packed is not None
+            assert library.decompress(packed, len(data)) == data
+            assert lzf_decompress_python(packed, len(data)) == data
+
+
+@pytest.mark.parametrize("backend", LZF_BACKENDS)
+def test_compressed_points_are_the_same_through_either_lzf_decoder(
+    tmp_path, rng, monkeypatch, backend
+):
+    data, named = build_pcd(LABELLER_FIELDS, 2000, "binary_compressed", rng)
+    (tmp_path / "c.pcd").write_bytes(data)
+    use_lzf_backend(monkeypatch, backend)
+    points = read_pcd(tmp_path / "c.pcd")
+    for i, name in enumerate(("x", "y", "z", "intensity")):
+        np.testing.assert_array_equal(points[:, i], named[name][:, 0].astype(np.float64))
+    assert lzf_decompress(b"", 0) == b""  # python-lzf reports an empty result as a failure
+
+
+@pytest.mark.parametrize("backend", LZF_BACKENDS)
+def test_malformed_lzf_gives_the_same_error_through_either_decoder(monkeypatch, backend):
+    use_lzf_backend(monkeypatch, backend)
+    cases = [
+        (b"\x02ab", 5, "literal run overruns"),
+        (b"\x02abc\x80", 9, "back-reference is cut off"),
+        (b"\x02abc\x90\x02", 9, "points before the data start"),
+        (b"\x02abc\x80\x02", 8, "decompress to 9 bytes, expected 8"),
+        (b"\x02abc\x80\x02", 10, "decompress to 9 bytes, expected 10"),
+    ]
+    for data, size, message in cases:
+        with pytest.raises(ScanError, match=f"f.pcd: LZF.*{message}"):
+            lzf_decompress(data, size, "f.pcd")
 
 
 def _header(fields, counts, sizes=None, types=None, data="binary"):

@@ -1,6 +1,8 @@
 """PCL ``.pcd`` point clouds, read as PCL reads them: ``ascii``, ``binary`` and
 ``binary_compressed`` (LZF) data; fields found by name; padding fields ``_`` (any SIZE, TYPE,
 COUNT, including COUNT 0, and repeated) skipped. Points are in the file's sensor frame, metres.
+LZF is decoded by the C library ``python-lzf`` (optional extra ``pcd``) when it is installed,
+else in pure Python (the same bytes, about 100x slower).
 
 :func:`read_pcd` returns (N, 4) float64 x, y, z, intensity (0 when the file has none);
 :func:`mcstn.data.scans.read_scan` turns it into the project's float32 scan.
@@ -15,6 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from mcstn.errors import ScanError
+
+try:  # optional extra ``pcd``: liblzf's C decoder
+    import lzf as _lzf_library
+except ImportError:  # pragma: no cover - depends on the environment
+    _lzf_library = None
 
 PADDING = "_"
 INTENSITY_NAMES = ("intensity", "reflectance", "i", "remission")
@@ -264,7 +271,21 @@ def _ascii_columns(path: Path, header: PcdHeader, wanted, body: bytes) -> dict[s
 
 
 def lzf_decompress(data: bytes, size: int, path: Path | str = "<lzf>") -> bytes:
-    """Decompress LZF (liblzf's format, as PCL writes it) into exactly ``size`` bytes.
+    """Decompress LZF (liblzf's format, as PCL writes it) into exactly ``size`` bytes, by
+    ``python-lzf`` when installed. Malformed data (or an empty result, which that library
+    reports as a failure) go through :func:`lzf_decompress_python` for its exact error."""
+    if _lzf_library is not None:
+        try:
+            out = _lzf_library.decompress(data, size)
+        except ValueError:  # corrupt data: the pure-Python decoder says where
+            out = None
+        if out is not None and len(out) == size:
+            return out
+    return lzf_decompress_python(data, size, path)
+
+
+def lzf_decompress_python(data: bytes, size: int, path: Path | str = "<lzf>") -> bytes:
+    """Pure-Python LZF decoder into exactly ``size`` bytes (raises :class:`ScanError`).
     Control byte < 32: a literal run of ctrl + 1 bytes; else a back-reference of
     ``ctrl >> 5`` (7: plus the next byte) + 2 bytes, ``((ctrl & 31) << 8) + next + 1`` back."""
     out = bytearray()
@@ -305,4 +326,11 @@ def lzf_decompress(data: bytes, size: int, path: Path | str = "<lzf>") -> bytes:
     return bytes(out)
 
 
-__all__ = ["PcdField", "PcdHeader", "lzf_decompress", "parse_header", "read_pcd"]
+__all__ = [
+    "PcdField",
+    "PcdHeader",
+    "lzf_decompress",
+    "lzf_decompress_python",
+    "parse_header",
+    "read_pcd",
+]
