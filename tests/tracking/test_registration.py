@@ -1,12 +1,31 @@
+import importlib.util
+
 import numpy as np
 import pytest
 
 from mcstn.geometry import normalize_angle, points_from_box_frame
-from mcstn.tracking import PreviousBoxTracker
+from mcstn.tracking import PreviousBoxTracker, registration
 from mcstn.tracking.baselines import RegistrationTracker, baseline_trackers
-from mcstn.tracking.registration import nearest_neighbours, register_points, voxel_thin
+from mcstn.tracking.registration import (
+    NEIGHBOUR_SEARCHES,
+    nearest_neighbours,
+    neighbour_search,
+    register_points,
+    voxel_thin,
+)
 
 SIZE = np.array([1.8, 4.4, 1.5])  # w, l, h
+SEARCHES = ("brute", *NEIGHBOUR_SEARCHES)
+
+
+@pytest.fixture(params=SEARCHES)
+def search_name(request, monkeypatch):
+    """Each nearest-neighbour search in turn (a library's is skipped when not installed)."""
+    name = request.param
+    if name != "brute" and importlib.util.find_spec(name) is None:
+        pytest.skip(f"{name} is not installed")
+    monkeypatch.setattr(registration, "NEIGHBOUR_SEARCH", name)
+    return name
 
 
 def car_points(rng, n=1500):
@@ -53,7 +72,31 @@ def test_nearest_neighbours_match_a_reference_and_voxel_thin_keeps_one_per_cell(
     assert len(thin) == len(np.unique(cells, axis=0)) == 64
 
 
-def test_icp_recovers_a_known_rigid_motion_despite_ground_and_outliers(rng):
+def test_every_search_keeps_the_brute_force_matches(rng, search_name):
+    targets = rng.uniform(-3, 3, (2000, 3))
+    brute, search = neighbour_search(targets, "brute"), neighbour_search(targets)
+    for gate in (0.05, 0.2, 1.0):
+        moved = rng.uniform(-2, 2, (200, 3))
+        want, got = brute.nearest(moved, gate, 5), search.nearest(moved, gate, 5)
+        keep = want[1] <= gate
+        assert 0 < keep.sum() < len(moved) or gate == 1.0
+        assert np.array_equal(got[1] <= gate, keep)
+        assert np.array_equal(got[0][keep], want[0][keep])
+        assert np.array_equal(got[1][keep], want[1][keep])
+    # none kept, the gated box of the moved points holds 3 targets: with 3 needed both search
+    # on (the ICP then stops for too few matches), with 4 needed both stop at once
+    line = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [3.0, 0.0, 0.0], [9.0, 0.0, 0.0]])
+    moved = np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]])
+    for name in ("brute", search_name):
+        found = neighbour_search(line, name).nearest(moved, 0.2, 3)
+        assert found is not None and not np.any(found[1] <= 0.2)
+        assert neighbour_search(line, name).nearest(moved, 0.2, 4) is None
+        # ten points kept, all on one target: the box holds 1 target, too few for 3 matches
+        crowd = np.random.default_rng(1).uniform(-0.05, 0.05, (10, 3))
+        assert neighbour_search(line - line[0], name).nearest(crowd, 0.2, 3) is None
+
+
+def test_icp_recovers_a_known_rigid_motion_despite_ground_and_outliers(rng, search_name):
     local = car_points(rng)
     source = local[local[:, 2] > -0.5]  # the ground cut the tracker makes
     true_pose = np.array([12.0, -3.0, -0.9, 0.6])
@@ -84,7 +127,7 @@ def moving_car(rng, frames=12, resample=False):
 
 
 @pytest.mark.parametrize("resample", [False, True])
-def test_registration_tracker_follows_a_moving_car(rng, resample):
+def test_registration_tracker_follows_a_moving_car(rng, resample, search_name):
     boxes, scans = moving_car(rng, resample=resample)
     tracker = RegistrationTracker()
     tracker.init(scans[0], boxes[0], seed=0)

@@ -6,12 +6,15 @@ target point in 3D, keeps the matches closer than the gate and within the ``trim
 weighs them with Huber weights, and solves yaw and x/y in closed form in the ground plane
 (weighted 2D Procrustes, point-to-point) and z as the weighted mean vertical residual. The
 gate shrinks every iteration, and at once to its final width when the pose has settled.
-Pure numpy; nearest neighbours by brute force on voxel-thinned clouds (a few hundred source
-points against a few thousand target points).
+Nearest neighbours on voxel-thinned clouds (a few hundred source points against a few thousand
+target points): by a k-d tree built once per call when an optional library has one
+(:data:`NEIGHBOUR_SEARCHES`, first installed wins; docs/registration.md has the timings), else
+by brute force in numpy.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +70,80 @@ def nearest_neighbours(queries: np.ndarray, targets: np.ndarray) -> tuple[np.nda
     return index, distance
 
 
+class BruteForceSearch:
+    """Targets within the gate of the moved source's bounding box, searched exhaustively."""
+
+    def __init__(self, target: np.ndarray) -> None:
+        self.target = target
+
+    def nearest(self, moved: np.ndarray, gate: float, min_matches: int):
+        """Nearest target (M, 3) and distance (M,) of each moved point, or None when fewer than
+        ``min_matches`` targets lie within ``gate`` of the moved points' bounding box."""
+        target = self.target
+        near = np.all((target >= moved.min(0) - gate) & (target <= moved.max(0) + gate), 1)
+        candidates = target[near]
+        if len(candidates) < min_matches:
+            return None
+        index, distance = nearest_neighbours(moved, candidates)
+        return candidates[index], distance
+
+
+class KdTreeSearch(BruteForceSearch):
+    """A k-d tree over all targets; matches farther than the gate come back at distance inf.
+    Any target within the gate lies in the gated bounding box, so the kept matches are the
+    brute-force ones (up to its float32 near-ties); the box is counted only when the kept
+    matches reach fewer than ``min_matches`` distinct targets, the one case where it decides."""
+
+    def __init__(self, target: np.ndarray, library: str) -> None:
+        super().__init__(target)
+        self.library = library
+        if library == "scipy":
+            from scipy.spatial import cKDTree
+
+            self.tree = cKDTree(target)
+        elif library == "pykdtree":
+            from pykdtree.kdtree import KDTree
+
+            self.tree = KDTree(target)
+        elif library == "small_gicp":
+            import small_gicp
+
+            self.tree = small_gicp.KdTree(target)
+        else:
+            raise ValueError(f"unknown neighbour search {library!r}")
+
+    def nearest(self, moved: np.ndarray, gate: float, min_matches: int):
+        bound = gate * (1.0 + 1e-6) + 1e-9  # a hair wider: the gate test below decides
+        if self.library == "small_gicp":
+            index, squared = self.tree.batch_nearest_neighbor_search(moved)
+            index, found = np.asarray(index), np.asarray(squared) <= bound * bound
+        else:
+            _, index = self.tree.query(moved, k=1, distance_upper_bound=bound)
+            found = index < len(self.target)
+        index = np.where(found, index, 0)
+        matched = self.target[index]
+        distance = np.where(found, np.linalg.norm(matched - moved, axis=1), np.inf)
+        if np.unique(index[distance <= gate]).size < min_matches:  # distinct kept targets
+            lower, upper = moved.min(0) - gate, moved.max(0) + gate
+            near = np.all((self.target >= lower) & (self.target <= upper), 1)
+            if np.count_nonzero(near) < min_matches:
+                return None
+        return matched, distance
+
+
+NEIGHBOUR_SEARCHES = ("pykdtree", "scipy")  # optional k-d tree libraries, preferred first
+NEIGHBOUR_SEARCH = next(
+    (name for name in NEIGHBOUR_SEARCHES if importlib.util.find_spec(name) is not None), "brute"
+)  # the search register_points uses: a name of NEIGHBOUR_SEARCHES, or "brute"
+
+
+def neighbour_search(target: np.ndarray, name: str | None = None):
+    """The nearest-neighbour search over ``target`` (N, 3) named ``name`` (default
+    :data:`NEIGHBOUR_SEARCH`): "brute" or a library of :data:`NEIGHBOUR_SEARCHES`."""
+    name = name or NEIGHBOUR_SEARCH
+    return BruteForceSearch(target) if name == "brute" else KdTreeSearch(target, name)
+
+
 def _procrustes_2d(source: np.ndarray, target: np.ndarray, weights: np.ndarray):
     """Rotation angle and the two centroids that best map ``source`` onto ``target`` (BEV)."""
     w = weights / weights.sum()
@@ -94,15 +171,15 @@ def register_points(
         return RegistrationResult(pose, 0, 0, float("inf"), 0, False)
     gate, matches, inliers, residual = s.gate_start, 0, 0, float("inf")
     converged, iterations = False, 0
+    search = neighbour_search(target)
     for _ in range(s.max_iterations):
         iterations += 1
         moved = source @ rotation_z(pose[3]).T + (pose[:3] - origin)  # (M, 3)
         # only targets within the gate of the source's bounding box can be kept matches
-        near = np.all((target >= moved.min(0) - gate) & (target <= moved.max(0) + gate), 1)
-        candidates = target[near]
-        if len(candidates) < s.min_matches:
+        found = search.nearest(moved, gate, s.min_matches)
+        if found is None:
             break
-        index, distance = nearest_neighbours(moved, candidates)
+        matched, distance = found
         keep = distance <= gate
         inliers = int(keep.sum())
         if inliers >= s.min_matches and s.trim < 1.0:
@@ -115,7 +192,7 @@ def register_points(
         d = distance[keep]
         residual = float(d.mean())
         weights = np.minimum(1.0, s.huber / np.maximum(d, 1e-9))
-        src, dst = moved[keep], candidates[index[keep]]
+        src, dst = moved[keep], matched[keep]
         angle, cs, ct = _procrustes_2d(src[:, :2], dst[:, :2], weights)
         dz = float(np.average(dst[:, 2] - src[:, 2], weights=weights))
         c, sn = np.cos(angle), np.sin(angle)
