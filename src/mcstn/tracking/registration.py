@@ -97,18 +97,14 @@ class KdTreeSearch(BruteForceSearch):
     def __init__(self, target: np.ndarray, library: str) -> None:
         super().__init__(target)
         self.library = library
-        if library == "scipy":
+        if library == "small_gicp":
+            import small_gicp
+
+            self.tree = small_gicp.KdTree(target)  # one thread
+        elif library == "scipy":
             from scipy.spatial import cKDTree
 
             self.tree = cKDTree(target)
-        elif library == "pykdtree":
-            from pykdtree.kdtree import KDTree
-
-            self.tree = KDTree(target)
-        elif library == "small_gicp":
-            import small_gicp
-
-            self.tree = small_gicp.KdTree(target)
         else:
             raise ValueError(f"unknown neighbour search {library!r}")
 
@@ -131,7 +127,7 @@ class KdTreeSearch(BruteForceSearch):
         return matched, distance
 
 
-NEIGHBOUR_SEARCHES = ("pykdtree", "scipy")  # optional k-d tree libraries, preferred first
+NEIGHBOUR_SEARCHES = ("small_gicp", "scipy")  # optional k-d trees, fastest first (see the doc)
 NEIGHBOUR_SEARCH = next(
     (name for name in NEIGHBOUR_SEARCHES if importlib.util.find_spec(name) is not None), "brute"
 )  # the search register_points uses: a name of NEIGHBOUR_SEARCHES, or "brute"
