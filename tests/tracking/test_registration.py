@@ -7,7 +7,7 @@ from mcstn.geometry import normalize_angle, points_from_box_frame
 from mcstn.tracking import PreviousBoxTracker, registration
 from mcstn.tracking.baselines import RegistrationTracker, baseline_trackers
 from mcstn.tracking.registration import (
-    NEIGHBOUR_SEARCHES,
+    KD_TREES,
     nearest_neighbours,
     neighbour_search,
     register_points,
@@ -15,7 +15,7 @@ from mcstn.tracking.registration import (
 )
 
 SIZE = np.array([1.8, 4.4, 1.5])  # w, l, h
-SEARCHES = ("brute", *NEIGHBOUR_SEARCHES)
+SEARCHES = ("brute", *KD_TREES)
 
 
 @pytest.fixture(params=SEARCHES)

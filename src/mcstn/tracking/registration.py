@@ -7,9 +7,9 @@ weighs them with Huber weights, and solves yaw and x/y in closed form in the gro
 (weighted 2D Procrustes, point-to-point) and z as the weighted mean vertical residual. The
 gate shrinks every iteration, and at once to its final width when the pose has settled.
 Nearest neighbours on voxel-thinned clouds (a few hundred source points against a few thousand
-target points): by a k-d tree built once per call when an optional library has one
-(:data:`NEIGHBOUR_SEARCHES`, first installed wins; docs/registration.md has the timings), else
-by brute force in numpy.
+target points): by small_gicp's k-d tree, built once per call, when that optional library is
+installed (extra ``registration``; exact nearest neighbours), else by brute force in numpy
+(float32 distances: rare near-ties resolved differently). docs/registration.md has the timings.
 """
 
 from __future__ import annotations
@@ -127,15 +127,15 @@ class KdTreeSearch(BruteForceSearch):
         return matched, distance
 
 
-NEIGHBOUR_SEARCHES = ("small_gicp", "scipy")  # optional k-d trees, fastest first (see the doc)
-NEIGHBOUR_SEARCH = next(
-    (name for name in NEIGHBOUR_SEARCHES if importlib.util.find_spec(name) is not None), "brute"
-)  # the search register_points uses: a name of NEIGHBOUR_SEARCHES, or "brute"
+KD_TREES = ("small_gicp", "scipy")  # the libraries KdTreeSearch can use
+# the search register_points uses: small_gicp's tree where installed (about 1.1x faster ICP on
+# real scans, docs/registration.md; scipy's is not faster there), else brute force
+NEIGHBOUR_SEARCH = "small_gicp" if importlib.util.find_spec("small_gicp") else "brute"
 
 
 def neighbour_search(target: np.ndarray, name: str | None = None):
     """The nearest-neighbour search over ``target`` (N, 3) named ``name`` (default
-    :data:`NEIGHBOUR_SEARCH`): "brute" or a library of :data:`NEIGHBOUR_SEARCHES`."""
+    :data:`NEIGHBOUR_SEARCH`): "brute" or a library of :data:`KD_TREES`."""
     name = name or NEIGHBOUR_SEARCH
     return BruteForceSearch(target) if name == "brute" else KdTreeSearch(target, name)
 
