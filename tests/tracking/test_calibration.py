@@ -38,7 +38,7 @@ def test_start_offsets_are_zero_first_then_sampler_draws():
     np.testing.assert_array_equal(offsets, again)
 
 
-def _biased_oracle(model, model_cfg, inputs, device, precision="fp32", generator=None):
+def _biased_oracle(model, model_cfg, inputs, device, precision="fp32", generator=None, heads=None):
     """A network that always finds the (static) object but reports it moved by BIAS."""
     box = apply_offset(TRUTH, BIAS)
     return np.tile(box, (len(inputs), 1)), np.full(len(inputs), 0.9, dtype=np.float32)

@@ -208,6 +208,16 @@ class TrackerConfig:
     # there (box frame) is removed from every later prediction and fed back into the state
     calibration: bool = False
     calibration_starts: int = 8
+    # first-frame adaptation (design §3.3): at init a copy of the network's head takes
+    # ``adaptation_steps`` Adam steps (learning rate ``adaptation_lr``) on
+    # ``adaptation_pairs`` training pairs cut from the first scan; the object is then tracked
+    # with its own head (0 steps: off). Calibration, when on too, runs with the adapted head
+    adaptation_steps: int = 0
+    adaptation_pairs: int = 32
+    adaptation_lr: float = 5e-4
+    # what trains (mcstn.tracking.adaptation.ADAPTED_LAYERS): "head" (all of it), "outputs"
+    # (the three output heads, neck frozen) or "projections" (their last 1x1 convs)
+    adaptation_layers: Literal["head", "outputs", "projections"] = "head"
 
 
 @dataclass

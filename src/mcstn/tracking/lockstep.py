@@ -17,7 +17,7 @@ from mcstn.config import ExperimentConfig
 from mcstn.model.compiled import compile_network
 from mcstn.progress import Progress
 from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import calibrate, finish_step, predict_boxes
+from mcstn.tracking.tracker import finish_step, predict_boxes, start_methods
 
 
 def tracklet_seed(seed: int, tracklet_id: str) -> np.random.Generator:
@@ -131,8 +131,7 @@ def track_lockstep(
                 points, missing = _load(dataset, tracklet, 0)
                 rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
                 state = start_state(points, tracklet.boxes[0], settings, rng)
-                if cfg.tracker.calibration:
-                    calibrate(state, points, model, cfg, cfg.tracker, settings, device)
+                start_methods(state, points, model, cfg, cfg.tracker, settings, device)
                 run.add(tracklet.boxes[0], 1.0, 0, False, missing)  # frame 0: the given box
                 bar.update(1)
                 if run.complete:
@@ -146,8 +145,9 @@ def track_lockstep(
             scans = [scan for scan, _ in loaded]
             inputs = per_tracklet(crop, states, scans)
             network_start = time.perf_counter()
+            heads = [state.head for state in states]
             boxes, scores = predict_boxes(
-                model, cfg.model, inputs, device, cfg.tracker.precision, clamp_generator
+                model, cfg.model, inputs, device, cfg.tracker.precision, clamp_generator, heads
             )
             network_seconds += time.perf_counter() - network_start
             results = per_tracklet(finish, states, scans, inputs, list(boxes), list(scores))

@@ -85,6 +85,7 @@ class TrackState:
     rng: np.random.Generator
     history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
     calibration: Any = None  # mcstn.tracking.calibration.Calibration, when calibrated
+    head: Any = None  # the object's own V2B head (first-frame adaptation); None: the shared one
 
     @property
     def velocity(self) -> np.ndarray:

@@ -13,6 +13,7 @@ from mcstn.errors import TrackerInputError
 from mcstn.geometry import apply_offset
 from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
+from mcstn.tracking.adaptation import adapt_head, eager_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
 from mcstn.tracking.state import (
     StepInputs,
@@ -42,12 +43,14 @@ def predict_boxes(
     device: torch.device,
     precision: str = "fp32",
     generator: torch.Generator | None = None,
+    heads: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
     ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)
     where the hardware computes bf16 natively, float32 elsewhere (:mod:`mcstn.hardware`);
     ``"bf16-force"`` runs bf16 anyway. ``generator`` (CPU) draws the noise of
-    ``legacy_clamp``."""
+    ``legacy_clamp``. ``heads`` (B,): each input's own V2B head (first-frame adaptation) or
+    None for the shared one; the BEV canvases are computed batched either way."""
     from mcstn.model import decode_peak, decode_predictions
 
     device = torch.device(device)
@@ -56,11 +59,15 @@ def predict_boxes(
     search = torch.from_numpy(np.stack([s.search for s in inputs])).to(device)
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16)
     forward_peak = getattr(model, "forward_peak", None)  # MCSTN; other networks: full maps
+    own_heads = heads is not None and any(head is not None for head in heads)
     with torch.inference_mode():
         with autocast:
-            predictions = (
-                forward_peak(template, search) if forward_peak else model(template, search)[-1]
-            )
+            if own_heads:
+                predictions = peaks_with_heads(model, template, search, heads)
+            elif forward_peak:
+                predictions = forward_peak(template, search)
+            else:
+                predictions = model(template, search)[-1]
         head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
         decode = decode_peak if forward_peak else decode_predictions
         references = np.stack([s.reference_box for s in inputs])
@@ -68,6 +75,30 @@ def predict_boxes(
         offsets, scores = decode(head, model_cfg, generator, sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     return apply_offset(references, offsets), scores.float().cpu().numpy()
+
+
+def peaks_with_heads(
+    model: torch.nn.Module, template: torch.Tensor, search: torch.Tensor, heads: list
+) -> dict[str, torch.Tensor]:
+    """``MCSTN.forward_peak`` with per-input heads: the shared network's BEV canvases for the
+    whole batch, then each input's own head (None: the shared head, batched over those
+    inputs) → the same dict, rows in input order."""
+    network = eager_network(model)
+    canvas = network.bev_features(template, search)[-1]  # (B, C, G, G)
+    shared = [k for k, head in enumerate(heads) if head is None]
+    parts: list[tuple[list[int], dict[str, torch.Tensor]]] = []
+    if shared:
+        parts.append((shared, network.head.forward_peak(canvas[shared])))
+    for k, head in enumerate(heads):
+        if head is not None:
+            parts.append(([k], head.forward_peak(canvas[k : k + 1])))
+    order = torch.tensor([k for rows, _ in parts for k in rows])
+    inverse = torch.empty_like(order)
+    inverse[order] = torch.arange(len(order))
+    return {
+        name: torch.cat([peaks[name] for _, peaks in parts])[inverse.to(canvas.device)]
+        for name in parts[0][1]
+    }
 
 
 def fallback_box(state: TrackState, policy: str) -> np.ndarray | None:
@@ -118,8 +149,28 @@ def calibrate(
     if not inputs:
         return
     generator = torch.Generator().manual_seed(int(tracker_cfg.seed))  # legacy_clamp noise
-    boxes, _ = predict_boxes(model, cfg.model, inputs, device, tracker_cfg.precision, generator)
+    heads = [state.head] * len(inputs)
+    boxes, _ = predict_boxes(
+        model, cfg.model, inputs, device, tracker_cfg.precision, generator, heads
+    )
     state.calibration = fit_calibration(boxes, state.first_box)
+
+
+def start_methods(
+    state: TrackState,
+    points: np.ndarray,
+    model: torch.nn.Module,
+    cfg: ExperimentConfig,
+    tracker_cfg: TrackerConfig,
+    settings,
+    device: torch.device,
+) -> None:
+    """The first-frame methods configured in ``tracker_cfg``, in order: adaptation of the
+    object's own head, then calibration (with that head)."""
+    if tracker_cfg.adaptation_steps > 0:
+        adapt_head(state, points, model, cfg, tracker_cfg, settings, device)
+    if tracker_cfg.calibration:
+        calibrate(state, points, model, cfg, tracker_cfg, settings, device)
 
 
 class Tracker:
@@ -168,16 +219,15 @@ class Tracker:
         a ``numpy.random.Generator`` or anything ``default_rng`` takes) drives point sampling."""
         seed = self.tracker_config.seed if seed is None else seed
         self.state = start_state(points, box, self.settings, np.random.default_rng(seed))
-        if self.tracker_config.calibration:
-            calibrate(
-                self.state,
-                check_points(points),
-                self.model,
-                self.config,
-                self.tracker_config,
-                self.settings,
-                self.device,
-            )
+        start_methods(
+            self.state,
+            check_points(points),
+            self.model,
+            self.config,
+            self.tracker_config,
+            self.settings,
+            self.device,
+        )
         # noise of legacy_clamp (off by default): its own stream, from the configured seed
         self.clamp_generator = torch.Generator().manual_seed(int(self.tracker_config.seed))
 
@@ -196,6 +246,7 @@ class Tracker:
             self.device,
             self.tracker_config.precision,
             self.clamp_generator,
+            [self.state.head],
         )
         return finish_step(
             self.state,

@@ -1,0 +1,143 @@
+"""First-frame adaptation (design §3.3): per-object heads trained on first-scan pairs, the
+shared network untouched, deterministic for a seed, and the lockstep evaluator agreeing with
+the one-object tracker."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from mcstn.model import MCSTN
+from mcstn.tracking import Tracker
+from mcstn.tracking.adaptation import adapt_head, adapted_parameters, first_scan_pairs
+from mcstn.tracking.lockstep import track_lockstep, track_sequential
+from mcstn.tracking.state import check_points, crop_settings, start_state
+from mcstn.tracking.tracker import peaks_with_heads
+
+
+def _adapted(cfg, steps=3, pairs=8, layers="head", calibration=False):
+    tracker = dataclasses.replace(
+        cfg.tracker,
+        adaptation_steps=steps,
+        adaptation_pairs=pairs,
+        adaptation_layers=layers,
+        calibration=calibration,
+    )
+    return dataclasses.replace(cfg, tracker=tracker)
+
+
+def _model(cfg) -> MCSTN:
+    torch.manual_seed(0)
+    return MCSTN(cfg.model).eval()
+
+
+def _first_state(dataset, tracklet, cfg, seed=0):
+    points = check_points(dataset.load_points(tracklet, 0))
+    settings = crop_settings(cfg.tracker, cfg.model)
+    state = start_state(points, tracklet.boxes[0], settings, np.random.default_rng(seed))
+    return state, points, settings
+
+
+def _parameters(module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def test_first_scan_pairs_follow_the_sampler(toy_dataset, tiny_config):
+    state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[0], tiny_config)
+    pairs = first_scan_pairs(state, points, settings, tiny_config, 8)
+    model_cfg = tiny_config.model
+    assert len(pairs) == 8
+    assert pairs.template.shape == (8, model_cfg.template_points, 3)
+    assert pairs.search.shape == (8, model_cfg.search_points, 3)
+    # the given box seen from displaced boxes: small, varied offsets; its size
+    assert (np.abs(pairs.gt[:, :2]) < 2.5).all() and np.ptp(pairs.gt[:, 0]) > 0
+    np.testing.assert_allclose(pairs.box_size, np.tile(state.first_box[3:6], (8, 1)), atol=1e-5)
+
+
+@pytest.mark.parametrize("layers", ["head", "outputs", "projections"])
+def test_loss_on_first_scan_pairs_decreases(toy_dataset, tiny_config, layers):
+    cfg = _adapted(tiny_config, steps=15, layers=layers)
+    model = _model(cfg)
+    state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[0], cfg)
+    adaptation = adapt_head(state, points, model, cfg, cfg.tracker, settings, torch.device("cpu"))
+    assert adaptation.pairs == 8 and len(adaptation.losses) == 15
+    assert adaptation.losses[-1] < adaptation.losses[0]
+    assert not state.head.training
+    assert not any(p.requires_grad for p in state.head.parameters())
+    trained = {id(p) for p in adapted_parameters(state.head, layers)}
+    for (name, shared), own in zip(model.head.named_parameters(), state.head.parameters()):
+        assert torch.equal(shared, own) != (id(own) in trained), name  # only those changed
+
+
+def test_tracklets_get_their_own_heads_and_the_shared_model_is_unchanged(toy_dataset, tiny_config):
+    cfg = _adapted(tiny_config, calibration=True)
+    model = _model(cfg)
+    before = copy.deepcopy(model.state_dict())
+    trackers = []
+    for tracklet in toy_dataset.tracklets[:2]:
+        tracker = Tracker(model, cfg)
+        tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+        tracker.track(toy_dataset.load_points(tracklet, 1))
+        trackers.append(tracker)
+    heads = [t.state.head for t in trackers]
+    assert heads[0] is not heads[1] and all(h is not model.head for h in heads)
+    assert any(not torch.equal(a, b) for a, b in zip(*map(_parameters, heads)))
+    after = model.state_dict()
+    assert after.keys() == before.keys()
+    for name, value in before.items():
+        assert torch.equal(after[name], value), name
+
+
+def test_same_seed_same_head_and_boxes(toy_dataset, tiny_config):
+    cfg = _adapted(tiny_config)
+    model = _model(cfg)
+    tracklet = toy_dataset.tracklets[1]
+
+    def run(seed):
+        tracker = Tracker(model, cfg)
+        tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0], seed=seed)
+        boxes = [tracker.track(toy_dataset.load_points(tracklet, i)).box for i in (1, 2, 3)]
+        return _parameters(tracker.state.head), np.stack(boxes)
+
+    (head_a, boxes_a), (head_b, boxes_b), (head_c, _) = run(3), run(3), run(4)
+    assert all(torch.equal(a, b) for a, b in zip(head_a, head_b))
+    np.testing.assert_array_equal(boxes_a, boxes_b)
+    assert any(not torch.equal(a, c) for a, c in zip(head_a, head_c))
+
+
+def test_per_input_heads_equal_the_shared_forward_peak(tiny_config):
+    model = _model(tiny_config)
+    generator = torch.Generator().manual_seed(0)
+    template = torch.randn(3, tiny_config.model.template_points, 3, generator=generator)
+    search = torch.randn(3, tiny_config.model.search_points, 3, generator=generator)
+    own = copy.deepcopy(model.head)
+    with torch.inference_mode():
+        expected = model.forward_peak(template, search)
+        mixed = peaks_with_heads(model, template, search, [None, own, None])
+    assert mixed.keys() == expected.keys()
+    for name, value in expected.items():
+        torch.testing.assert_close(mixed[name], value, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("calibration", [False, True])
+def test_adapted_lockstep_equals_one_object_trackers(toy_dataset, tiny_config, calibration):
+    cfg = _adapted(tiny_config, calibration=calibration)
+    model = _model(cfg)
+    tracklets = toy_dataset.tracklets[:3]
+    batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
+    single = track_sequential(
+        lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, progress=False
+    )
+    plain = track_lockstep(model, tiny_config, toy_dataset, tracklets, progress=False)
+    by_id = {r.tracklet.id: r for r in batched.runs}
+    plain_by_id = {r.tracklet.id: r for r in plain.runs}
+    differs = False
+    for run in single.runs:
+        boxes = np.stack(run.boxes)
+        np.testing.assert_allclose(boxes, np.stack(by_id[run.tracklet.id].boxes), atol=1e-4)
+        differs |= not np.allclose(boxes, np.stack(plain_by_id[run.tracklet.id].boxes))
+    assert differs  # adaptation changed the predictions
