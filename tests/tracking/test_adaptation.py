@@ -141,3 +141,36 @@ def test_adapted_lockstep_equals_one_object_trackers(toy_dataset, tiny_config, c
         np.testing.assert_allclose(boxes, np.stack(by_id[run.tracklet.id].boxes), atol=1e-4)
         differs |= not np.allclose(boxes, np.stack(plain_by_id[run.tracklet.id].boxes))
     assert differs  # adaptation changed the predictions
+
+
+@pytest.mark.parametrize("layers", ["head", "outputs", "projections"])
+def test_adapted_maps_give_the_full_maps_loss_and_gradients(toy_dataset, tiny_config, layers):
+    from mcstn.model import MCSTNLoss, encode_targets
+    from mcstn.tracking.adaptation import adapted_maps, frozen_features, trainable_copy
+
+    model = _model(tiny_config)
+    state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[2], tiny_config)
+    pairs = first_scan_pairs(state, points, settings, tiny_config, 6)
+    pairs.gt[0, :2] = 4.7  # a centre on the canvas border: windows cut by its edge
+    with torch.no_grad():
+        template, search = torch.from_numpy(pairs.template), torch.from_numpy(pairs.search)
+        canvas = model.bev_features(template, search)[-1]
+        targets = encode_targets(
+            torch.from_numpy(pairs.gt), torch.from_numpy(pairs.box_size), tiny_config.model
+        )
+    criterion = MCSTNLoss(tiny_config.model)
+    losses, gradients = [], []
+    for full in (True, False):
+        head = trainable_copy(model.head, layers)
+        if full:
+            maps = head(canvas)
+        else:
+            features = frozen_features(head, canvas, layers)
+            maps = adapted_maps(head, features, layers, targets, tiny_config.model)
+        loss, _ = criterion([maps], targets)
+        loss.backward()
+        losses.append(loss.detach())
+        gradients.append([p.grad for p in adapted_parameters(head, layers)])
+    torch.testing.assert_close(losses[0], losses[1], atol=1e-5, rtol=1e-5)
+    for full, windowed in zip(*gradients):
+        torch.testing.assert_close(full, windowed, atol=1e-5, rtol=1e-4)

@@ -26,13 +26,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from mcstn.config import ExperimentConfig, TrackerConfig
-from mcstn.config.schema import AugmentConfig
+from mcstn.config.schema import AugmentConfig, ModelConfig
 from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.geometry.boxes import boxes_to_box_frame
 from mcstn.model.fastpath import from_pixels, pixels
+from mcstn.model.head import neighbourhood
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
 from mcstn.samples.pairs import SampleSettings, cache_region, crop_cylinder, draw_search_offset
 from mcstn.tracking.state import TrackState
@@ -165,20 +167,50 @@ def frozen_features(head: nn.Module, canvas: torch.Tensor, layers: str):
         return [pixels(torch.relu(output[0](features))).contiguous() for output in _outputs(head)]
 
 
-def adapted_maps(head: nn.Module, features, layers: str, grid: int) -> dict[str, torch.Tensor]:
-    """The head's output maps (``V2BHead.forward``) from :func:`frozen_features`."""
-    if layers == "head":
-        return head(features)
-    names = ("heatmap", "offset", "z")
-    if layers == "outputs":
-        return {name: output(features) for name, output in zip(names, _outputs(head))}
-    batch = len(features[0]) // (grid * grid)
-    maps = {}
-    for name, output, hidden in zip(names, _outputs(head), features):
-        project = output[2]
-        rows = torch.addmm(project.bias, hidden, project.weight.flatten(1).T)  # (B·G·G, cout)
-        maps[name] = from_pixels(rows, batch, grid, grid)
-    return maps
+def output_near(
+    output: nn.Sequential, x: torch.Tensor, center: torch.Tensor, radius: int
+) -> torch.Tensor:
+    """An output head (k×k 'same' conv → ReLU → 1×1 conv) on x (B, C, G, G), evaluated only
+    on the (2·radius + 1)² cells around each sample's flat cell ``center`` (B,) and zero
+    elsewhere → (B, cout, G, G). Where the loss reads the map only there (the offset and z
+    targets' masks), it sees the same values and gradients as from the full map."""
+    conv, _, project = output
+    size = 2 * radius + 1
+    B, _, G, _ = x.shape
+    window = neighbourhood(x, center, size + conv.kernel_size[0] - 1)  # zero off the canvas
+    hidden = torch.relu(F.conv2d(window, conv.weight, conv.bias, dilation=conv.dilation))
+    values = project(hidden).permute(0, 2, 3, 1)  # (B, size, size, cout)
+    steps = torch.arange(-radius, radius + 1, device=x.device)
+    rows = torch.div(center, G, rounding_mode="floor")[:, None, None] + steps[None, :, None]
+    cols = (center % G)[:, None, None] + steps[None, None, :]
+    rows, cols = torch.broadcast_tensors(rows, cols)  # (B, size, size)
+    inside = (rows >= 0) & (rows < G) & (cols >= 0) & (cols < G)
+    batch = torch.arange(B, device=x.device)[:, None, None].expand_as(rows)
+    full = values.new_zeros(B, G, G, values.shape[-1])
+    full = full.index_put((batch[inside], rows[inside], cols[inside]), values[inside])
+    return full.permute(0, 3, 1, 2)
+
+
+def adapted_maps(
+    head: nn.Module, features, layers: str, targets: dict[str, torch.Tensor], cfg: ModelConfig
+) -> dict[str, torch.Tensor]:
+    """The head's output maps (``V2BHead.forward``) from :func:`frozen_features`, as far as
+    the loss reads them: the offset and z maps only around the target's centre cell."""
+    if layers == "projections":
+        batch, grid = len(features[0]) // cfg.grid_size**2, cfg.grid_size
+        maps = {}
+        for name, output, hidden in zip(("heatmap", "offset", "z"), _outputs(head), features):
+            project = output[2]
+            rows = torch.addmm(project.bias, hidden, project.weight.flatten(1).T)  # (B·G·G, c)
+            maps[name] = from_pixels(rows, batch, grid, grid)
+        return maps
+    x = head.neck(features) if layers == "head" else features
+    center, radius = targets["center_index"], cfg.loss.offset_radius
+    return {
+        "heatmap": head.heatmap(x),
+        "offset": output_near(head.offset, x, center, radius),
+        "z": output_near(head.z, x, center, 0),
+    }
 
 
 def fit_head(
@@ -211,7 +243,7 @@ def fit_head(
     losses = []
     for _ in range(tracker.adaptation_steps):
         optimizer.zero_grad(set_to_none=True)
-        maps = adapted_maps(head, features, layers, cfg.model.grid_size)
+        maps = adapted_maps(head, features, layers, targets, cfg.model)
         loss, _ = criterion([{k: v.float() for k, v in maps.items()}], targets)
         loss.backward()
         optimizer.step()
