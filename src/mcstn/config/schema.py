@@ -215,9 +215,10 @@ class TrackerConfig:
     adaptation_steps: int = 0
     adaptation_pairs: int = 32
     adaptation_lr: float = 5e-4
-    # what trains (mcstn.tracking.adaptation.ADAPTED_LAYERS): "head" (all of it), "outputs"
-    # (the three output heads, neck frozen) or "projections" (their last 1x1 convs)
-    adaptation_layers: Literal["head", "outputs", "projections"] = "head"
+    # what trains (mcstn.tracking.adaptation.ADAPTED_LAYERS): "outputs" (the three output
+    # heads, neck frozen), "head" (all of it: about 4x the cost) or "projections" (the output
+    # heads' last 1x1 convs)
+    adaptation_layers: Literal["head", "outputs", "projections"] = "outputs"
 
 
 @dataclass
