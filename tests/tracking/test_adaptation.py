@@ -12,11 +12,12 @@ import pytest
 import torch
 
 from mcstn.model import MCSTN
+from mcstn.model.head import V2BHead
 from mcstn.tracking import Tracker
 from mcstn.tracking.adaptation import adapt_head, adapted_parameters, first_scan_pairs
+from mcstn.tracking.heads import OutputHeads, peaks_with_heads
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.state import check_points, crop_settings, start_state
-from mcstn.tracking.tracker import peaks_with_heads
 
 
 def _adapted(cfg, steps=3, pairs=8, layers="head", calibration=False):
@@ -68,9 +69,11 @@ def test_loss_on_first_scan_pairs_decreases(toy_dataset, tiny_config, layers):
     assert adaptation.losses[-1] < adaptation.losses[0]
     assert not state.head.training
     assert not any(p.requires_grad for p in state.head.parameters())
+    assert isinstance(state.head, V2BHead if layers == "head" else OutputHeads)
     trained = {id(p) for p in adapted_parameters(state.head, layers)}
-    for (name, shared), own in zip(model.head.named_parameters(), state.head.parameters()):
-        assert torch.equal(shared, own) != (id(own) in trained), name  # only those changed
+    shared = dict(model.head.named_parameters())
+    for name, own in state.head.named_parameters():
+        assert torch.equal(shared[name], own) != (id(own) in trained), name  # only those changed
 
 
 def test_tracklets_get_their_own_heads_and_the_shared_model_is_unchanged(toy_dataset, tiny_config):
@@ -109,12 +112,15 @@ def test_same_seed_same_head_and_boxes(toy_dataset, tiny_config):
     assert any(not torch.equal(a, c) for a, c in zip(head_a, head_c))
 
 
-def test_per_input_heads_equal_the_shared_forward_peak(tiny_config):
+@pytest.mark.parametrize("kind", ["V2BHead", "OutputHeads"])
+def test_per_input_heads_equal_the_shared_forward_peak(tiny_config, kind):
     model = _model(tiny_config)
     generator = torch.Generator().manual_seed(0)
     template = torch.randn(3, tiny_config.model.template_points, 3, generator=generator)
     search = torch.randn(3, tiny_config.model.search_points, 3, generator=generator)
     own = copy.deepcopy(model.head)
+    if kind == "OutputHeads":
+        own = OutputHeads(own.heatmap, own.offset, own.z)
     with torch.inference_mode():
         expected = model.forward_peak(template, search)
         mixed = peaks_with_heads(model, template, search, [None, own, None])

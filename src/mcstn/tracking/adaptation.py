@@ -37,6 +37,7 @@ from mcstn.model.fastpath import from_pixels, pixels
 from mcstn.model.head import neighbourhood
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
 from mcstn.samples.pairs import SampleSettings, cache_region, crop_cylinder, draw_search_offset
+from mcstn.tracking.heads import OutputHeads
 from mcstn.tracking.state import TrackState
 
 
@@ -223,7 +224,8 @@ def fit_head(
     """A copy of ``model.head`` after ``tracker.adaptation_steps`` full-batch Adam steps
     (learning rate ``tracker.adaptation_lr``) on ``tracker.adaptation_layers`` for ``pairs``,
     whose canvases the frozen shared network computes once → (head in eval mode without
-    gradients, the training loss before each step)."""
+    gradients, the training loss before each step). With the neck frozen (``outputs``,
+    ``projections``) the head kept is the object's :class:`OutputHeads` only."""
     from mcstn.model import MCSTNLoss, encode_targets
 
     network, layers = eager_network(model), tracker.adaptation_layers
@@ -248,7 +250,10 @@ def fit_head(
         loss.backward()
         optimizer.step()
         losses.append(float(loss.detach()))
-    return head.eval().requires_grad_(False), losses
+    head = head.eval().requires_grad_(False)
+    if layers != "head":  # the neck is the shared one: keep the output heads only
+        head = OutputHeads(head.heatmap, head.offset, head.z).eval()
+    return head, losses
 
 
 def adapt_head(

@@ -15,6 +15,7 @@ from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
 from mcstn.tracking.adaptation import adapt_head, eager_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
+from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.state import (
     StepInputs,
     TrackState,
@@ -63,7 +64,7 @@ def predict_boxes(
     with torch.inference_mode():
         with autocast:
             if own_heads:
-                predictions = peaks_with_heads(model, template, search, heads)
+                predictions = peaks_with_heads(eager_network(model), template, search, heads)
             elif forward_peak:
                 predictions = forward_peak(template, search)
             else:
@@ -75,30 +76,6 @@ def predict_boxes(
         offsets, scores = decode(head, model_cfg, generator, sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     return apply_offset(references, offsets), scores.float().cpu().numpy()
-
-
-def peaks_with_heads(
-    model: torch.nn.Module, template: torch.Tensor, search: torch.Tensor, heads: list
-) -> dict[str, torch.Tensor]:
-    """``MCSTN.forward_peak`` with per-input heads: the shared network's BEV canvases for the
-    whole batch, then each input's own head (None: the shared head, batched over those
-    inputs) → the same dict, rows in input order."""
-    network = eager_network(model)
-    canvas = network.bev_features(template, search)[-1]  # (B, C, G, G)
-    shared = [k for k, head in enumerate(heads) if head is None]
-    parts: list[tuple[list[int], dict[str, torch.Tensor]]] = []
-    if shared:
-        parts.append((shared, network.head.forward_peak(canvas[shared])))
-    for k, head in enumerate(heads):
-        if head is not None:
-            parts.append(([k], head.forward_peak(canvas[k : k + 1])))
-    order = torch.tensor([k for rows, _ in parts for k in rows])
-    inverse = torch.empty_like(order)
-    inverse[order] = torch.arange(len(order))
-    return {
-        name: torch.cat([peaks[name] for _, peaks in parts])[inverse.to(canvas.device)]
-        for name in parts[0][1]
-    }
 
 
 def fallback_box(state: TrackState, policy: str) -> np.ndarray | None:
