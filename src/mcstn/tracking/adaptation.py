@@ -31,6 +31,7 @@ from torch import nn
 
 from mcstn.config import ExperimentConfig, TrackerConfig
 from mcstn.config.schema import AugmentConfig, ModelConfig
+from mcstn.errors import ConfigError
 from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.geometry.boxes import boxes_to_box_frame
 from mcstn.model.fastpath import from_pixels, pixels
@@ -269,6 +270,8 @@ def adapt_head(
     ``state.head`` to the object's own head (``tracker.adaptation_*``). None (and no head)
     when the scan gave no training pair."""
     start = time.perf_counter()
+    if not hasattr(eager_network(model), "bev_features"):
+        raise ConfigError("first-frame adaptation needs the PyTorch MCSTN network (bev_features)")
     pairs = first_scan_pairs(state, points, settings, cfg, tracker.adaptation_pairs)
     if pairs is None:
         return None
