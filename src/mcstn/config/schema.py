@@ -222,6 +222,17 @@ class TrackerConfig:
     # motion prior for long gaps between scans (used when scans carry timestamps): the search
     # region moves on by the constant-velocity prediction for the time beyond one frame
     frame_interval_s: float = 0.1
+    # first-frame adaptation (design §3.3): at init a copy of the network's head takes
+    # ``adaptation_steps`` Adam steps (learning rate ``adaptation_lr``) on
+    # ``adaptation_pairs`` training pairs cut from the first scan; the object is then tracked
+    # with its own head (0 steps: off). Calibration, when on too, runs with the adapted head
+    adaptation_steps: int = 0
+    adaptation_pairs: int = 32
+    adaptation_lr: float = 5e-4
+    # what trains (mcstn.tracking.adaptation.ADAPTED_LAYERS): "outputs" (the three output
+    # heads, neck frozen), "head" (all of it: about 4x the cost) or "projections" (the output
+    # heads' last 1x1 convs)
+    adaptation_layers: Literal["head", "outputs", "projections"] = "outputs"
 
 
 @dataclass

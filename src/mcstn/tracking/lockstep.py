@@ -17,7 +17,7 @@ from mcstn.config import ExperimentConfig
 from mcstn.model.compiled import compile_network
 from mcstn.progress import Progress
 from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import calibrate, finish_step, predict_boxes
+from mcstn.tracking.tracker import finish_step, predict_boxes, start_methods
 
 
 def tracklet_seed(seed: int, tracklet_id: str) -> np.random.Generator:
@@ -90,8 +90,7 @@ class _LockstepSteps:
         points, missing = _load(self.dataset, tracklet, 0)
         rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
         state = start_state(points, tracklet.boxes[0], self.settings, rng)
-        if cfg.tracker.calibration:
-            calibrate(state, points, self.model, cfg, cfg.tracker, self.settings, self.device)
+        start_methods(state, points, self.model, cfg, cfg.tracker, self.settings, self.device)
         run.add(tracklet.boxes[0], 1.0, 0, False, missing)
         return run, state
 
@@ -124,8 +123,15 @@ class _LockstepSteps:
         scans = [scan for scan, _ in loaded]
         inputs = self._per_tracklet(self._crop, states, scans)
         network_start = time.perf_counter()
+        heads = [state.head for state in states]  # first-frame adapted heads, or None
         boxes, scores = predict_boxes(
-            self.model, cfg.model, inputs, self.device, cfg.tracker.precision, self.clamp_generator
+            self.model,
+            cfg.model,
+            inputs,
+            self.device,
+            cfg.tracker.precision,
+            self.clamp_generator,
+            heads,
         )
         self.network_seconds += time.perf_counter() - network_start
         results = self._per_tracklet(self._finish, states, scans, inputs, list(boxes), list(scores))

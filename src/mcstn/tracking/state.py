@@ -83,6 +83,7 @@ class TrackState:
     history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
     calibration: Any = None  # mcstn.tracking.calibration.Calibration, when calibrated
     timestamps: list[float] = field(default_factory=list)  # seconds, one per box; or empty
+    head: Any = None  # the object's own V2B head (first-frame adaptation); None: the shared one
 
     @property
     def velocity(self) -> np.ndarray:

@@ -13,7 +13,9 @@ from mcstn.errors import TrackerInputError
 from mcstn.geometry import apply_offset, points_in_box
 from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
+from mcstn.tracking.adaptation import adapt_head, eager_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
+from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.state import (
     StepInputs,
     TrackState,
@@ -47,12 +49,14 @@ def predict_boxes(
     device: torch.device,
     precision: str = "fp32",
     generator: torch.Generator | None = None,
+    heads: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
     ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)
     where the hardware computes bf16 natively, float32 elsewhere (:mod:`mcstn.hardware`);
     ``"bf16-force"`` runs bf16 anyway. ``generator`` (CPU) draws the noise of
-    ``legacy_clamp``."""
+    ``legacy_clamp``. ``heads`` (B,): each input's own V2B head (first-frame adaptation) or
+    None for the shared one; the BEV canvases are computed batched either way."""
     from mcstn.model import decode_peak, decode_predictions
 
     device = torch.device(device)
@@ -61,11 +65,15 @@ def predict_boxes(
     search = torch.from_numpy(np.stack([s.search for s in inputs])).to(device)
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16)
     forward_peak = getattr(model, "forward_peak", None)  # MCSTN; other networks: full maps
+    own_heads = heads is not None and any(head is not None for head in heads)
     with torch.inference_mode():
         with autocast:
-            predictions = (
-                forward_peak(template, search) if forward_peak else model(template, search)[-1]
-            )
+            if own_heads:
+                predictions = peaks_with_heads(eager_network(model), template, search, heads)
+            elif forward_peak:
+                predictions = forward_peak(template, search)
+            else:
+                predictions = model(template, search)[-1]
         head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
         decode = decode_peak if forward_peak else decode_predictions
         references = np.stack([s.reference_box for s in inputs])
@@ -154,8 +162,28 @@ def calibrate(
     if not inputs:
         return
     generator = torch.Generator().manual_seed(int(tracker_cfg.seed))  # legacy_clamp noise
-    boxes, _ = predict_boxes(model, cfg.model, inputs, device, tracker_cfg.precision, generator)
+    heads = [state.head] * len(inputs)
+    boxes, _ = predict_boxes(
+        model, cfg.model, inputs, device, tracker_cfg.precision, generator, heads
+    )
     state.calibration = fit_calibration(boxes, state.first_box)
+
+
+def start_methods(
+    state: TrackState,
+    points: np.ndarray,
+    model: torch.nn.Module,
+    cfg: ExperimentConfig,
+    tracker_cfg: TrackerConfig,
+    settings,
+    device: torch.device,
+) -> None:
+    """The first-frame methods configured in ``tracker_cfg``, in order: adaptation of the
+    object's own head, then calibration (with that head)."""
+    if tracker_cfg.adaptation_steps > 0:
+        adapt_head(state, points, model, cfg, tracker_cfg, settings, device)
+    if tracker_cfg.calibration:
+        calibrate(state, points, model, cfg, tracker_cfg, settings, device)
 
 
 class Tracker:
@@ -216,16 +244,15 @@ class Tracker:
         self.state = start_state(points, box, self.settings, np.random.default_rng(seed))
         if timestamp is not None:
             self.state.timestamps.append(float(timestamp))
-        if self.tracker_config.calibration:
-            calibrate(
-                self.state,
-                check_points(points),
-                self.model,
-                self.config,
-                self.tracker_config,
-                self.settings,
-                self.device,
-            )
+        start_methods(
+            self.state,
+            check_points(points),
+            self.model,
+            self.config,
+            self.tracker_config,
+            self.settings,
+            self.device,
+        )
         # noise of legacy_clamp (off by default): its own stream, from the configured seed
         self.clamp_generator = torch.Generator().manual_seed(int(self.tracker_config.seed))
 
@@ -251,6 +278,7 @@ class Tracker:
             self.device,
             self.tracker_config.precision,
             self.clamp_generator,
+            [self.state.head],
         )
         return finish_step(
             self.state,
