@@ -62,7 +62,9 @@ def _object_scan(box, rng) -> np.ndarray:
     return (local + box[:3]).astype(np.float32)
 
 
-def _centroid_network(model, model_cfg, inputs, device, precision="fp32", generator=None):
+def _centroid_network(
+    model, model_cfg, inputs, device, precision="fp32", generator=None, heads=None
+):
     """A stand-in network: the box moves to the centroid of its search points."""
     offsets = np.array([[*s.search.mean(axis=0), 0.0] for s in inputs])
     boxes = apply_offset(np.stack([s.reference_box for s in inputs]), offsets)

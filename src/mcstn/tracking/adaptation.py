@@ -37,7 +37,9 @@ from mcstn.geometry.boxes import boxes_to_box_frame
 from mcstn.model.fastpath import from_pixels, pixels
 from mcstn.model.head import neighbourhood
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
-from mcstn.samples.pairs import SampleSettings, cache_region, crop_cylinder, draw_search_offset
+from mcstn.samples.cache import cache_region, crop_cylinder
+from mcstn.samples.offsets import draw_search_offset
+from mcstn.samples.settings import SampleSettings
 from mcstn.tracking.heads import OutputHeads
 from mcstn.tracking.state import TrackState
 

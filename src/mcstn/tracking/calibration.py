@@ -21,7 +21,7 @@ import numpy as np
 from mcstn.config import ModelConfig
 from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.geometry.boxes import box_offset
-from mcstn.samples.pairs import draw_search_offset
+from mcstn.samples.offsets import draw_search_offset
 from mcstn.tracking.state import StepInputs, TrackState
 
 
