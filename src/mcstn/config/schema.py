@@ -222,7 +222,7 @@ class TrackerConfig:
     # motion prior for long gaps between scans (used when scans carry timestamps): the search
     # region moves on by the constant-velocity prediction for the time beyond one frame
     frame_interval_s: float = 0.1
-    # first-frame adaptation (design §3.3): at init a copy of the network's head takes
+    # first-frame adaptation (design §3.5): at init a copy of the network's head takes
     # ``adaptation_steps`` Adam steps (learning rate ``adaptation_lr``) on
     # ``adaptation_pairs`` training pairs cut from the first scan; the object is then tracked
     # with its own head (0 steps: off). Calibration, when on too, runs with the adapted head

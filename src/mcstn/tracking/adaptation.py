@@ -1,4 +1,4 @@
-"""First-frame adaptation (design §3.3): the network's head fine-tuned, per object, on training
+"""First-frame adaptation (design §3.5): the network's head fine-tuned, per object, on training
 pairs cut from the first scan, where the true box is known, before the object is tracked.
 
 At ``init`` the training sampler's recipe (:mod:`mcstn.samples.pairs`) runs on the first scan
