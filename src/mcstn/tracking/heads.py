@@ -1,4 +1,4 @@
-"""Per-object heads at tracking time (first-frame adaptation, design §3.3): the shared
+"""Per-object heads at tracking time (first-frame adaptation, design §3.5): the shared
 network's BEV canvases for the whole batch, then each input's own head.
 
 An object's own head is either a whole :class:`~mcstn.model.head.V2BHead` (the whole head
