@@ -1,4 +1,4 @@
-"""First-frame adaptation (design §3.3): per-object heads trained on first-scan pairs, the
+"""First-frame adaptation (design §3.5): per-object heads trained on first-scan pairs, the
 shared network untouched, deterministic for a seed, and the lockstep evaluator agreeing with
 the one-object tracker."""
 
