@@ -22,7 +22,7 @@ from mcstn.data.kitti import KittiTracking
 from mcstn.evaluation.metrics import success_precision
 from mcstn.geometry import center_distance, iou3d
 from mcstn.tracking import Tracker
-from mcstn.tracking.baselines import RegistrationTracker
+from mcstn.tracking.registration_tracker import RegistrationTracker
 
 EDGES = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 7.0, np.inf)
 

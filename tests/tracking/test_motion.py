@@ -12,8 +12,7 @@ from mcstn.geometry import apply_offset
 from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
 from mcstn.tracking import tracker as tracker_module
-from mcstn.tracking.state import TrackState, search_reference
-from mcstn.tracking.tracker import motion_deviation
+from mcstn.tracking.state import TrackState, motion_deviation, search_reference
 
 BOX = np.array([10.0, 0.0, -0.9, 1.8, 4.2, 1.5, 0.0])
 

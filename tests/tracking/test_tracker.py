@@ -207,7 +207,7 @@ def test_loader_and_crop_threads_do_not_change_results(
 
 
 def test_sequential_groups_do_not_change_baseline_results(toy_dataset, tiny_config):
-    from mcstn.tracking.baselines import RegistrationTracker
+    from mcstn.tracking.registration_tracker import RegistrationTracker
 
     tracklets = toy_dataset.tracklets
     runs = {

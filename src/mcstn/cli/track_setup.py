@@ -99,7 +99,7 @@ class TrackerFactory:
         """A tracker for one object of ``category`` (``init(points, box)``, ``track(points)``)."""
         if self.method != "mcstn":
             from mcstn.tracking.baselines import KalmanTracker, PreviousBoxTracker
-            from mcstn.tracking.baselines import RegistrationTracker as Registration
+            from mcstn.tracking.registration_tracker import RegistrationTracker as Registration
 
             kinds = {"registration": Registration, "kalman": KalmanTracker}
             return kinds.get(self.method, PreviousBoxTracker)()

@@ -222,6 +222,13 @@ class TrackerConfig:
     # motion prior for long gaps between scans (used when scans carry timestamps): the search
     # region moves on by the constant-velocity prediction for the time beyond one frame
     frame_interval_s: float = 0.1
+    # the registration tracker beside the network (design §3.6): it runs for every object, fed
+    # with the chosen box, and a frame whose network score (heatmap peak) is below this takes
+    # its box instead (0: off)
+    registration_below_score: float = 0.0
+    # an object whose given box holds fewer first-scan points than this is followed by the
+    # registration tracker alone (0: off)
+    registration_below_points: int = 0
     # first-frame adaptation (design §3.5): at init a copy of the network's head takes
     # ``adaptation_steps`` Adam steps (learning rate ``adaptation_lr``) on
     # ``adaptation_pairs`` training pairs cut from the first scan; the object is then tracked

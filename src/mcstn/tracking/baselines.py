@@ -6,15 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 from mcstn.geometry import (
-    boxes_from_box_frame,
-    boxes_to_box_frame,
     crop_in_box_frame,
     normalize_angle,
     points_from_box_frame,
 )
-from mcstn.tracking.registration import IcpSettings, register_points, voxel_thin
+from mcstn.tracking.registration_tracker import RegistrationTracker
+from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import check_box, check_points
-from mcstn.tracking.tracker import TrackResult
 
 
 class PreviousBoxTracker:
@@ -111,133 +109,6 @@ class KalmanTracker:
             self.box[6] = float(normalize_angle(heading))
         self.box[:3] = self.x[:3]
         return TrackResult(self.box.copy(), 0.0, count, centroid is None)
-
-
-class RegistrationTracker:
-    """Point registration: the last box's points (ground removed) registered onto the new scan
-    by a robust yaw + translation ICP (:mod:`mcstn.tracking.registration`) from a
-    constant-velocity guess, and the box carried along. Size is fixed to the first box.
-
-    Object points: inside the box grown by ``template_margin`` metres per side, higher than
-    ``ground_clearance`` metres above its bottom, thinned to one per ``source_voxel`` cell and
-    at most ``max_source_points``. Scan points: inside the guessed box grown by
-    ``search_margin`` metres per side in x/y (``template_margin`` in z) above the same
-    clearance, thinned to one per ``target_voxel`` cell. The ICP starts from the guess; at
-    the first step (no velocity yet) also from the box shifted by ``first_shifts`` metres
-    along its heading; later, with ``try_still``, when the object moves faster than
-    ``still_speed`` m/frame, also from the last box. The result with most inliers wins.
-    Fewer than ``min_points`` points on either side: the guess is kept and the frame is
-    flagged lost. Defaults chosen on a synthetic validation world (``mcstn synth --seed
-    4242``, 4 scenes x 60 frames), never on real scans.
-    """
-
-    name = "Registration (ICP)"
-
-    def __init__(
-        self,
-        template_margin: float = 0.15,
-        search_margin: float = 1.0,
-        ground_clearance: float = 0.25,
-        source_voxel: float = 0.15,
-        target_voxel: float = 0.1,
-        max_source_points: int = 200,
-        min_points: int = 8,
-        try_still: bool = True,
-        still_speed: float = 0.1,
-        first_shifts: tuple[float, ...] = (1.0, 2.0, -1.0),
-        icp: IcpSettings | None = None,
-    ) -> None:
-        self.template_margin = template_margin
-        self.search_margin = search_margin
-        self.ground_clearance = ground_clearance
-        self.source_voxel = source_voxel
-        self.target_voxel = target_voxel
-        self.max_source_points = max_source_points
-        self.min_points = min_points
-        self.try_still = try_still
-        self.still_speed = still_speed
-        self.first_shifts = tuple(first_shifts)
-        self.icp = icp or IcpSettings()
-
-    def init(self, points: np.ndarray, box: np.ndarray, seed=None) -> None:
-        points = check_points(points)
-        self.box = check_box(box).copy()
-        self.velocity = np.zeros(4)  # x, y, z (m), yaw (rad) per frame
-        self.steps = 0  # tracking steps since init (the first has no velocity yet)
-        self.rng = np.random.default_rng(seed)
-        self.template = self._object_points(points, self.box)
-
-    def restart_from(self, box: np.ndarray) -> None:
-        """Take ``box`` as the last prediction, as at a fresh start (the object's points
-        stay): no velocity yet."""
-        self.box = check_box(box).copy()
-        self.velocity = np.zeros(4)
-        self.steps = 0
-
-    def _crop(self, points: np.ndarray, box: np.ndarray, margin_xy: float) -> np.ndarray:
-        """Points near ``box`` in its canonical frame, ground cut off (M, 3)."""
-        half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2])
-        half[2] += self.template_margin
-        local = crop_in_box_frame(points, box, half)
-        return local[local[:, 2] > -box[5] / 2 + self.ground_clearance]
-
-    def _object_points(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
-        local = voxel_thin(self._crop(points, box, self.template_margin), self.source_voxel)
-        if len(local) > self.max_source_points:
-            local = local[self.rng.choice(len(local), self.max_source_points, replace=False)]
-        return local
-
-    def _register(self, target: np.ndarray, frame: np.ndarray, start: np.ndarray):
-        """ICP from ``start`` (a box) with ``target`` in the canonical frame of ``frame``."""
-        initial = boxes_to_box_frame(start, frame)[[0, 1, 2, 6]]
-        return register_points(self.template, target, initial, self.icp)
-
-    def _starts(self, guess: np.ndarray) -> list[np.ndarray]:
-        """Boxes the ICP starts from: the guess; at the first step also the guess shifted by
-        ``first_shifts`` metres along the heading; later the last box if the object moves."""
-        starts = [guess]
-        if self.steps == 0:
-            heading = np.array([np.cos(guess[6]), np.sin(guess[6])])
-            for shift in self.first_shifts:
-                start = guess.copy()
-                start[:2] += shift * heading
-                starts.append(start)
-        elif self.try_still and np.hypot(*self.velocity[:2]) > self.still_speed:
-            starts.append(self.box.copy())
-        return starts
-
-    def track(self, points: np.ndarray) -> TrackResult:
-        points = check_points(points)
-        guess = self.box.copy()
-        guess[[0, 1, 2, 6]] += self.velocity
-        starts = self._starts(guess)
-        reach = max(np.hypot(*(s[:2] - guess[:2])) for s in starts)
-        crop = self._crop(points, guess, self.search_margin + reach)
-        target = voxel_thin(crop, self.target_voxel)
-        self.steps += 1
-        if len(self.template) < self.min_points or len(target) < self.min_points:
-            return self._carry(guess, points, len(target), lost=True)
-        results = [self._register(target, guess, start) for start in starts]
-        best = max(results, key=lambda r: (r.inliers, -r.residual))  # first wins ties
-        if best.matches < self.min_points:
-            return self._carry(guess, points, len(target), lost=True)
-        local = np.zeros(7)
-        local[[0, 1, 2, 6]] = best.pose
-        local[3:6] = self.box[3:6]
-        return self._carry(boxes_from_box_frame(local, guess), points, len(target), lost=False)
-
-    def _carry(self, new_box: np.ndarray, points: np.ndarray, count: int, lost: bool):
-        """Make ``new_box`` the last box: velocity, object points and the result."""
-        new_box = np.asarray(new_box, dtype=np.float64).copy()
-        new_box[3:6] = self.box[3:6]
-        new_box[6] = float(normalize_angle(new_box[6]))
-        motion = new_box - self.box
-        self.velocity = np.array([*motion[:3], float(normalize_angle(motion[6]))])
-        self.box = new_box
-        template = self._object_points(points, new_box)
-        if len(template) >= self.min_points:
-            self.template = template
-        return TrackResult(new_box.copy(), 0.0, count, lost)
 
 
 def baseline_trackers() -> dict[str, type]:

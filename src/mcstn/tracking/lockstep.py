@@ -16,6 +16,7 @@ import torch
 from mcstn.config import ExperimentConfig
 from mcstn.model.compiled import compile_network
 from mcstn.progress import Progress
+from mcstn.tracking.registration_beside import registration_step
 from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
 from mcstn.tracking.tracker import finish_step, predict_boxes, start_methods
 
@@ -114,11 +115,29 @@ class _LockstepSteps:
         return finish_step(state, scan, step, box, float(score), self.cfg.tracker, self.settings)
 
     def step(self, active: list[tuple[TrackletRun, TrackState]]) -> None:
-        """One frame further for every active tracklet: one batched forward pass."""
+        """One frame further for every active tracklet: one batched forward pass for those
+        the network follows, a registration step for the others."""
+        cfg = self.cfg
+        loaded = self._load_many((run.tracklet, len(run.boxes)) for run, _ in active)
+        by_network = [k for k, (_, state) in enumerate(active) if state.network_follows]
+        results = [None] * len(active)
+        for k, ((_, state), (scan, _)) in enumerate(zip(active, loaded)):
+            if not state.network_follows:  # registration alone (design §3.6)
+                results[k] = registration_step(state, scan, cfg.tracker, self.settings)
+        if by_network:
+            network_results = self._network_step(
+                [active[k] for k in by_network], [loaded[k] for k in by_network]
+            )
+            for k, result in zip(by_network, network_results):
+                results[k] = result
+        for (run, _), (_, missing), result in zip(active, loaded, results):
+            run.add(result.box, result.score, result.search_points, result.no_points, missing)
+
+    def _network_step(self, active, loaded) -> list:
+        """The batched network step of the tracklets the network follows."""
         import time
 
         cfg = self.cfg
-        loaded = self._load_many((run.tracklet, len(run.boxes)) for run, _ in active)
         states = [state for _, state in active]
         scans = [scan for scan, _ in loaded]
         inputs = self._per_tracklet(self._crop, states, scans)
@@ -134,9 +153,7 @@ class _LockstepSteps:
             heads,
         )
         self.network_seconds += time.perf_counter() - network_start
-        results = self._per_tracklet(self._finish, states, scans, inputs, list(boxes), list(scores))
-        for (run, _), (_, missing), result in zip(active, loaded, results):
-            run.add(result.box, result.score, result.search_points, result.no_points, missing)
+        return self._per_tracklet(self._finish, states, scans, inputs, list(boxes), list(scores))
 
 
 def track_lockstep(

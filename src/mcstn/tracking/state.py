@@ -84,6 +84,9 @@ class TrackState:
     calibration: Any = None  # mcstn.tracking.calibration.Calibration, when calibrated
     timestamps: list[float] = field(default_factory=list)  # seconds, one per box; or empty
     head: Any = None  # the object's own V2B head (first-frame adaptation); None: the shared one
+    # a RegistrationTracker following this object beside the network or alone (design §3.6)
+    registration: Any = None
+    network_follows: bool = True  # False: registration alone follows the object
 
     @property
     def velocity(self) -> np.ndarray:
@@ -192,3 +195,20 @@ def advance(
     state.history.append(new_box)
     if timestamp is not None and len(state.timestamps) == len(state.history) - 1:
         state.timestamps.append(float(timestamp))
+
+
+def motion_deviation(
+    state: TrackState, box: np.ndarray, timestamp: float | None, frame_interval_s: float
+) -> float:
+    """How far (metres, BEV, per nominal frame) ``box`` lies from the constant-velocity
+    prediction of the last two boxes; 0 with fewer than two boxes."""
+    if len(state.history) < 2:
+        return 0.0
+    a, b = state.history[-2], state.history[-1]
+    frames = 1.0
+    if timestamp is not None and len(state.timestamps) >= 2:
+        before = state.timestamps[-1] - state.timestamps[-2]
+        gap = float(timestamp) - state.timestamps[-1]
+        frames = gap / before if before > 0 else 1.0
+    predicted = b[:2] + (b[:2] - a[:2]) * frames
+    return float(np.hypot(*(np.asarray(box[:2]) - predicted))) / max(frames, 1.0)

@@ -3,8 +3,6 @@ pass per step for all of them). Boxes are (x, y, z, w, l, h, yaw) in the sensor 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 
@@ -16,30 +14,23 @@ from mcstn.model.compiled import compile_network
 from mcstn.tracking.adaptation import adapt_head, eager_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
 from mcstn.tracking.heads import peaks_with_heads
+from mcstn.tracking.registration_beside import (
+    choose_beside_network,
+    follows_by_registration,
+    registration_step,
+    start_registration,
+)
+from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import (
     StepInputs,
     TrackState,
     advance,
     check_points,
     crop_settings,
+    motion_deviation,
     start_state,
     step_inputs,
 )
-
-
-@dataclass
-class TrackResult:
-    """One tracking step's output."""
-
-    box: np.ndarray  # (7,) sensor frame; size = the first box's
-    score: float  # heatmap peak (sigmoid), 0..1; 0 for non-learned trackers
-    search_points: int  # points in the search region before sampling
-    lost: bool  # the evidence says the object is lost (design §3.4); the box is still given
-    no_points: bool | None = None  # the search region had too few points (default: ``lost``)
-
-    def __post_init__(self) -> None:
-        if self.no_points is None:
-            self.no_points = bool(self.lost)
 
 
 def predict_boxes(
@@ -103,40 +94,26 @@ def finish_step(
     tracker_cfg: TrackerConfig,
     settings,
 ) -> TrackResult:
-    """Apply the no-points policy and the calibration, record the prediction in ``state`` and
-    report it with the evidence of a lost object."""
+    """Apply the no-points policy, the calibration and the registration beside the network,
+    record the prediction in ``state`` and report it with the evidence of a lost object."""
     fallback = fallback_box(state, tracker_cfg.on_no_points) if inputs.no_points else None
     if fallback is not None:
         box, score = fallback, 0.0
     elif state.calibration is not None:
         box = state.calibration.correct(box)
+    registration_lost = None  # registration replaced the box: whether it lost the object
+    if state.registration is not None:  # beside the network (design §3.6)
+        network_score = None if fallback is not None else score
+        box, registration_lost = choose_beside_network(
+            state, points, box, network_score, tracker_cfg
+        )
     deviation = motion_deviation(state, box, inputs.timestamp, tracker_cfg.frame_interval_s)
-    lost = bool(
-        inputs.no_points
-        or score < tracker_cfg.lost_score
-        or deviation > tracker_cfg.max_deviation_m
-    )
+    low_score = score < tracker_cfg.lost_score and registration_lost is not False
+    lost = bool(inputs.no_points or low_score or deviation > tracker_cfg.max_deviation_m)
     advance(state, points, box, settings, inputs.window, inputs.timestamp)
     return TrackResult(
         state.previous_box.copy(), score, inputs.search_count, lost, inputs.no_points
     )
-
-
-def motion_deviation(
-    state: TrackState, box: np.ndarray, timestamp: float | None, frame_interval_s: float
-) -> float:
-    """How far (metres, BEV, per nominal frame) ``box`` lies from the constant-velocity
-    prediction of the last two boxes; 0 with fewer than two boxes."""
-    if len(state.history) < 2:
-        return 0.0
-    a, b = state.history[-2], state.history[-1]
-    frames = 1.0
-    if timestamp is not None and len(state.timestamps) >= 2:
-        before = state.timestamps[-1] - state.timestamps[-2]
-        gap = float(timestamp) - state.timestamps[-1]
-        frames = gap / before if before > 0 else 1.0
-    predicted = b[:2] + (b[:2] - a[:2]) * frames
-    return float(np.hypot(*(np.asarray(box[:2]) - predicted))) / max(frames, 1.0)
 
 
 def calibrate(
@@ -178,12 +155,18 @@ def start_methods(
     settings,
     device: torch.device,
 ) -> None:
-    """The first-frame methods configured in ``tracker_cfg``, in order: adaptation of the
-    object's own head, then calibration (with that head)."""
+    """The first-frame methods configured in ``tracker_cfg``: an object too sparse for the
+    network goes to registration alone (design §3.6); else adaptation of the object's own
+    head, then calibration (with that head), then registration beside the network."""
+    if follows_by_registration(points, state.first_box, tracker_cfg):
+        start_registration(state, points, alone=True)
+        return
     if tracker_cfg.adaptation_steps > 0:
         adapt_head(state, points, model, cfg, tracker_cfg, settings, device)
     if tracker_cfg.calibration:
         calibrate(state, points, model, cfg, tracker_cfg, settings, device)
+    if tracker_cfg.registration_below_score > 0:
+        start_registration(state, points, alone=False)
 
 
 class Tracker:
@@ -262,6 +245,8 @@ class Tracker:
             raise TrackerInputError("call init(points, box) before track(points)")
         points = check_points(points)
         cfg = self.tracker_config
+        if not self.state.network_follows:  # registration alone (design §3.6)
+            return registration_step(self.state, points, cfg, self.settings, timestamp)
         inputs = step_inputs(
             self.state,
             points,

@@ -1,0 +1,75 @@
+"""The registration tracker beside the network (design §3.6).
+
+Registration is precise where an object shows enough rigid points, and keeps an object where
+it is when it shows none; the network finds an object again after a poor frame and follows
+sparse, moving ones. Two ways to join them, per object:
+
+- ``tracker.registration_below_score``: registration runs beside the network for every
+  object, fed with the chosen box each frame; a frame whose network box scores below the
+  threshold (heatmap peak) takes the registration tracker's box instead.
+- ``tracker.registration_below_points``: an object whose given box holds fewer first-scan
+  points than this is followed by registration alone, and the network never runs for it.
+
+Either way the object's :class:`TrackState` records every box, so the evidence of a lost
+object (design §3.4) and the next search region follow the chosen box."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcstn.config import TrackerConfig
+from mcstn.geometry import points_in_box
+from mcstn.tracking.registration_tracker import RegistrationTracker
+from mcstn.tracking.result import TrackResult
+from mcstn.tracking.state import TrackState, advance, motion_deviation
+
+
+def follows_by_registration(points: np.ndarray, box: np.ndarray, tracker_cfg: TrackerConfig):
+    """Whether the object of ``box`` (7,) in the first scan ``points`` (N, 3) is too sparse for
+    the network: fewer than ``tracker_cfg.registration_below_points`` points inside the box."""
+    threshold = int(tracker_cfg.registration_below_points)
+    return threshold > 0 and int(points_in_box(points, box).sum()) < threshold
+
+
+def start_registration(state: TrackState, points: np.ndarray, alone: bool) -> None:
+    """Start a registration tracker for the object of ``state`` on its first scan, following
+    it ``alone`` or beside the network (its template subsampling draws from the object's own
+    generator)."""
+    state.registration = RegistrationTracker()
+    state.registration.init(points, state.first_box, seed=state.rng)
+    state.network_follows = not alone
+
+
+def registration_step(
+    state: TrackState,
+    points: np.ndarray,
+    tracker_cfg: TrackerConfig,
+    settings,
+    timestamp: float | None = None,
+) -> TrackResult:
+    """One step of an object followed by registration alone: its box, recorded in ``state``,
+    and the evidence of a lost object (too few points to register, or an implausible jump)."""
+    result = state.registration.track(points)
+    deviation = motion_deviation(state, result.box, timestamp, tracker_cfg.frame_interval_s)
+    lost = bool(result.lost or deviation > tracker_cfg.max_deviation_m)
+    advance(state, points, result.box, settings, None, timestamp)
+    return TrackResult(state.previous_box.copy(), 0.0, result.search_points, lost, result.lost)
+
+
+def choose_beside_network(
+    state: TrackState,
+    points: np.ndarray,
+    box: np.ndarray,
+    score: float | None,
+    tracker_cfg: TrackerConfig,
+) -> tuple[np.ndarray, bool | None]:
+    """This frame's box of an object registration follows beside the network: the network's
+    ``box`` (7,) unless its ``score`` is below ``tracker_cfg.registration_below_score`` (None:
+    the box did not come from the network, keep it), else the registration tracker's. Returns
+    the box and whether registration lost the object (None: the network's box was kept)."""
+    registration = state.registration
+    if score is None or score >= tracker_cfg.registration_below_score:
+        registration.follow(box, points)
+        return box, None
+    result = registration.track(points)
+    return result.box, bool(result.lost)
