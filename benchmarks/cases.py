@@ -1,6 +1,6 @@
 """The benchmark cases of ``benchmarks/run.py``: each measures one path (model forward,
-end to end, onnxruntime, lockstep batches, bf16, compiled, training) and fills its keys of
-the results dict, timed against the floor rate where it has a FLOP count.
+end to end, onnxruntime, lockstep batches, bf16, compiled, training, bf16 training) and fills
+its keys of the results dict, timed against the floor rate where it has a FLOP count.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from mcstn.model import MCSTN, MCSTNLoss, count_flops, encode_targets
 from mcstn.model.flops import example_inputs, flop_counter
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep
+from mcstn.training.timing import interleaved_step_seconds
 
 
 def bench_model(cfg, device, runs, results, rate: float) -> MCSTN:
@@ -223,3 +224,21 @@ def bench_training(cfg, device, steps, results, rate: float, probe) -> None:
     results["train_samples_per_s"] = batch / statistics.median(times)
     results["train_floor_samples_per_s"] = rate / (3 * train_flops / batch)
     results["train_vs_floor"] = 1.0 / statistics.median(ratios)
+
+
+def bench_training_bf16(cfg, device, steps, results) -> None:
+    """Training steps in float32 against bfloat16 autocast (``train.precision=bf16-force``,
+    whatever the hardware; ``bf16_native`` says whether plain ``bf16`` trains bf16 here), one
+    step of each in turns, at ``train.batch_size``, random batches (``mcstn.training.timing``)."""
+    configs = {}
+    for name, precision in (("fp32", "fp32"), ("bf16", "bf16-force")):
+        configs[name] = copy.deepcopy(cfg)
+        configs[name].train.precision = precision
+        configs[name].train.amp = False  # float32 on CUDA too, not float16 AMP
+    times = interleaved_step_seconds(configs, str(device), steps=steps, warmup=1)
+    for name, runs in times.items():
+        results[f"train_{name}_step_s"] = statistics.median(runs)
+        results[f"train_{name}_step_s_runs"] = runs
+    results["train_bf16_speedup"] = results["train_fp32_step_s"] / results["train_bf16_step_s"]
+    results["train_step_batch_size"] = cfg.train.batch_size
+    results["train_bf16_native"] = resolve_precision("bf16", device) == "bf16"

@@ -21,6 +21,23 @@ def _cpu_flags(m: dict) -> str:
     return f"{' '.join(m['cpu_flags']) or '-'} | torch {m['torch_cpu_capability']} | {bf16}"
 
 
+def _training_bf16(r: dict) -> str:
+    """fp32 against bf16 training steps (older results lack the keys)."""
+    if "train_bf16_step_s" not in r:
+        return "not measured"
+    where = (
+        "native bf16: train.precision=bf16 trains bf16 here"
+        if r["train_bf16_native"]
+        else "emulated, no native bf16: train.precision=bf16 trains float32 here"
+    )
+    runs = len(r.get("train_fp32_step_s_runs", []))
+    return (
+        f"{r['train_fp32_step_s']:.2f} s fp32 vs {r['train_bf16_step_s']:.2f} s bf16 per step "
+        f"-> {r['train_bf16_speedup']:.2f}x (batch {r['train_step_batch_size']}, medians of "
+        f"{runs} interleaved steps; {where})"
+    )
+
+
 def format_table(r: dict) -> str:
     m = r["machine"]
     rows = [
@@ -93,6 +110,7 @@ def format_table(r: dict) -> str:
             f"(floor {r['train_floor_samples_per_s']:.1f}, "
             f"{100 * r['train_vs_floor']:.0f}%)",
         ),
+        ("training bf16", _training_bf16(r)),
         ("peak RSS", f"{r['peak_rss_mb']:.0f} MB"),
     ]
     width = max(len(k) for k, _ in rows)

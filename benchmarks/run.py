@@ -21,6 +21,7 @@ from cases import (
     bench_model,
     bench_onnx,
     bench_training,
+    bench_training_bf16,
 )
 from floor_rate import measure_rates, rate_probe
 from machine import machine_info, prepare_process
@@ -68,6 +69,7 @@ def main(argv=None) -> int:
     # regions along the runs' tracks, padded per batch), at the floor rate
     results["batched_floor_fps"] = rate / results["batched_eval_flops_per_frame"]
     bench_training(cfg, device, 3 if args.quick else 8, results, rate, probe)
+    bench_training_bf16(cfg, device, 3 if args.quick else 8, results)
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

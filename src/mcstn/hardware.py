@@ -110,15 +110,18 @@ def cpu_info(cpuinfo: str | Path = CPUINFO) -> CpuInfo:
 _said: set[str] = set()
 
 
-def resolve_precision(precision: str, device="cpu", cpu: CpuInfo | None = None) -> str:
+def resolve_precision(
+    precision: str, device="cpu", cpu: CpuInfo | None = None, setting: str = "tracker.precision"
+) -> str:
     """The precision a run uses, ``"fp32"`` or ``"bf16"``, for the requested one.
 
     ``bf16`` on a CPU without native bfloat16 (or a GPU without bf16) becomes ``fp32`` with
-    one logged line; ``bf16-force`` stays ``bf16`` (one line too, when emulated)."""
+    one logged line; ``bf16-force`` stays ``bf16`` (one line too, when emulated). ``setting``:
+    the config key the messages name (``train.precision`` for training)."""
     if precision not in PRECISIONS:
         from mcstn.errors import ConfigError
 
-        raise ConfigError(f"tracker.precision {precision!r}: use one of {', '.join(PRECISIONS)}")
+        raise ConfigError(f"{setting} {precision!r}: use one of {', '.join(PRECISIONS)}")
     if precision == "fp32":
         return "fp32"
     device_type = getattr(device, "type", str(device).split(":")[0])
@@ -132,10 +135,10 @@ def resolve_precision(precision: str, device="cpu", cpu: CpuInfo | None = None) 
     if native:
         return "bf16"
     if precision == "bf16-force":
-        _say_once(f"tracker.precision=bf16-force: {where} emulates bfloat16; expect it slow")
+        _say_once(f"{setting}=bf16-force: {where} emulates bfloat16; expect it slow")
         return "bf16"
     _say_once(
-        f"tracker.precision=bf16: {where} has no native bfloat16 (AMX-BF16 / AVX512-BF16), "
+        f"{setting}=bf16: {where} has no native bfloat16 (AMX-BF16 / AVX512-BF16), "
         "where bf16 runs several times slower; running float32 (bf16-force runs bf16 anyway)"
     )
     return "fp32"

@@ -49,6 +49,7 @@ def test_suite_fills_the_report(bench):
     results["batched_floor_fps"] = rate / results["batched_eval_flops_per_frame"]
     cfg.train.batch_size = 2
     bench.bench_training(cfg, device, 1, results, rate, probe)
+    bench.bench_training_bf16(cfg, device, 1, results)
     results["peak_rss_mb"] = 1.0
     for key in (
         "end_to_end_fps",
@@ -62,6 +63,9 @@ def test_suite_fills_the_report(bench):
         "model_vs_floor",
         "tracking_vs_floor",
         "train_vs_floor",
+        "train_fp32_step_s",
+        "train_bf16_step_s",
+        "train_bf16_speedup",
     ):
         assert results[key] > 0, key
     # the tracking step reads a real search region: fewer pillars than the dense input
@@ -81,6 +85,11 @@ def test_suite_fills_the_report(bench):
     assert machine["native_bf16"] == results["bf16_native"] == cpu_info().native_bf16
     assert f"{' '.join(cpu_info().flags) or '-'} | torch {machine['torch_cpu_capability']}" in table
     assert ("native bf16: " if cpu_info().native_bf16 else "emulated, no native bf16") in table
+    # fp32 against bf16 training steps, and whether train.precision=bf16 trains bf16 here
+    assert results["train_bf16_native"] == cpu_info().native_bf16
+    assert results["train_step_batch_size"] == 2 and "training bf16" in table
+    trains = "trains bf16 here" if cpu_info().native_bf16 else "trains float32 here"
+    assert trains in table
 
 
 def test_paired_ratio_divides_each_block_by_its_own_rate(bench):

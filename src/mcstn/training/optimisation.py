@@ -1,6 +1,7 @@
 """The network of a training run and what trains it (design §4): MCSTN initialised from
-``train.seed`` (or fine-tuned from ``train.init_weights``), its loss, Adam, StepLR, the AMP
-gradient scaler (CUDA only), optional gradient clipping and, under ``torchrun``, the
+``train.seed`` (or fine-tuned from ``train.init_weights``), its loss, Adam, StepLR, the
+precision of the forward (:mod:`.precision`: float32, bfloat16 autocast, or float16 AMP with
+its gradient scaler on CUDA), optional gradient clipping and, under ``torchrun``, the
 DistributedDataParallel wrapper; one optimiser step on a batch of samples."""
 
 from __future__ import annotations
@@ -14,13 +15,14 @@ import torch
 from mcstn.config.schema import ExperimentConfig
 from mcstn.model.targets import encode_targets
 from mcstn.training.distributed import DistInfo
+from mcstn.training.precision import TrainPrecision
 
 
 @dataclass
 class Optimisation:
     """``model``: the network (SyncBatchNorm under DDP on CUDA with ``train.sync_bn``);
-    ``ddp``: what the training steps call (the DDP wrapper, or ``model`` itself); ``amp``:
-    float16 autocast (CUDA only)."""
+    ``ddp``: what the training steps call (the DDP wrapper, or ``model`` itself);
+    ``precision``: the arithmetic of the forward (the scaler is enabled for float16 only)."""
 
     model: torch.nn.Module
     ddp: torch.nn.Module
@@ -30,7 +32,7 @@ class Optimisation:
     scaler: torch.amp.GradScaler
     cfg: ExperimentConfig
     device: torch.device
-    amp: bool
+    precision: TrainPrecision
 
     def forward_loss(
         self, batch: dict[str, Any], net: torch.nn.Module | None = None
@@ -41,9 +43,9 @@ class Optimisation:
         template = batch["template"].to(dev, non_blocking=True)
         search = batch["search"].to(dev, non_blocking=True)
         targets = encode_targets(batch["gt"].to(dev), batch["box_size"].to(dev), self.cfg.model)
-        with torch.autocast(device_type="cuda", dtype=torch.float16, enabled=self.amp):
+        with self.precision.autocast():
             preds = (self.ddp if net is None else net)(template, search)
-        preds = [{k: v.float() for k, v in p.items()} for p in preds]
+        preds = [{k: v.float() for k, v in p.items()} for p in preds]  # the loss in float32
         return self.criterion(preds, targets)
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
@@ -76,10 +78,11 @@ def build_optimisation(
     cfg: ExperimentConfig,
     device: torch.device,
     dist: DistInfo,
-    amp: bool,
+    precision: TrainPrecision,
     log: Callable[[str], None],
 ) -> Optimisation:
-    """The network on ``device`` and its optimisation as ``cfg.train`` says."""
+    """The network on ``device`` and its optimisation as ``cfg.train`` says, its forward in
+    ``precision`` (:func:`mcstn.training.precision.training_precision`)."""
     from mcstn.model import MCSTN, MCSTNLoss
 
     tc = cfg.train
@@ -95,10 +98,10 @@ def build_optimisation(
     scheduler = torch.optim.lr_scheduler.StepLR(
         optimizer, step_size=tc.lr_step_epochs, gamma=tc.lr_decay
     )
-    scaler = torch.amp.GradScaler("cuda", enabled=amp)
+    scaler = precision.grad_scaler()
     if dist.enabled:
         ids = [device.index] if device.type == "cuda" else None
         ddp = torch.nn.parallel.DistributedDataParallel(model, device_ids=ids)
     else:
         ddp = model
-    return Optimisation(model, ddp, criterion, optimizer, scheduler, scaler, cfg, device, amp)
+    return Optimisation(model, ddp, criterion, optimizer, scheduler, scaler, cfg, device, precision)

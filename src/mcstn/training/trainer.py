@@ -1,4 +1,5 @@
-"""The training loop of design §4: Adam, StepLR, optional gradient clipping and AMP (CUDA only),
+"""The training loop of design §4: Adam, StepLR, optional gradient clipping, bfloat16 autocast
+(``train.precision``) or float16 AMP (``train.amp``, CUDA only; :mod:`.precision`),
 per-epoch validation (loss on val samples + tracking Success/Precision), ``last.pt`` /
 ``best.pt`` checkpoints, exact resume (also mid-epoch), DDP through ``torchrun``.
 
@@ -33,6 +34,7 @@ from mcstn.samples.settings import SampleSettings
 from mcstn.training import distributed as D
 from mcstn.training.epoch_sums import EpochSums
 from mcstn.training.optimisation import build_optimisation
+from mcstn.training.precision import training_precision
 from mcstn.training.records import (
     EpochProgress,
     epoch_summary,
@@ -95,9 +97,11 @@ class Trainer:
             torch.set_num_threads(int(tc.threads))
         self.out_dir = Path(tc.out_dir)
         self.settings = SampleSettings.from_config(cfg)
-        self.amp = bool(tc.amp and self.device.type == "cuda")
+        self.precision = training_precision(tc, self.device)
+        self.amp = self.precision.scales_loss  # float16 AMP with its gradient scaler (CUDA)
+        self.log(f"training precision: {self.precision.name} (train.precision={tc.precision})")
 
-        self.net = net = build_optimisation(cfg, self.device, self.dist, self.amp, self.log)
+        self.net = net = build_optimisation(cfg, self.device, self.dist, self.precision, self.log)
         self.model, self.ddp, self.criterion = net.model, net.ddp, net.criterion  # (the same)
         self.optimizer, self.scheduler, self.scaler = net.optimizer, net.scheduler, net.scaler
 
@@ -148,6 +152,12 @@ class Trainer:
             self.running = running  # other ranks start from zero; sums are reduced at epoch end
         for warning in resume_warnings(ckpt.get("config", {}) or {}, self.cfg):
             self.log(warning)
+        saved = metrics.get("precision")
+        if saved is not None and saved != self.precision.name:
+            self.log(
+                f"warning: the checkpoint trained in {saved}, this run in "
+                f"{self.precision.name}; the resumed run will not repeat the original exactly"
+            )
         self.log(
             f"resumed from {path}: epoch {self.start_epoch + 1}, "
             f"step {self.start_step} (global {self.global_step})"
@@ -222,6 +232,7 @@ class Trainer:
             "best": self.best,
             "best_key": self.best_key,
             "latest": self.history[-1] if self.history else {},
+            "precision": self.precision.name,  # what the steps computed in
         }
         metrics.update(extra or {})
         save_checkpoint(
@@ -262,6 +273,7 @@ class Trainer:
                 row.update(self._validate_epoch(epoch))
                 row["train_time_s"] = train_time
                 row["val_time_s"] = time.monotonic() - val_start
+                row["precision"] = self.precision.name
                 self._finish_epoch(row)
         finally:
             if steps_log is not None:
