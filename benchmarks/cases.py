@@ -239,6 +239,8 @@ def bench_training_bf16(cfg, device, steps, results) -> None:
     for name, runs in times.items():
         results[f"train_{name}_step_s"] = statistics.median(runs)
         results[f"train_{name}_step_s_runs"] = runs
-    results["train_bf16_speedup"] = results["train_fp32_step_s"] / results["train_bf16_step_s"]
+    # paired: the two steps of a round saw the same moment of the machine
+    ratios = [a / b for a, b in zip(times["fp32"], times["bf16"], strict=True)]
+    results["train_bf16_speedup"] = statistics.median(ratios)
     results["train_step_batch_size"] = cfg.train.batch_size
     results["train_bf16_native"] = resolve_precision("bf16", device) == "bf16"

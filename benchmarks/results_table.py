@@ -34,7 +34,7 @@ def _training_bf16(r: dict) -> str:
     return (
         f"{r['train_fp32_step_s']:.2f} s fp32 vs {r['train_bf16_step_s']:.2f} s bf16 per step "
         f"-> {r['train_bf16_speedup']:.2f}x (batch {r['train_step_batch_size']}, medians of "
-        f"{runs} interleaved steps; {where})"
+        f"{runs} interleaved rounds, speed-up paired per round; {where})"
     )
 
 

@@ -48,13 +48,15 @@ def step_times(rounds: int, threads: int | None) -> dict:
     batch = configs["fp32"].train.batch_size
     times = interleaved_step_seconds(configs, steps=rounds, warmup=1)
     fp32, bf16 = (statistics.median(times[k]) for k in ("fp32", "bf16"))
+    # paired: the two steps of a round saw the same moment of the machine
+    ratios = [a / b for a, b in zip(times["fp32"], times["bf16"], strict=True)]
     return {
         "batch_size": batch,
         "threads": torch.get_num_threads(),
         "rounds": rounds,
         "fp32_step_s": fp32,
         "bf16_step_s": bf16,
-        "speedup": fp32 / bf16,
+        "speedup": statistics.median(ratios),  # median over rounds of fp32 / bf16
         "fp32_runs": times["fp32"],
         "bf16_runs": times["bf16"],
     }
@@ -176,7 +178,7 @@ def main(argv=None) -> int:
         print(
             f"step (batch {step['batch_size']}): fp32 {step['fp32_step_s']:.2f} s, "
             f"bf16 {step['bf16_step_s']:.2f} s (medians of {args.rounds}) -> "
-            f"{step['speedup']:.2f}x",
+            f"{step['speedup']:.2f}x (median of the rounds' ratios)",
             flush=True,
         )
     if not args.skip_curve:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -20,6 +21,8 @@ from mcstn.training.precision import TrainPrecision, training_precision
 from mcstn.training.timing import interleaved_step_seconds
 from mcstn.training.trainer import Trainer
 
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
 
 def _cpu(native: bool) -> hardware.CpuInfo:
     flags = ("avx2", "avx512_bf16") if native else ("avx2",)
@@ -34,12 +37,20 @@ def _config(precision: str, *, amp: bool = False) -> ExperimentConfig:
 
 
 def test_config_parses_the_precisions_and_refuses_others():
-    assert ExperimentConfig().train.precision == "fp32"
+    assert ExperimentConfig().train.precision == "bf16"  # bf16 where native, else float32
     for value in ("fp32", "bf16", "bf16-force"):
         cfg = load_experiment(None, [f"train.precision={value}"])
         assert cfg.train.precision == value
     with pytest.raises(ConfigError, match="train.precision"):
         load_experiment(None, ["train.precision=fp16"])
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_paper_configs_train_in_float32_and_shipped_weights_in_bf16(path):
+    """The paper's recipes (KITTI, nuScenes, Waymo) train in float32; the configs of the
+    shipped weights in bf16 where the CPU computes it natively."""
+    expected = "bf16" if path.stem.startswith("synthetic_") else "fp32"
+    assert load_experiment(path).train.precision == expected
 
 
 @pytest.mark.parametrize(

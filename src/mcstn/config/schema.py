@@ -166,12 +166,13 @@ class TrainConfig:
     weight_decay: float = 0.0
     grad_clip: float | None = None  # max gradient norm
     amp: bool = True  # mixed precision (CUDA only; the release trains in float32: false)
-    # network arithmetic of training (mcstn.training.precision): "fp32", or "bf16" = bfloat16
-    # autocast of the forward (loss, weights, gradients and Adam stay float32) where the device
-    # computes bf16 natively (AMX-BF16 / AVX512-BF16 CPUs, bf16 GPUs), float32 elsewhere;
-    # "bf16-force" runs bf16 anyway. amp (float16) applies only where this resolves to fp32.
-    # On a 2-core AVX512-BF16 EPYC a bf16 step took 0.XX x the fp32 step (docs/speed.md)
-    precision: Literal["fp32", "bf16", "bf16-force"] = "fp32"
+    # network arithmetic of training (mcstn.training.precision): "bf16" = bfloat16 autocast of
+    # the forward (loss, weights, gradients and Adam stay float32) where the device computes
+    # bf16 natively (AMX-BF16 / AVX512-BF16 CPUs, bf16 GPUs), float32 elsewhere; "bf16-force"
+    # runs bf16 anyway; "fp32" float32 (the paper's configs, kitti_car.yaml). amp (float16)
+    # applies only where this resolves to fp32. On a 2-core AVX512-BF16 AMD EPYC a bf16 step
+    # ran 1.7-1.9x faster with the same loss curve (docs/speed.md)
+    precision: Literal["fp32", "bf16", "bf16-force"] = "bf16"
     # checkpoint that is tested: "best" = best.pt, selected on the val split (design §4);
     # "last" = the final epoch's last.pt (the release tests its epoch-40 checkpoint)
     test_checkpoint: Literal["best", "last"] = "best"

@@ -44,6 +44,7 @@ train:
   lr_step_epochs: 6
   lr_decay: 0.2
   amp: true            # CUDA only
+  precision: fp32      # the paper's recipe (float32; amp as above); bf16: docs/speed.md
   seed: 0
   workers: 4
   out_dir: runs/kitti_car

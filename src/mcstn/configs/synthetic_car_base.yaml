@@ -16,6 +16,8 @@ train:
   lr_step_epochs: 3
   workers: 0
   threads: 1                   # two classes train side by side on 2 cores
+  precision: bf16              # bfloat16 autocast where the CPU has AMX/AVX512-BF16 (1.9x
+                               # faster steps, same loss curve: docs/speed.md), else float32
   out_dir: runs/synthetic_car_base
   val_tracklets: 10
   val_samples: 256
