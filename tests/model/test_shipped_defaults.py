@@ -46,3 +46,7 @@ def test_shipped_configs_and_weights_agree_per_class():
         _, shipped = load_network(weights)
         assert run.calibration is shipped.tracker.calibration is calibrated
         assert run.lost_score == shipped.tracker.lost_score > 0
+        for field in ("registration_below_score", "registration_compare_points"):
+            assert getattr(run, field) == getattr(shipped.tracker, field)
+        assert run.registration_below_score > 0  # registration beside the network (§3.6)
+        assert (run.registration_compare_points > 0) is calibrated  # compared: cars only

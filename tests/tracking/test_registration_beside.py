@@ -22,17 +22,18 @@ def _with_threshold(cfg, points: int):
     return replace(cfg, tracker=replace(cfg.tracker, registration_below_points=points))
 
 
-class ThinnedFirst:
-    """The toy dataset with tracklet 0's object thinned to a few points in every scan."""
+class Thinned:
+    """The toy dataset with objects thinned to ``keep`` points in every scan: tracklet 0's
+    only, or every one's (``every``)."""
 
-    def __init__(self, dataset, keep: int = 6) -> None:
-        self.inner, self.keep = dataset, keep
+    def __init__(self, dataset, keep: int = 6, every: bool = False) -> None:
+        self.inner, self.keep, self.every = dataset, keep, every
         self.tracklets = dataset.tracklets
         self.name = dataset.name
 
     def load_points(self, tracklet, index):
         points = self.inner.load_points(tracklet, index)
-        if tracklet.id != self.tracklets[0].id:
+        if not self.every and tracklet.id != self.tracklets[0].id:
             return points
         inside = points_in_box(points[:, :3], tracklet.boxes[index], scale=1.1)
         keep = np.flatnonzero(inside)[: self.keep]
@@ -71,7 +72,7 @@ def test_sparse_object_is_tracked_exactly_as_the_registration_tracker(toy_datase
 
 
 def test_lockstep_mixes_registration_and_network_like_one_by_one(toy_dataset, tiny_config):
-    dataset = ThinnedFirst(toy_dataset)
+    dataset = Thinned(toy_dataset)
     cfg, model = _with_threshold(tiny_config, 20), _model(tiny_config)
     tracklets = dataset.tracklets
     batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
@@ -100,3 +101,116 @@ def test_empty_scan_is_lost_with_no_points(toy_dataset, tiny_config):
     assert result.lost and result.no_points and result.score == 0.0
     np.testing.assert_allclose(result.box, tracklet.boxes[0])  # kept where it was
     assert len(tracker.state.history) == 2
+
+
+def _beside(cfg, score: float, lost_score: float = 0.0):
+    tracker = replace(cfg.tracker, registration_below_score=score, lost_score=lost_score)
+    return replace(cfg, tracker=tracker)
+
+
+def test_off_by_default_and_at_zero(toy_dataset, tiny_config):
+    assert tiny_config.tracker.registration_below_score == 0.0
+    assert tiny_config.tracker.registration_below_points == 0
+    tracker = Tracker(_model(tiny_config), tiny_config)
+    tracklet = toy_dataset.tracklets[0]
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    assert tracker.state.registration is None and tracker.state.network_follows
+
+
+def test_every_frame_below_the_score_is_the_registration_trackers(toy_dataset, tiny_config):
+    """A threshold above any score hands every frame to registration: the boxes are those of
+    the registration tracker alone (objects of 150 points: its template holds under 200, so
+    it draws nothing from the generator it shares with the network's point sampling)."""
+    dataset = Thinned(toy_dataset, keep=150, every=True)
+    cfg = _beside(tiny_config, 2.0)
+    model = _model(tiny_config)
+    tracklets = dataset.tracklets
+    ours = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
+    reference = track_sequential(RegistrationTracker, cfg, dataset, tracklets, False)
+    for a, b in zip(ours.runs, reference.runs):
+        np.testing.assert_allclose(np.stack(a.boxes), np.stack(b.boxes), atol=1e-9)
+        assert not np.allclose(np.stack(a.boxes), np.stack(a.tracklet.boxes))  # not the truth
+    tracker = Tracker(model, cfg)
+    tracklet = tracklets[0]
+    tracker.init(dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    assert 8 <= len(tracker.state.registration.template) < 200
+
+
+def test_lockstep_equals_one_by_one_with_both_sources(toy_dataset, tiny_config):
+    model = _model(tiny_config)
+    tracklets = toy_dataset.tracklets
+    plain = track_lockstep(model, tiny_config, toy_dataset, tracklets, progress=False)
+    threshold = float(np.median(np.concatenate([r.scores[1:] for r in plain.runs])))
+    cfg = _beside(tiny_config, threshold)
+    batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
+    one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, False)
+    by_id = {r.tracklet.id: r for r in batched.runs}
+    replaced = kept = 0
+    for run in one_by_one.runs:
+        other = by_id[run.tracklet.id]
+        np.testing.assert_allclose(np.stack(run.boxes), np.stack(other.boxes), atol=1e-4)
+        below = np.asarray(run.scores[1:]) < threshold
+        replaced, kept = replaced + below.sum(), kept + (~below).sum()
+    assert replaced > 0 and kept > 0  # both the network's and registration's boxes were used
+
+
+def test_a_registered_frame_is_not_lost_for_its_low_score(toy_dataset, tiny_config):
+    tracklet = toy_dataset.tracklets[0]
+    points = [toy_dataset.load_points(tracklet, i) for i in range(3)]
+    for cfg, lost in [
+        (_beside(tiny_config, 2.0, 1.5), False),
+        (_beside(tiny_config, 0, 1.5), True),
+    ]:
+        tracker = Tracker(_model(tiny_config), cfg)
+        tracker.init(points[0], tracklet.boxes[0])
+        results = [tracker.track(p) for p in points[1:]]
+        assert all(r.score < 1.5 for r in results)
+        assert [r.lost for r in results] == [lost, lost]
+
+
+class StillObjects:
+    """The toy dataset's objects standing still at their first box: 30 points each."""
+
+    def __init__(self, dataset) -> None:
+        self.inner = Thinned(dataset, keep=30, every=True)
+        self.tracklets = [
+            replace(t, boxes=np.repeat(t.boxes[:1], len(t.boxes), 0)) for t in dataset.tracklets
+        ]
+        self.name = dataset.name
+
+    def load_points(self, tracklet, index):
+        return self.inner.load_points(tracklet, 0)  # the same scan: nothing moves
+
+
+def _compared(cfg, points: int):
+    return replace(cfg, tracker=replace(cfg.tracker, registration_compare_points=points))
+
+
+def test_compared_sparse_still_objects_take_the_registered_box(toy_dataset, tiny_config):
+    """An untrained network wanders off still, sparse objects; compared every frame,
+    registration's box (still, better fit) holds them; above the threshold nothing changes."""
+    dataset, model = StillObjects(toy_dataset), _model(tiny_config)
+    tracklets = dataset.tracklets
+
+    def centre_errors(cfg):
+        runs = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False).runs
+        return np.concatenate(
+            [np.hypot(*(np.stack(r.boxes)[:, :2] - r.tracklet.boxes[:, :2]).T) for r in runs]
+        )
+
+    plain, compared = centre_errors(tiny_config), centre_errors(_compared(tiny_config, 40))
+    assert plain.mean() > 0.3 and compared.mean() < 0.05
+    np.testing.assert_array_equal(centre_errors(_compared(tiny_config, 5)), plain)  # none < 5
+
+
+def test_compared_lockstep_equals_one_by_one(toy_dataset, tiny_config):
+    dataset = Thinned(toy_dataset, keep=30)  # tracklet 0 sparse (compared), the rest not
+    cfg, model = _compared(tiny_config, 40), _model(tiny_config)
+    tracklets = dataset.tracklets
+    batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
+    one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
+    by_id = {r.tracklet.id: r for r in batched.runs}
+    for run in one_by_one.runs:
+        np.testing.assert_allclose(
+            np.stack(run.boxes), np.stack(by_id[run.tracklet.id].boxes), atol=1e-4
+        )

@@ -233,6 +233,13 @@ class TrackerConfig:
     # with the chosen box, and a frame whose network score (heatmap peak) is below this takes
     # its box instead (0: off)
     registration_below_score: float = 0.0
+    # ... and for objects whose given box holds fewer first-scan points than this, every frame
+    # also takes registration's box when it leaves the object within ``registration_still_m``
+    # of the last box and more than ``registration_fit_margin`` more of the object's points fit
+    # the scan there than at the network's box (0: off)
+    registration_compare_points: int = 0
+    registration_still_m: float = 0.3
+    registration_fit_margin: int = 2
     # an object whose given box holds fewer first-scan points than this is followed by the
     # registration tracker alone (0: off)
     registration_below_points: int = 0

@@ -13,3 +13,7 @@ tracker:
   # Success there and on PandaSet; the car config this file builds on turns it on)
   calibration: false
   lost_score: 0.45
+  # registration beside the network (design §3.6): a frame scoring below 0.3 takes
+  # registration's box, chosen on the simulator's validation world; no every-frame comparison
+  registration_below_score: 0.3
+  registration_compare_points: 0

@@ -206,3 +206,18 @@ def register_points(
         else:
             gate = max(s.gate_end, gate * s.gate_decay)
     return RegistrationResult(pose, matches, inliers, residual, iterations, converged)
+
+
+def points_within(source: np.ndarray, target: np.ndarray, pose: np.ndarray, gate: float) -> int:
+    """How many ``source`` points (M, 3, object frame) laid at ``pose`` (x, y, z (m), yaw (rad),
+    or a (7,) box) lie within ``gate`` metres of a ``target`` point (N, 3): the fit of a pose."""
+    source = np.asarray(source, dtype=np.float64)[:, :3]
+    target = np.asarray(target, dtype=np.float64)[:, :3]
+    pose = np.asarray(pose, dtype=np.float64)
+    pose = pose[[0, 1, 2, 6]] if pose.shape == (7,) else pose
+    if len(source) == 0 or len(target) == 0:
+        return 0
+    origin = pose[:3]
+    moved = source @ rotation_z(pose[3]).T  # near the origin, like register_points
+    found = neighbour_search(target - origin).nearest(moved, gate, 1)
+    return 0 if found is None else int(np.count_nonzero(found[1] <= gate))

@@ -7,6 +7,11 @@ sparse, moving ones. Two ways to join them, per object:
 - ``tracker.registration_below_score``: registration runs beside the network for every
   object, fed with the chosen box each frame; a frame whose network box scores below the
   threshold (heatmap peak) takes the registration tracker's box instead.
+- ``tracker.registration_compare_points``: for an object whose given box holds fewer
+  first-scan points than this, every frame also compares the two: registration's box wins
+  when it leaves the object (almost) still and clearly more of the object's points fit the
+  scan there than at the network's box. On real scans the network drifts off sparse parked
+  cars that registration holds exactly.
 - ``tracker.registration_below_points``: an object whose given box holds fewer first-scan
   points than this is followed by registration alone, and the network never runs for it.
 
@@ -31,13 +36,23 @@ def follows_by_registration(points: np.ndarray, box: np.ndarray, tracker_cfg: Tr
     return threshold > 0 and int(points_in_box(points, box).sum()) < threshold
 
 
-def start_registration(state: TrackState, points: np.ndarray, alone: bool) -> None:
+def start_registration(state: TrackState, points: np.ndarray, alone: bool, compare=False):
     """Start a registration tracker for the object of ``state`` on its first scan, following
-    it ``alone`` or beside the network (its template subsampling draws from the object's own
-    generator)."""
+    it ``alone`` or beside the network, comparing its box with the network's every frame
+    (``compare``) or only on low scores (its template subsampling draws from the object's
+    own generator)."""
     state.registration = RegistrationTracker()
     state.registration.init(points, state.first_box, seed=state.rng)
     state.network_follows = not alone
+    state.registration_compares = bool(compare)
+
+
+def compares_every_frame(points: np.ndarray, box: np.ndarray, tracker_cfg: TrackerConfig):
+    """Whether the object of ``box`` in the first scan ``points`` is sparse enough that its
+    registration box is compared with the network's every frame: fewer than
+    ``tracker_cfg.registration_compare_points`` points inside the box."""
+    threshold = int(tracker_cfg.registration_compare_points)
+    return threshold > 0 and int(points_in_box(points, box).sum()) < threshold
 
 
 def registration_step(
@@ -64,12 +79,24 @@ def choose_beside_network(
     tracker_cfg: TrackerConfig,
 ) -> tuple[np.ndarray, bool | None]:
     """This frame's box of an object registration follows beside the network: the network's
-    ``box`` (7,) unless its ``score`` is below ``tracker_cfg.registration_below_score`` (None:
-    the box did not come from the network, keep it), else the registration tracker's. Returns
-    the box and whether registration lost the object (None: the network's box was kept)."""
+    ``box`` (7,), unless its ``score`` is below ``tracker_cfg.registration_below_score`` or,
+    for an object registration compares every frame, registration's box leaves it still and
+    fits the scan clearly better; then the registration tracker's. ``score`` None: the box
+    did not come from the network, keep it. Returns the box and whether registration lost the
+    object (None: the network's box was kept)."""
     registration = state.registration
-    if score is None or score >= tracker_cfg.registration_below_score:
+    if score is not None and score < tracker_cfg.registration_below_score:
+        result = registration.track(points)
+        return result.box, bool(result.lost)
+    if score is None or not state.registration_compares:
         registration.follow(box, points)
         return box, None
-    result = registration.track(points)
-    return result.box, bool(result.lost)
+    saved = registration.snapshot()
+    compared = registration.track_compared(points, box)
+    moved = float(np.hypot(*(compared.result.box[:2] - saved.box[:2])))
+    better = compared.own_fit > compared.other_fit + tracker_cfg.registration_fit_margin
+    if not compared.result.lost and better and moved < tracker_cfg.registration_still_m:
+        return compared.result.box, False
+    registration.restore(saved)
+    registration.follow(box, points)
+    return box, None

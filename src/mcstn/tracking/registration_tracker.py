@@ -4,6 +4,8 @@ the tracker of objects too sparse for the network (design §3.6)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from mcstn.geometry import (
@@ -12,9 +14,28 @@ from mcstn.geometry import (
     crop_in_box_frame,
     normalize_angle,
 )
-from mcstn.tracking.registration import IcpSettings, register_points, voxel_thin
+from mcstn.tracking.registration import IcpSettings, points_within, register_points, voxel_thin
 from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import check_box, check_points
+
+
+@dataclass
+class FitComparison:
+    """A registration step beside another tracker's box (``track_compared``)."""
+
+    result: TrackResult  # the registration tracker's step
+    own_fit: int  # object points within the final ICP gate of a scan point, at its box
+    other_fit: int  # ... at the other tracker's box
+
+
+@dataclass
+class RegistrationSnapshot:
+    """The state of a :class:`RegistrationTracker` between steps."""
+
+    box: np.ndarray  # (7,) the last box
+    velocity: np.ndarray  # (4,) x, y, z (m), yaw (rad) per frame
+    template: np.ndarray  # (M, 3) the object's points, box frame
+    steps: int
 
 
 class RegistrationTracker:
@@ -111,24 +132,55 @@ class RegistrationTracker:
         return starts
 
     def track(self, points: np.ndarray) -> TrackResult:
-        points = check_points(points)
+        return self._step(check_points(points))[0]
+
+    def track_compared(self, points: np.ndarray, other_box: np.ndarray) -> FitComparison:
+        """One step as :meth:`track`, and how well the object's points (those of the last box)
+        fit this scan at the registered box and at ``other_box`` (7,), another tracker's
+        answer: the count within the ICP's final gate of a scan point."""
+        result, target, guess, template = self._step(check_points(points), other_box)
+        gate = self.icp.gate_end
+
+        def fit(box: np.ndarray) -> int:
+            return points_within(template, target, boxes_to_box_frame(box, guess), gate)
+
+        return FitComparison(result, fit(result.box), fit(np.asarray(other_box, np.float64)))
+
+    def _step(self, points: np.ndarray, other_box: np.ndarray | None = None):
+        """Register, carry the box on, and return (result, the scan's object-region points in
+        the guess's frame, the guess, the object's points before the step). The region
+        reaches ``other_box`` too, when given."""
         guess = self.box.copy()
         guess[[0, 1, 2, 6]] += self.velocity
         starts = self._starts(guess)
-        reach = max(np.hypot(*(s[:2] - guess[:2])) for s in starts)
+        reached = starts if other_box is None else [*starts, np.asarray(other_box)]
+        reach = max(np.hypot(*(s[:2] - guess[:2])) for s in reached)
         crop = self._crop(points, guess, self.search_margin + reach)
         target = voxel_thin(crop, self.target_voxel)
+        template = self.template
         self.steps += 1
-        if len(self.template) < self.min_points or len(target) < self.min_points:
-            return self._carry(guess, points, len(target), lost=True)
+        if len(template) < self.min_points or len(target) < self.min_points:
+            return self._carry(guess, points, len(target), lost=True), target, guess, template
         results = [self._register(target, guess, start) for start in starts]
         best = max(results, key=lambda r: (r.inliers, -r.residual))  # first wins ties
         if best.matches < self.min_points:
-            return self._carry(guess, points, len(target), lost=True)
+            return self._carry(guess, points, len(target), lost=True), target, guess, template
         local = np.zeros(7)
         local[[0, 1, 2, 6]] = best.pose
         local[3:6] = self.box[3:6]
-        return self._carry(boxes_from_box_frame(local, guess), points, len(target), lost=False)
+        new_box = boxes_from_box_frame(local, guess)
+        return self._carry(new_box, points, len(target), lost=False), target, guess, template
+
+    def snapshot(self) -> RegistrationSnapshot:
+        """What a step changes, to undo it with :meth:`restore`."""
+        return RegistrationSnapshot(
+            self.box.copy(), self.velocity.copy(), self.template, self.steps
+        )
+
+    def restore(self, snapshot: RegistrationSnapshot) -> None:
+        """Undo the steps since ``snapshot`` (the generator's draws stay drawn)."""
+        self.box, self.velocity = snapshot.box.copy(), snapshot.velocity.copy()
+        self.template, self.steps = snapshot.template, snapshot.steps
 
     def follow(self, box: np.ndarray, points: np.ndarray) -> None:
         """Take ``box`` (7,), found in ``points`` by another tracker, as this step's result:

@@ -87,6 +87,7 @@ class TrackState:
     # a RegistrationTracker following this object beside the network or alone (design §3.6)
     registration: Any = None
     network_follows: bool = True  # False: registration alone follows the object
+    registration_compares: bool = False  # its box is weighed against the network's each frame
 
     @property
     def velocity(self) -> np.ndarray:

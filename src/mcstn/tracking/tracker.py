@@ -16,6 +16,7 @@ from mcstn.tracking.calibration import calibration_inputs, fit_calibration, star
 from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.registration_beside import (
     choose_beside_network,
+    compares_every_frame,
     follows_by_registration,
     registration_step,
     start_registration,
@@ -165,8 +166,9 @@ def start_methods(
         adapt_head(state, points, model, cfg, tracker_cfg, settings, device)
     if tracker_cfg.calibration:
         calibrate(state, points, model, cfg, tracker_cfg, settings, device)
-    if tracker_cfg.registration_below_score > 0:
-        start_registration(state, points, alone=False)
+    compare = compares_every_frame(points, state.first_box, tracker_cfg)
+    if tracker_cfg.registration_below_score > 0 or compare:
+        start_registration(state, points, alone=False, compare=compare)
 
 
 class Tracker:

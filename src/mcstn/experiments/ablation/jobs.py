@@ -75,6 +75,7 @@ _IGNORED_TRAIN_KEYS = (
     "tensorboard",
     "out_dir",
     "amp",
+    "precision",  # arithmetic, like amp (a resume in another precision warns)
     "checkpoint_every_steps",
 )
 
