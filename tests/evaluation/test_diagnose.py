@@ -155,3 +155,31 @@ def test_previous_box_keeps_the_true_box_and_network_gives_finite_boxes():
     assert len(rows) == 3 * (12 + 24 + 8) + 8
     table = format_diagnostic_table(summary, "title")
     assert "Previous box" in table and "displaced" in table and "Pedestrian" in table
+
+
+def test_test_time_defaults_on_the_next_scan_only():
+    """The whole tracker's next-scan step (tracker_boxes) is measured on the next scan only;
+    with registration beside the network on every frame (a threshold above any score) a
+    still object's next-scan box is registration's, which holds it."""
+    from dataclasses import replace
+
+    from mcstn.evaluation.diagnose import tracker_boxes
+
+    world = StillWorld()
+    torch.manual_seed(0)
+    cfg = ExperimentConfig()
+    cfg.model = ModelConfig(
+        point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
+    )
+    model = MCSTN(cfg.model).eval()
+    beside = replace(cfg, tracker=replace(cfg.tracker, registration_below_score=2.0))
+    methods = {
+        "beside": lambda cases, scans: tracker_boxes(model, beside, cases, scans),
+        "network": lambda cases, scans: network_boxes(model, cfg, cases, scans),
+    }
+    summary, _ = diagnose_dataset(world, methods, DiagnosticOptions(offsets=1, seed=1))
+    for part in summary.values():
+        assert "beside" not in part["zero_offset"] and "beside" not in part["displaced"]
+        held = part["next_scan"]["beside"]
+        assert held["objects"] == 4 and held["centre_error_m"] < 0.05 and held["iou3d"] > 0.9
+        assert part["next_scan"]["network"]["centre_error_m"] > held["centre_error_m"]

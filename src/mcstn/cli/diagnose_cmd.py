@@ -75,7 +75,14 @@ def _methods(args, run_cfg, category: str, checkpoints: dict):
     """(the network (when a checkpoint covers ``category``) and the baselines by name, the
     checkpoint, the run's config with that network's model section)."""
     from mcstn.config import override_keys
-    from mcstn.evaluation.diagnose import CALIBRATED, NETWORK, baseline_boxes, network_boxes
+    from mcstn.evaluation.diagnose import (
+        CALIBRATED,
+        NETWORK,
+        TEST_TIME,
+        baseline_boxes,
+        network_boxes,
+        tracker_boxes,
+    )
     from mcstn.model.checkpoints import load_network, network_config_for_run
     from mcstn.tracking.baselines import baseline_trackers
 
@@ -92,8 +99,11 @@ def _methods(args, run_cfg, category: str, checkpoints: dict):
             return network_boxes(model, cfg, cases, scans, args.device, calibrated)
 
         methods[NETWORK] = predict
-        if not args.no_next_scan:  # calibration is measured on the next scan only
+        if not args.no_next_scan:  # test-time methods are measured on the next scan only
             methods[CALIBRATED] = lambda cases, scans: predict(cases, scans, calibrated=True)
+            methods[TEST_TIME] = lambda cases, scans: tracker_boxes(
+                model, cfg, cases, scans, args.device
+            )
     if not args.no_baselines:
         for name, make in baseline_trackers().items():
             methods[name] = lambda cases, scans, make=make: baseline_boxes(
