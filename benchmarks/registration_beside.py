@@ -1,0 +1,85 @@
+"""What registration beside the network (design §3.6) costs a tracking step after init.
+
+One process, interleaved: the shipped ``synthetic-car`` tracker with its test-time defaults
+against the same tracker with registration beside the network turned off
+(``registration_below_score=0``, ``registration_compare_points=0``), single-object ``Tracker``
+steps on real scans (PandaSet Car tracklets of ``../shared/data/pandaset_kitti``, held in
+memory), the variants alternating round by round with the order reversed every other round.
+Prints the median milliseconds per step of each and their ratio, with the CPU.
+
+Run: ``python benchmarks/registration_beside.py [--root DIR] [--tracklets 10] [--rounds 3]
+[--threads 1]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+
+from mcstn.hardware import cpu_info
+from mcstn.tracking import Tracker
+
+ROOT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pandaset_kitti"
+
+
+def step_milliseconds(tracker: Tracker, tracklets, scans) -> float:
+    """Mean milliseconds of ``track`` over every frame after the first of ``tracklets``."""
+    total, steps = 0.0, 0
+    for tracklet in tracklets:
+        frames = scans[tracklet.id]
+        tracker.init(frames[0], tracklet.boxes[0], seed=0)
+        for points in frames[1:]:
+            start = time.perf_counter()
+            tracker.track(points)
+            total, steps = total + time.perf_counter() - start, steps + 1
+    return 1e3 * total / steps
+
+
+def main() -> None:
+    from mcstn.data.kitti import KittiTracking
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", default=str(ROOT))
+    parser.add_argument("--tracklets", type=int, default=10)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    dataset = KittiTracking(args.root, split="0", category="Car")
+    every = max(len(dataset.tracklets) // args.tracklets, 1)
+    tracklets = dataset.tracklets[::every][: args.tracklets]
+    scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
+    shipped = Tracker.from_pretrained("synthetic-car")
+    defaults = shipped.tracker_config
+    variants = {
+        "without registration beside": replace(
+            defaults, registration_below_score=0.0, registration_compare_points=0
+        ),
+        "shipped defaults": defaults,
+    }
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    for round_index in range(args.rounds):
+        names = list(variants) if round_index % 2 == 0 else list(variants)[::-1]
+        for name in names:
+            tracker = Tracker(shipped.model, shipped.config, tracker_config=variants[name])
+            times[name].append(step_milliseconds(tracker, tracklets, scans))
+    frames = sum(len(scans[t.id]) - 1 for t in tracklets)
+    print(
+        f"{cpu_info().describe()}; {args.threads} thread(s); {len(tracklets)} tracklets, "
+        f"{frames} steps per round, {args.rounds} rounds"
+    )
+    medians = {name: statistics.median(values) for name, values in times.items()}
+    for name, values in times.items():
+        rounds = ", ".join(f"{v:.1f}" for v in values)
+        print(f"{name:30s} {medians[name]:6.1f} ms/step (rounds: {rounds})")
+    ratio = medians["shipped defaults"] / medians["without registration beside"]
+    print(f"ratio shipped / without: {ratio:.3f}")
+
+
+if __name__ == "__main__":
+    main()
