@@ -2,7 +2,7 @@
 
 Registration is precise where an object shows enough rigid points, and keeps an object where
 it is when it shows none; the network finds an object again after a poor frame and follows
-sparse, moving ones. Two ways to join them, per object:
+sparse, moving ones. Three ways to join them, per object:
 
 - ``tracker.registration_below_score``: registration runs beside the network for every
   object, fed with the chosen box each frame; a frame whose network box scores below the
