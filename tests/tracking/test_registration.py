@@ -190,3 +190,41 @@ def test_every_baseline_has_the_tracker_interface(rng):
         result = tracker.track(scans[1])
         assert result.box.shape == (7,) and np.isfinite(result.box).all()
     assert isinstance(baseline_trackers()["Previous box"](), PreviousBoxTracker)
+
+
+def test_points_within_counts_the_fit_of_a_pose():
+    from mcstn.tracking.registration import points_within
+
+    source = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    yaw = np.pi / 2  # the source turned a quarter and moved to (10, 5, 1)
+    target = source @ np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]).T + [10.0, 5.0, 1.0]
+    assert points_within(source, target, np.array([10.0, 5.0, 1.0, yaw]), 0.01) == 3
+    box = np.array([10.0, 5.0, 1.0, 1.0, 1.0, 1.0, yaw])  # a (7,) box is its pose too
+    assert points_within(source, target, box, 0.01) == 3
+    # shifted 0.5 m along x: only the points that land next to another target point fit
+    assert points_within(source, target, np.array([10.5, 5.0, 1.0, yaw]), 0.1) == 0
+    assert points_within(source, target, np.array([10.5, 5.0, 1.0, yaw]), 0.6) == 3
+    assert points_within(source[:0], target, np.zeros(4), 1.0) == 0
+
+
+def test_compared_step_fits_and_restore_undoes_it(rng):
+    """``track_compared`` is ``track`` plus the fit of both boxes; a snapshot restores the
+    tracker so that the next step is as if the compared one had not happened (no template
+    subsampling here: the generator's draws are the one thing a restore leaves drawn)."""
+    boxes, scans = moving_car(rng, frames=3)
+    make = lambda: RegistrationTracker(max_source_points=100_000)  # noqa: E731
+    plain, compared = make(), make()
+    plain.init(scans[0], boxes[0], seed=0)
+    compared.init(scans[0], boxes[0], seed=0)
+    off = boxes[1] + np.array([0.8, 0.0, 0.0, 0, 0, 0, 0])  # another tracker's poor answer
+    saved = compared.snapshot()
+    step = compared.track_compared(scans[1], off)
+    assert np.array_equal(step.result.box, plain.track(scans[1]).box)
+    assert step.own_fit > step.other_fit and step.own_fit >= 0.9 * len(saved.template)
+    compared.restore(saved)
+    assert np.array_equal(compared.box, boxes[0]) and compared.steps == saved.steps
+    again = make()
+    again.init(scans[0], boxes[0], seed=0)
+    compared.follow(boxes[1], scans[1])
+    again.follow(boxes[1], scans[1])
+    assert np.array_equal(compared.track(scans[2]).box, again.track(scans[2]).box)
