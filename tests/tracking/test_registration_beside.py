@@ -9,8 +9,8 @@ from mcstn.geometry import points_in_box
 from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
-from mcstn.tracking.registration_beside import follows_by_registration
 from mcstn.tracking.registration_tracker import RegistrationTracker
+from mcstn.tracking.state import fewer_points_in_box
 
 
 def _model(cfg):
@@ -47,7 +47,9 @@ def test_threshold_counts_the_given_box_points(toy_dataset, tiny_config):
     assert inside > 50
     for threshold, expected in [(0, False), (inside, False), (inside + 1, True)]:
         cfg = _with_threshold(tiny_config, threshold).tracker
-        assert follows_by_registration(points, tracklet.boxes[0], cfg) is expected
+        assert fewer_points_in_box(points, tracklet.boxes[0], cfg.registration_below_points) is (
+            expected
+        )
 
 
 def test_sparse_object_is_tracked_exactly_as_the_registration_tracker(toy_dataset, tiny_config):

@@ -23,17 +23,9 @@ from __future__ import annotations
 import numpy as np
 
 from mcstn.config import TrackerConfig
-from mcstn.geometry import points_in_box
 from mcstn.tracking.registration_tracker import RegistrationTracker
 from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import TrackState, advance, motion_deviation
-
-
-def follows_by_registration(points: np.ndarray, box: np.ndarray, tracker_cfg: TrackerConfig):
-    """Whether the object of ``box`` (7,) in the first scan ``points`` (N, 3) is too sparse for
-    the network: fewer than ``tracker_cfg.registration_below_points`` points inside the box."""
-    threshold = int(tracker_cfg.registration_below_points)
-    return threshold > 0 and int(points_in_box(points, box).sum()) < threshold
 
 
 def start_registration(state: TrackState, points: np.ndarray, alone: bool, compare=False):
@@ -45,14 +37,6 @@ def start_registration(state: TrackState, points: np.ndarray, alone: bool, compa
     state.registration.init(points, state.first_box, seed=state.rng)
     state.network_follows = not alone
     state.registration_compares = bool(compare)
-
-
-def compares_every_frame(points: np.ndarray, box: np.ndarray, tracker_cfg: TrackerConfig):
-    """Whether the object of ``box`` in the first scan ``points`` is sparse enough that its
-    registration box is compared with the network's every frame: fewer than
-    ``tracker_cfg.registration_compare_points`` points inside the box."""
-    threshold = int(tracker_cfg.registration_compare_points)
-    return threshold > 0 and int(points_in_box(points, box).sum()) < threshold
 
 
 def registration_step(

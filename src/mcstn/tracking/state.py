@@ -13,7 +13,14 @@ import numpy as np
 
 from mcstn.config import ModelConfig, TrackerConfig
 from mcstn.errors import TrackerInputError
-from mcstn.geometry import CropSettings, as_boxes, crop_search_region, crop_template, sample_points
+from mcstn.geometry import (
+    CropSettings,
+    as_boxes,
+    crop_search_region,
+    crop_template,
+    points_in_box,
+    sample_points,
+)
 from mcstn.geometry.crops import ScanWindow, tracking_window
 
 
@@ -69,6 +76,12 @@ def check_box(box: np.ndarray) -> np.ndarray:
     if (box[3:6] <= 0).any():
         raise TrackerInputError(f"box size (w, l, h) must be positive, got {box[3:6].tolist()}")
     return box
+
+
+def fewer_points_in_box(points: np.ndarray, box: np.ndarray, threshold: int) -> bool:
+    """Whether ``box`` (7,) holds fewer than ``threshold`` of ``points`` (N, >=3); a threshold
+    of 0 or less is off (False). The gate of the first-frame methods on the given box."""
+    return threshold > 0 and int(points_in_box(points, box).sum()) < threshold
 
 
 @dataclass

@@ -8,7 +8,7 @@ import torch
 
 from mcstn.config import ExperimentConfig, ModelConfig, TrackerConfig
 from mcstn.errors import TrackerInputError
-from mcstn.geometry import apply_offset, points_in_box
+from mcstn.geometry import apply_offset
 from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
 from mcstn.tracking.adaptation import adapt_head, eager_network
@@ -16,8 +16,6 @@ from mcstn.tracking.calibration import calibration_inputs, fit_calibration, star
 from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.registration_beside import (
     choose_beside_network,
-    compares_every_frame,
-    follows_by_registration,
     registration_step,
     start_registration,
 )
@@ -28,6 +26,7 @@ from mcstn.tracking.state import (
     advance,
     check_points,
     crop_settings,
+    fewer_points_in_box,
     motion_deviation,
     start_state,
     step_inputs,
@@ -130,10 +129,8 @@ def calibrate(
     batched network step from ``tracker_cfg.calibration_starts`` known starts; objects with
     fewer than ``tracker_cfg.calibration_min_points`` points in the given box are left as
     they are."""
-    if tracker_cfg.calibration_min_points > 0:
-        inside = points_in_box(points, state.first_box).sum()
-        if inside < tracker_cfg.calibration_min_points:
-            return
+    if fewer_points_in_box(points, state.first_box, tracker_cfg.calibration_min_points):
+        return
     sigma = np.asarray(cfg.samples.first_sigma, dtype=np.float64) * tracker_cfg.calibration_spread
     offsets = start_offsets(state.first_box, tracker_cfg.calibration_starts, sigma, state.rng)
     inputs = calibration_inputs(state, points, settings, cfg.model, offsets, tracker_cfg.min_points)
@@ -159,14 +156,15 @@ def start_methods(
     """The first-frame methods configured in ``tracker_cfg``: an object too sparse for the
     network goes to registration alone (design §3.6); else adaptation of the object's own
     head, then calibration (with that head), then registration beside the network."""
-    if follows_by_registration(points, state.first_box, tracker_cfg):
+    box = state.first_box
+    if fewer_points_in_box(points, box, tracker_cfg.registration_below_points):
         start_registration(state, points, alone=True)
         return
     if tracker_cfg.adaptation_steps > 0:
         adapt_head(state, points, model, cfg, tracker_cfg, settings, device)
     if tracker_cfg.calibration:
         calibrate(state, points, model, cfg, tracker_cfg, settings, device)
-    compare = compares_every_frame(points, state.first_box, tracker_cfg)
+    compare = fewer_points_in_box(points, box, tracker_cfg.registration_compare_points)
     if tracker_cfg.registration_below_score > 0 or compare:
         start_registration(state, points, alone=False, compare=compare)
 
