@@ -24,15 +24,8 @@ from mcstn.errors import ConfigError
 from mcstn.evaluation.diagnose_errors import SETTINGS, case_rows, step_errors, summarize_errors
 from mcstn.geometry import apply_offset, points_in_box
 from mcstn.tracking.lockstep import tracklet_seed
-from mcstn.tracking.registration_beside import registration_step
 from mcstn.tracking.state import check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import (
-    calibrate,
-    fallback_box,
-    finish_step,
-    predict_boxes,
-    start_methods,
-)
+from mcstn.tracking.tracker import Tracker, calibrate, fallback_box, predict_boxes
 
 NETWORK = "MCSTN"
 CALIBRATED = "MCSTN + calibration"
@@ -255,34 +248,23 @@ def tracker_boxes(
     scans: Mapping[tuple, np.ndarray],
     device: str | torch.device = "cpu",
 ) -> np.ndarray:
-    """The tracker's box (B, 7) with every test-time method ``cfg.tracker`` configures
-    (calibration, adaptation, registration beside the network: design §3.3-§3.6), on the
-    next-scan cases only (NaN elsewhere): started on the case's object in its scan, restarted
-    from the true box in the next scan (registration too), one step there."""
-    settings, device = crop_settings(cfg.tracker, cfg.model), torch.device(device)
+    """The :class:`Tracker`'s box (B, 7) with every test-time method ``cfg.tracker``
+    configures (calibration, adaptation, registration beside the network: design
+    §3.3-§3.6), on the next-scan cases only (NaN elsewhere): started on the case's object in
+    its scan, restarted from the true box in the next scan (registration too), one step
+    there."""
+    tracker = Tracker(model, cfg, device)
     out = np.full((len(cases), 7), np.nan)
     for i, case in enumerate(cases):
         if case.target is None:
             continue
-        scan, next_scan = scans[case.obj.key], scans[case.scan_key]
-        state = start_state(
-            scan, case.obj.box, settings, tracklet_seed(cfg.tracker.seed, case.name)
+        tracker.init(
+            scans[case.obj.key], case.obj.box, seed=tracklet_seed(cfg.tracker.seed, case.name)
         )
-        start_methods(state, scan, model, cfg, cfg.tracker, settings, device)
-        state.previous_box = case.start.copy()
-        if state.registration is not None:
-            state.registration.restart_from(case.start)
-        if not state.network_follows:
-            out[i] = registration_step(state, next_scan, cfg.tracker, settings).box
-            continue
-        step = step_inputs(state, next_scan, settings, cfg.model, cfg.tracker.min_points)
-        boxes, scores = predict_boxes(
-            model, cfg.model, [step], device, cfg.tracker.precision, heads=[state.head]
-        )
-        result = finish_step(
-            state, next_scan, step, boxes[0], float(scores[0]), cfg.tracker, settings
-        )
-        out[i] = result.box
+        tracker.state.previous_box = case.start.copy()
+        if tracker.state.registration is not None:
+            tracker.state.registration.restart_from(case.start)
+        out[i] = tracker.track(scans[case.scan_key]).box
     return out
 
 
