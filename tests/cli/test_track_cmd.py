@@ -2,23 +2,11 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from mcstn.cli.main import main
-from mcstn.config import ExperimentConfig, ModelConfig
 from mcstn.data.scans import write_bin, write_npy, write_pcd
-from mcstn.model import MCSTN
-from mcstn.model.checkpoints import save_weights
 
-
-def _checkpoint(path):
-    cfg = ExperimentConfig()
-    cfg.model = ModelConfig(
-        point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
-    )
-    torch.manual_seed(0)
-    save_weights(MCSTN(cfg.model), cfg, path)
-    return path
+from .track_scenes import tiny_checkpoint
 
 
 def _scans(rng, frames=4):
@@ -47,7 +35,7 @@ def test_track_reads_every_scan_format(tmp_path, rng, fmt, capsys):
             write_npy(folder / f"{i:06d}.npy", points)
         else:
             write_pcd(folder / f"{i:06d}.pcd", points, binary=fmt == "pcd-binary")
-    ckpt = _checkpoint(tmp_path / "model.pt")
+    ckpt = tiny_checkpoint(tmp_path / "model.pt")
     out = tmp_path / "boxes.json"
     code = main(
         [
@@ -73,7 +61,7 @@ def test_track_reads_every_scan_format(tmp_path, rng, fmt, capsys):
 
 
 def test_track_bad_box_is_a_clear_error(tmp_path, capsys):
-    ckpt = _checkpoint(tmp_path / "model.pt")
+    ckpt = tiny_checkpoint(tmp_path / "model.pt")
     (tmp_path / "scans").mkdir()
     code = main(
         [
@@ -97,7 +85,7 @@ def test_track_truncated_checkpoint_is_a_clear_error(tmp_path, rng, capsys):
     (tmp_path / "scans").mkdir()
     for i, points in enumerate(scans):
         write_bin(tmp_path / "scans" / f"{i:06d}.bin", points)
-    ckpt = _checkpoint(tmp_path / "model.pt")
+    ckpt = tiny_checkpoint(tmp_path / "model.pt")
     ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
     code = main(
         [
@@ -129,7 +117,7 @@ def test_track_accepts_a_box_of_negative_coordinates(tmp_path, rng, form):
         write_bin(folder / f"{i:06d}.bin", points)
     box_args = ["--box", NEGATIVE_BOX] if form == "separate" else [f"--box={NEGATIVE_BOX}"]
     out = tmp_path / "boxes.json"
-    ckpt = _checkpoint(tmp_path / "model.pt")
+    ckpt = tiny_checkpoint(tmp_path / "model.pt")
     argv = ["track", "--scans", str(folder), *box_args, "--checkpoint", str(ckpt)]
     assert main([*argv, "--out", str(out)]) == 0
     frames = json.loads(out.read_text())["frames"]
