@@ -21,3 +21,23 @@ def test_synth_help_says_beams_and_sensor_exclude_each_other(capsys):
         build_parser().parse_args(["synth", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "not with --sensor" in text and "not with --beams" in text
+
+
+@pytest.mark.parametrize("value", ["0.1", "a,b", "0.2,0.1", "-1,0"])
+def test_a_malformed_road_below_is_refused_with_its_flag_named(tmp_path, capsys, value):
+    rc = main(["synth", "--out", str(tmp_path / "w"), "--frames", "2", "--road-below", value])
+    assert rc != 0
+    assert "--road-below" in capsys.readouterr().err
+    assert not (tmp_path / "w" / "velodyne").exists()
+
+
+def test_parking_rows_and_road_below_reach_the_generated_world(tmp_path):
+    """The flags change the world (more parked cars), the defaults do not."""
+    base = ["synth", "--scenes", "1", "--frames", "5", "--azimuth-columns", "512", "--quiet"]
+    base += ["--classes", "Car", "--label-view", "all"]
+    assert main(base + ["--out", str(tmp_path / "a")]) == 0
+    assert main(base + ["--out", str(tmp_path / "b"), "--road-below", "0.02,0.1"]) == 0
+    assert main(base + ["--out", str(tmp_path / "c"), "--parking", "rows"]) == 0
+    labels = {k: (tmp_path / k / "label_02" / "0000.txt").read_text() for k in "abc"}
+    assert labels["a"] == labels["b"]
+    assert len(labels["c"].splitlines()) > len(labels["a"].splitlines())

@@ -5,12 +5,13 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
+import pytest
 
 from mcstn.data.kitti import KittiTracking
 from mcstn.data.labels import IMAGE_SIZE, read_labels
 from mcstn.data.scans import read_scan
 from mcstn.geometry.boxes import normalize_angle
-from mcstn.simulator import CLASSES, LidarSensor, generate_scene, generate_world
+from mcstn.simulator import CLASSES, LidarSensor, WorldSettings, generate_scene, generate_world
 
 
 def _tree_digest(root) -> dict[str, str]:
@@ -110,3 +111,63 @@ def test_label_boxes_start_a_few_centimetres_above_the_rendered_ground():
     gaps = np.array(gaps)
     assert len(gaps) > 5
     assert np.all((gaps >= 0.02 - 1e-6) & (gaps <= 0.1 + 1e-6)) and np.ptp(gaps) < 1e-6
+
+
+def _parked_footprints(scene) -> list[np.ndarray]:
+    """Frame-0 boxes of the parked vehicles (they never move)."""
+    return [
+        a.boxes[0]
+        for a in scene.agents
+        if a.kind == "parked" and np.isfinite(a.boxes[0, 0]) and a.cls in ("Car", "Van")
+    ]
+
+
+def _bumper_gaps(boxes: list[np.ndarray]) -> np.ndarray:
+    """Per parked vehicle, the gap (m) to its nearest parked neighbour along the row."""
+    gaps = []  # nearest other box by centre distance, gap = distance - half lengths
+    for i, b in enumerate(boxes):
+        best = np.inf
+        for j, c in enumerate(boxes):
+            if i == j:
+                continue
+            d = np.hypot(b[0] - c[0], b[1] - c[1]) - (b[4] + c[4]) / 2
+            best = min(best, d)
+        gaps.append(best)
+    return np.array(gaps)
+
+
+def test_parking_rows_park_bumper_to_bumper_and_spaced_parking_does_not():
+    """``parking="rows"``: neighbours 0.4-2.5 m apart (they hide each other's ends), over
+    twice as many parked vehicles as spaced parking on the same road; never overlapping."""
+    spaced = generate_scene(np.random.default_rng([3, 0]), 5, ("Car", "Van"))
+    rows = generate_scene(
+        np.random.default_rng([3, 0]), 5, ("Car", "Van"), WorldSettings(parking="rows")
+    )
+    spaced_boxes, row_boxes = _parked_footprints(spaced), _parked_footprints(rows)
+    assert len(row_boxes) > 2 * len(spaced_boxes) > 0
+    row_gaps, spaced_gaps = _bumper_gaps(row_boxes), _bumper_gaps(spaced_boxes)
+    assert np.median(row_gaps) < 2.5 and row_gaps.min() > 0.2  # no overlap (grown by 0.1 m)
+    assert np.median(spaced_gaps) > 4.0
+
+
+def test_road_below_sets_the_labels_height_above_the_road_and_may_sink_them():
+    """``road_below=(lo, hi)``: one draw per scene; a negative ``lo`` puts the road above the
+    boxes' bottoms in some scenes (labels drawn into the road)."""
+    offsets = []
+    for seed in range(12):
+        scene = generate_scene(
+            np.random.default_rng([seed, 1]), 3, ("Car",), WorldSettings(road_below=(-0.05, 0.1))
+        )
+        box = next(a.boxes[0] for a in scene.agents if np.isfinite(a.boxes[0, 0]))
+        bottom = box[2] - box[5] / 2
+        offsets.append(bottom - float(scene.ground.height(box[:1], box[1:2])[0]))
+    offsets = np.array(offsets)
+    assert np.all((offsets >= -0.05 - 1e-6) & (offsets <= 0.1 + 1e-6))
+    assert offsets.min() < 0.0 < offsets.max()
+
+
+def test_world_settings_refuse_unknown_parking_and_inverted_road_range():
+    with pytest.raises(ValueError, match="parking"):
+        WorldSettings(parking="valet")
+    with pytest.raises(ValueError, match="road_below"):
+        WorldSettings(road_below=(0.1, 0.0))

@@ -69,6 +69,20 @@ def register(subparsers) -> None:
         default="camera",
         help="label what camera 2 sees (KITTI, default) or every object within 60 m",
     )
+    p.add_argument(
+        "--parking",
+        choices=("spaced", "rows"),
+        default="spaced",
+        help="generated streets: single parked vehicles 5-40 m apart (default) or kerbside "
+        "rows with 0.4-2.5 m bumper gaps, where neighbours hide each other",
+    )
+    p.add_argument(
+        "--road-below",
+        default=None,
+        metavar="LO,HI",
+        help="depth (m) of the rendered road below the label boxes' bottoms, drawn per scene "
+        "from U(LO, HI); negative = above (default 0.02,0.1); replayed scenes too",
+    )
     p.add_argument("--preview", default=None, metavar="PNG", help="also render a BEV PNG")
     p.add_argument("--preview-frame", type=int, default=0, help="frame shown by --preview")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -86,6 +100,25 @@ def parse_sequences(text: str | None) -> list[int] | None:
         return resolve_split(text)
     except DataError as exc:
         raise DataError(f"--sequences: {exc}") from None
+
+
+def world_settings(parking: str, road_below: str | None):
+    """The generator's :class:`~mcstn.simulator.WorldSettings` from the command line
+    (``road_below`` ``"LO,HI"`` metres); DataError for a malformed or out-of-range range."""
+    from mcstn.simulator import WorldSettings
+    from mcstn.simulator.scene import ROAD_BELOW
+
+    below = ROAD_BELOW
+    if road_below is not None:
+        try:
+            lo, hi = (float(v) for v in road_below.split(","))
+        except ValueError:
+            raise DataError(f"--road-below: expected LO,HI in metres, got {road_below!r}") from None
+        below = (lo, hi)
+    try:
+        return WorldSettings(parking=parking, road_below=below)
+    except ValueError as exc:
+        raise DataError(f"--road-below: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -112,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise DataError(str(exc)) from None
     frames = args.frames if args.frames is not None or args.trajectories else 100
+    settings = world_settings(args.parking, args.road_below)
     start = time.perf_counter()
 
     def progress(scene: int, frame: int, total: int) -> None:
@@ -131,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
         progress=progress,
         label_view=args.label_view,
         sequences=parse_sequences(args.sequences),
+        settings=settings,
     )
     for s in stats:
         tracks = ", ".join(f"{k} {v}" for k, v in s.tracks.items()) or "none"

@@ -18,6 +18,7 @@ poses), :mod:`.scenery` (ground, buildings, poles, trees), :mod:`.scene` (``Agen
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -160,6 +161,8 @@ def generate_world(
     / a :class:`RandomSensor` (model, mounting height and noise drawn per scene).
     ``label_view``: ``"camera"`` labels what KITTI's camera 2 sees, ``"all"`` every object
     within 60 m all around (generated scenes only; replayed labels are written unchanged).
+    ``settings``: the generator's knobs (:class:`WorldSettings`; its ``sensor_height`` is
+    replaced by each scene's sensor's); replayed scenes use its ``road_below`` only.
     """
     classes = _resolve_classes(classes)
     sensor_for = _sensor_chooser(sensor, seed)
@@ -183,8 +186,18 @@ def generate_world(
             )
             for i in scene_ids
         ]
+    road_below = (settings or WorldSettings()).road_below
     return _write_replayed(
-        out_dir, Path(trajectories), scenes, sequences, frames, seed, classes, sensor_for, progress
+        out_dir,
+        Path(trajectories),
+        scenes,
+        sequences,
+        frames,
+        seed,
+        classes,
+        sensor_for,
+        progress,
+        road_below,
     )
 
 
@@ -193,7 +206,7 @@ def _write_generated(
 ) -> SceneStats:
     """One generated scene (its random streams keyed by ``[seed, scene_id]``), written."""
     rng = np.random.default_rng([seed, scene_id])
-    cfg = settings or WorldSettings(sensor_height=sensor.height)
+    cfg = replace(settings or WorldSettings(), sensor_height=sensor.height)
     scene = generate_scene(rng, frames, classes, cfg)
     return write_scene(
         scene, out_dir, scene_id, sensor, seed, progress=progress, label_view=label_view
@@ -201,7 +214,16 @@ def _write_generated(
 
 
 def _write_replayed(
-    out_dir: Path, label_dir: Path, scenes, sequences, frames, seed, classes, sensor_for, progress
+    out_dir: Path,
+    label_dir: Path,
+    scenes,
+    sequences,
+    frames,
+    seed,
+    classes,
+    sensor_for,
+    progress,
+    road_below,
 ) -> list[SceneStats]:
     """The chosen real KITTI sequences of ``label_dir`` replayed with simulated points."""
     from mcstn.data.labels import read_labels
@@ -220,7 +242,9 @@ def _write_replayed(
         labels = read_labels(path)
         rng = np.random.default_rng([seed, scene_id])
         sensor = sensor_for(scene_id)
-        scene, kept = scene_from_labels(labels, calib, frames, classes, rng, sensor.height)
+        scene, kept = scene_from_labels(
+            labels, calib, frames, classes, rng, sensor.height, road_below=road_below
+        )
         stats.append(
             write_scene(
                 scene,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from mcstn.simulator.primitives import Ground
-from mcstn.simulator.scene import Scene, agent_style, below_labels, replayed_agent
+from mcstn.simulator.scene import ROAD_BELOW, Scene, agent_style, below_labels, replayed_agent
 from mcstn.simulator.scenery import GroundAlbedo, replay_scenery
 from mcstn.simulator.shapes import CLASSES, PartList
 
@@ -21,11 +21,13 @@ def scene_from_labels(
     rng: np.random.Generator | None = None,
     sensor_height: float = 1.73,
     background: bool = True,
+    road_below: tuple[float, float] = ROAD_BELOW,
 ) -> tuple[Scene, list]:
     """A scene replaying real KITTI labels (``KittiLabel`` list of one sequence, its
     ``KittiCalibration``): every tracked object of ``classes`` becomes a simulated shape at
     its real box (velodyne frame), the ego is static (world = velodyne frame). The ground is
     the plane fitted to the boxes' bottoms; background scenery avoids every trajectory.
+    ``road_below``: range (m) of the road's depth below the boxes (:func:`below_labels`).
     Returns (scene, the labels kept)."""
     from mcstn.data.labels import labels_to_boxes
 
@@ -57,6 +59,6 @@ def scene_from_labels(
         replay_scenery(parts, boxes_all, ground, rng)
     ego = np.zeros((n_frames, 4))
     albedo = GroundAlbedo(0.2, np.array([[0.04, 0.4, 0.1, 0.0], [0.03, -0.1, 0.3, 1.0]]))
-    ground = below_labels(ground, rng)
+    ground = below_labels(ground, rng, road_below)
     scene = Scene(n_frames, ground, parts.build(-1), agents, ego, albedo, {"replay": True})
     return scene, kept

@@ -150,8 +150,16 @@ def agent_style(cls: str, rng: np.random.Generator) -> dict:
     }
 
 
-def below_labels(ground: Ground, rng: np.random.Generator) -> Ground:
-    """The rendered ground, 2-10 cm below the label boxes' bottoms: like real labels, whose
-    boxes start above the road surface, the boxes then hold almost no ground points (the
-    objects float by as much, which no ray can see)."""
-    return dataclasses.replace(ground, z0=ground.z0 - float(rng.uniform(0.02, 0.1)))
+ROAD_BELOW = (0.02, 0.1)  # m, default range of the road's depth below the label boxes
+
+
+def below_labels(
+    ground: Ground, rng: np.random.Generator, road_below: tuple[float, float] = ROAD_BELOW
+) -> Ground:
+    """The rendered ground, U(``road_below``) metres below the label boxes' bottoms (default
+    2-10 cm: like real labels, whose boxes start above the road surface, the boxes then hold
+    almost no ground points; the objects float by as much, which no ray can see). A negative
+    lower bound lets the road rise above a box's bottom (labels drawn into the road), as
+    annotation conventions differ between datasets."""
+    lo, hi = float(road_below[0]), float(road_below[1])
+    return dataclasses.replace(ground, z0=ground.z0 - float(rng.uniform(lo, hi)))

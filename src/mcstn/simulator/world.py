@@ -31,7 +31,15 @@ from mcstn.simulator.roads import (
     road_centreline,
     turn_path,
 )
-from mcstn.simulator.scene import DT, Agent, Scene, agent_style, below_labels, scene_from_boxes
+from mcstn.simulator.scene import (
+    DT,
+    ROAD_BELOW,
+    Agent,
+    Scene,
+    agent_style,
+    below_labels,
+    scene_from_boxes,
+)
 from mcstn.simulator.scenery import (
     cross_scenery,
     patchy_albedo,
@@ -53,11 +61,21 @@ __all__ = [
 ]
 
 
+PARKING = ("spaced", "rows")
+
+
 @dataclass
 class WorldSettings:
-    """Knobs of the generator (densities are per 100 m of road and side unless noted)."""
+    """Knobs of the generator (densities are per 100 m of road and side unless noted).
+
+    ``parking``: ``"spaced"`` parks single vehicles 5-40 m apart (``parked_per_100m``);
+    ``"rows"`` parks them in kerbside rows, bumper gaps of 0.4-2.5 m broken by driveways and
+    empty stretches, so that neighbours hide each other's ends, as on real city streets.
+    ``road_below``: range (m) of the road's depth below the label boxes' bottoms (negative:
+    above), drawn per scene (:func:`~mcstn.simulator.scene.below_labels`)."""
 
     sensor_height: float = 1.73
+    parking: str = "spaced"
     parked_per_100m: float = 3.0
     walkers_per_100m: float = 2.5
     trees_per_100m: float = 5.0
@@ -68,6 +86,16 @@ class WorldSettings:
     vehicles_near: tuple[int, int] = (4, 8)
     crossers: tuple[int, int] = (3, 7)
     van_fraction: float = 0.18
+    road_below: tuple[float, float] = ROAD_BELOW
+
+    def __post_init__(self) -> None:
+        if self.parking not in PARKING:
+            raise ValueError(f"parking must be one of {PARKING}, got {self.parking!r}")
+        lo, hi = self.road_below
+        if not -0.5 <= lo <= hi <= 0.5:
+            raise ValueError(
+                f"road_below must be (lo, hi) m with -0.5 <= lo <= hi <= 0.5, got {self.road_below}"
+            )
 
 
 def generate_scene(
@@ -114,7 +142,7 @@ def generate_scene(
     albedo = patchy_albedo(ground, rng)
     return Scene(
         n_frames,
-        below_labels(ground, rng),
+        below_labels(ground, rng, cfg.road_below),
         static.build(-1),
         agents,
         ego,
@@ -248,24 +276,34 @@ def _parked_vehicles(
     book: PlanBook, centre: Polyline, side: float, span, is_free, cfg: WorldSettings
 ) -> None:
     """Parked vehicles along the kerb of ``side`` (-1 right, +1 left) over base arc lengths
-    ``span`` (m), away from intersections; a fifth of them face the other way."""
+    ``span`` (m), away from intersections; a fifth of them face the other way. Spaced
+    (``cfg.parking``) or in rows (bumper gaps 0.4-2.5 m, a driveway or empty stretch of
+    6-30 m after one car in seven, and 0-20 cm of slack to the kerb)."""
     rng = book.rng
+    rows = cfg.parking == "rows"
     s = span[0]
     while s < span[1]:
-        s += rng.uniform(5.0, 9.0) if rng.random() < 0.7 else rng.uniform(12.0, 40.0)
-        if not is_free(s, 4.0) or rng.random() > cfg.parked_per_100m / 3.0:
-            continue
+        if rows:
+            s += rng.uniform(0.4, 2.5) if rng.random() < 6 / 7 else rng.uniform(6.0, 30.0)
+            if not is_free(s, 4.0):
+                continue
+        else:
+            s += rng.uniform(5.0, 9.0) if rng.random() < 0.7 else rng.uniform(12.0, 40.0)
+            if not is_free(s, 4.0) or rng.random() > cfg.parked_per_100m / 3.0:
+                continue
         cls = book.vehicle_cls()
         size = sample_size(cls, rng)
+        s += size[1] / 2 if rows else 0.0  # rows: s is the rear bumper, move to the centre
         x, y, h = centre.pose(s)
-        off = side * (ROAD_HALF + 0.25 + size[0] / 2)
+        kerb_slack = float(rng.uniform(0.0, 0.2)) if rows else 0.0
+        off = side * (ROAD_HALF + 0.25 + kerb_slack + size[0] / 2)
         px, py = x - np.sin(h) * off, y + np.cos(h) * off
         yaw = h + (0.0 if rng.random() < 0.8 else np.pi) + rng.normal(0, 0.03)
         box = np.array([px, py, 0.0, *size, yaw])
         book.plans.append(
             Plan(cls, size, None, 0.0, 0.0, 0.0, agent_style(cls, rng), box, True, "parked")
         )
-        s += size[1]
+        s += size[1] / 2 if rows else size[1]
 
 
 def _walkers(
