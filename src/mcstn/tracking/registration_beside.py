@@ -79,7 +79,7 @@ def choose_beside_network(
         return box, None
     saved = registration.snapshot()
     compared = registration.track_compared(points, box)
-    moved = _movement(state, compared.result.box, saved.box, timestamp, tracker_cfg)
+    moved = apparent_movement(state, compared.result.box, saved.box, timestamp, tracker_cfg)
     better = compared.own_fit > compared.other_fit + tracker_cfg.registration_fit_margin
     if not compared.result.lost and better and moved < tracker_cfg.registration_still_m:
         return compared.result.box, False
@@ -88,7 +88,7 @@ def choose_beside_network(
     return box, None
 
 
-def _movement(
+def apparent_movement(
     state: TrackState,
     box: np.ndarray,
     last_box: np.ndarray,
