@@ -3,7 +3,6 @@
 from dataclasses import replace
 
 import numpy as np
-import pytest
 import torch
 
 from mcstn.geometry import points_in_box
@@ -217,26 +216,3 @@ def test_compared_lockstep_equals_one_by_one(toy_dataset, tiny_config):
         np.testing.assert_allclose(
             np.stack(run.boxes), np.stack(by_id[run.tracklet.id].boxes), atol=1e-4
         )
-
-
-def test_stillness_is_measured_from_the_last_box_or_the_motion_prediction(tiny_config):
-    """A parked car seen from a moving car keeps its apparent motion: 1 m per frame here.
-    From the last box registration's box moved 1 m; from the constant-velocity prediction,
-    0.1 m (the yaw and height do not count); with one box so far both measure from it."""
-    from mcstn.tracking.registration_beside import apparent_movement
-    from mcstn.tracking.state import TrackState
-
-    first = np.array([10.0, 0.0, -1.0, 1.6, 3.9, 1.5, 0.0])
-    second = first + [1.0, 0.0, 0.0, 0, 0, 0, 0]
-    state = TrackState(first, np.zeros((1, 3)), second, np.zeros((1, 3)), None, [first, second])
-    registered = second + [1.0, 0.1, 0.3, 0, 0, 0, 0.2]
-    last = replace(tiny_config.tracker, registration_still_reference="last")
-    motion = replace(tiny_config.tracker, registration_still_reference="motion")
-    assert apparent_movement(state, registered, second, None, last) == pytest.approx(
-        np.hypot(1, 0.1)
-    )
-    assert apparent_movement(state, registered, second, None, motion) == pytest.approx(0.1)
-    state.history = [first]
-    assert apparent_movement(state, registered - [1, 0, 0, 0, 0, 0, 0], first, None, motion) == (
-        pytest.approx(np.hypot(1, 0.1))
-    )

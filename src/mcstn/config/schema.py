@@ -240,10 +240,6 @@ class TrackerConfig:
     registration_compare_points: int = 0
     registration_still_m: float = 0.3
     registration_fit_margin: int = 2
-    # what "still" is measured from: "last" the last box (still in the sensor frame), or
-    # "motion" the constant-velocity prediction of the last two boxes (a parked car seen from
-    # a moving car keeps its apparent motion)
-    registration_still_reference: Literal["last", "motion"] = "last"
     # an object whose given box holds fewer first-scan points than this is followed by the
     # registration tracker alone (0: off)
     registration_below_points: int = 0

@@ -61,14 +61,12 @@ def choose_beside_network(
     box: np.ndarray,
     score: float | None,
     tracker_cfg: TrackerConfig,
-    timestamp: float | None = None,
 ) -> tuple[np.ndarray, bool | None]:
     """This frame's box of an object registration follows beside the network: the network's
     ``box`` (7,), unless its ``score`` is below ``tracker_cfg.registration_below_score`` or,
     for an object registration compares every frame, registration's box leaves it still and
     fits the scan clearly better; then the registration tracker's. ``score`` None: the box
-    did not come from the network, keep it. ``timestamp`` (s) of the scan, for a stillness
-    measured from the motion prediction. Returns the box and whether registration lost the
+    did not come from the network, keep it. Returns the box and whether registration lost the
     object (None: the network's box was kept)."""
     registration = state.registration
     if score is not None and score < tracker_cfg.registration_below_score:
@@ -79,25 +77,10 @@ def choose_beside_network(
         return box, None
     saved = registration.snapshot()
     compared = registration.track_compared(points, box)
-    moved = apparent_movement(state, compared.result.box, saved.box, timestamp, tracker_cfg)
+    moved = float(np.hypot(*(compared.result.box[:2] - saved.box[:2])))
     better = compared.own_fit > compared.other_fit + tracker_cfg.registration_fit_margin
     if not compared.result.lost and better and moved < tracker_cfg.registration_still_m:
         return compared.result.box, False
     registration.restore(saved)
     registration.follow(box, points)
     return box, None
-
-
-def apparent_movement(
-    state: TrackState,
-    box: np.ndarray,
-    last_box: np.ndarray,
-    timestamp: float | None,
-    tracker_cfg: TrackerConfig,
-) -> float:
-    """How far (m, BEV) registration's ``box`` moves the object: from ``last_box``, or with
-    ``registration_still_reference="motion"`` from the constant-velocity prediction (per
-    nominal frame; from the last box while the track holds one box)."""
-    if tracker_cfg.registration_still_reference == "motion" and len(state.history) >= 2:
-        return motion_deviation(state, box, timestamp, tracker_cfg.frame_interval_s)
-    return float(np.hypot(*(box[:2] - last_box[:2])))
