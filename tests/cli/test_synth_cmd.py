@@ -41,3 +41,11 @@ def test_parking_rows_and_road_below_reach_the_generated_world(tmp_path):
     labels = {k: (tmp_path / k / "label_02" / "0000.txt").read_text() for k in "abc"}
     assert labels["a"] == labels["b"]
     assert len(labels["c"].splitlines()) > len(labels["a"].splitlines())
+
+
+@pytest.mark.parametrize("value", ["1", "0,1", "3,2"])
+def test_a_bad_ego_speed_is_refused_with_its_flag_named(tmp_path, capsys, value):
+    rc = main(["synth", "--out", str(tmp_path / "w"), "--frames", "2", "--ego-speed", value])
+    assert rc != 0
+    assert "--ego-speed" in capsys.readouterr().err
+    assert not (tmp_path / "w" / "velodyne").exists()

@@ -171,3 +171,20 @@ def test_world_settings_refuse_unknown_parking_and_inverted_road_range():
         WorldSettings(parking="valet")
     with pytest.raises(ValueError, match="road_below"):
         WorldSettings(road_below=(0.1, 0.0))
+
+
+def test_ego_speed_sets_how_far_the_sensor_moves_per_frame():
+    """``ego_speed=(0.5, 1.0)`` m/s: the sensor moves at most 10 cm per 10 Hz frame (it may
+    stop); the default ego drives at city speed."""
+    slow = generate_scene(
+        np.random.default_rng([4, 0]), 30, ("Car",), WorldSettings(ego_speed=(0.5, 1.0))
+    )
+    fast = generate_scene(np.random.default_rng([4, 0]), 30, ("Car",))
+    step = {
+        name: np.hypot(*np.diff(scene.ego[:, :2], axis=0).T)
+        for name, scene in (("slow", slow), ("fast", fast))
+    }
+    assert step["slow"].max() < 0.1 * 1.15 + 1e-6  # cruise changes up to x1.15
+    assert np.median(step["fast"]) > 0.4
+    with pytest.raises(ValueError, match="ego_speed"):
+        WorldSettings(ego_speed=(0.0, 1.0))

@@ -83,6 +83,13 @@ def register(subparsers) -> None:
         help="depth (m) of the rendered road below the label boxes' bottoms, drawn per scene "
         "from U(LO, HI); negative = above (default 0.02,0.1); replayed scenes too",
     )
+    p.add_argument(
+        "--ego-speed",
+        default=None,
+        metavar="LO,HI",
+        help="generated streets: the ego's cruise speed (m/s), drawn per scene from U(LO, HI) "
+        "(default 6,11); the vehicles near it follow it",
+    )
     p.add_argument("--preview", default=None, metavar="PNG", help="also render a BEV PNG")
     p.add_argument("--preview-frame", type=int, default=0, help="frame shown by --preview")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -102,23 +109,27 @@ def parse_sequences(text: str | None) -> list[int] | None:
         raise DataError(f"--sequences: {exc}") from None
 
 
-def world_settings(parking: str, road_below: str | None):
+def world_settings(parking: str, road_below: str | None, ego_speed: str | None = None):
     """The generator's :class:`~mcstn.simulator.WorldSettings` from the command line
-    (``road_below`` ``"LO,HI"`` metres); DataError for a malformed or out-of-range range."""
-    from mcstn.simulator import WorldSettings
-    from mcstn.simulator.scene import ROAD_BELOW
+    (``road_below`` ``"LO,HI"`` metres, ``ego_speed`` ``"LO,HI"`` m/s; None: the default);
+    DataError naming the flag for a malformed or out-of-range range."""
+    from dataclasses import fields
 
-    below = ROAD_BELOW
-    if road_below is not None:
+    from mcstn.simulator import WorldSettings
+
+    defaults = {f.name: f.default for f in fields(WorldSettings)}
+    ranges = {}
+    for name, flag, text in (
+        ("road_below", "--road-below", road_below),
+        ("ego_speed", "--ego-speed", ego_speed),
+    ):
         try:
-            lo, hi = (float(v) for v in road_below.split(","))
-        except ValueError:
-            raise DataError(f"--road-below: expected LO,HI in metres, got {road_below!r}") from None
-        below = (lo, hi)
-    try:
-        return WorldSettings(parking=parking, road_below=below)
-    except ValueError as exc:
-        raise DataError(f"--road-below: {exc}") from None
+            lo, hi = (float(v) for v in text.split(",")) if text is not None else defaults[name]
+            ranges[name] = (lo, hi)
+            WorldSettings(**{name: ranges[name]})
+        except ValueError as exc:
+            raise DataError(f"{flag}: expected LO,HI in range, got {text!r} ({exc})") from None
+    return WorldSettings(parking=parking, **ranges)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -145,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise DataError(str(exc)) from None
     frames = args.frames if args.frames is not None or args.trajectories else 100
-    settings = world_settings(args.parking, args.road_below)
+    settings = world_settings(args.parking, args.road_below, args.ego_speed)
     start = time.perf_counter()
 
     def progress(scene: int, frame: int, total: int) -> None:

@@ -72,7 +72,8 @@ class WorldSettings:
     ``"rows"`` parks them in kerbside rows, bumper gaps of 0.4-2.5 m broken by driveways and
     empty stretches, so that neighbours hide each other's ends, as on real city streets.
     ``road_below``: range (m) of the road's depth below the label boxes' bottoms (negative:
-    above), drawn per scene (:func:`~mcstn.simulator.scene.below_labels`)."""
+    above), drawn per scene (:func:`~mcstn.simulator.scene.below_labels`). ``ego_speed``:
+    range (m/s) of the ego's cruise speed, drawn per scene (the vehicles near it follow)."""
 
     sensor_height: float = 1.73
     parking: str = "spaced"
@@ -87,6 +88,7 @@ class WorldSettings:
     crossers: tuple[int, int] = (3, 7)
     van_fraction: float = 0.18
     road_below: tuple[float, float] = ROAD_BELOW
+    ego_speed: tuple[float, float] = (6.0, 11.0)
 
     def __post_init__(self) -> None:
         if self.parking not in PARKING:
@@ -95,6 +97,11 @@ class WorldSettings:
         if not -0.5 <= lo <= hi <= 0.5:
             raise ValueError(
                 f"road_below must be (lo, hi) m with -0.5 <= lo <= hi <= 0.5, got {self.road_below}"
+            )
+        lo, hi = self.ego_speed
+        if not 0.1 <= lo <= hi <= 30.0:
+            raise ValueError(
+                f"ego_speed must be (lo, hi) m/s with 0.1 <= lo <= hi <= 30, got {self.ego_speed}"
             )
 
 
@@ -114,7 +121,7 @@ def generate_scene(
     length = s_ego0 + 14.0 * duration + 300.0
     centre = road_centreline(rng, length)
     ground = random_ground(rng)
-    v_ego = float(rng.uniform(6.0, 11.0))
+    v_ego = float(rng.uniform(*cfg.ego_speed))
     road = MainRoad(centre, place_intersections(rng, s_ego0, v_ego, duration, length))
     book = PlanBook(rng, classes, cfg.van_fraction)
     book.plans.append(ego_plan(rng, road.fwd_in, s_ego0, v_ego, duration))
