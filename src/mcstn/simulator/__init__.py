@@ -186,7 +186,6 @@ def generate_world(
             )
             for i in scene_ids
         ]
-    road_below = (settings or WorldSettings()).road_below
     return _write_replayed(
         out_dir,
         Path(trajectories),
@@ -197,7 +196,7 @@ def generate_world(
         classes,
         sensor_for,
         progress,
-        road_below,
+        settings,
     )
 
 
@@ -223,11 +222,13 @@ def _write_replayed(
     classes,
     sensor_for,
     progress,
-    road_below,
+    settings,
 ) -> list[SceneStats]:
-    """The chosen real KITTI sequences of ``label_dir`` replayed with simulated points."""
+    """The chosen real KITTI sequences of ``label_dir`` replayed with simulated points (of
+    ``settings``, only ``road_below`` applies)."""
     from mcstn.data.labels import read_labels
 
+    road_below = (settings or WorldSettings()).road_below
     stats = []
     if not label_dir.is_dir():
         raise DataError(f"{label_dir}: --trajectories must be a KITTI label_02 folder")
