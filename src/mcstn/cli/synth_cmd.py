@@ -113,20 +113,19 @@ def world_settings(parking: str, road_below: str | None, ego_speed: str | None =
     """The generator's :class:`~mcstn.simulator.WorldSettings` from the command line
     (``road_below`` ``"LO,HI"`` metres, ``ego_speed`` ``"LO,HI"`` m/s; None: the default);
     DataError naming the flag for a malformed or out-of-range range."""
-    from dataclasses import fields
-
     from mcstn.simulator import WorldSettings
 
-    defaults = {f.name: f.default for f in fields(WorldSettings)}
-    ranges = {}
+    ranges = {}  # only the ranges typed: the others keep WorldSettings' defaults
     for name, flag, text in (
         ("road_below", "--road-below", road_below),
         ("ego_speed", "--ego-speed", ego_speed),
     ):
+        if text is None:
+            continue
         try:
-            lo, hi = (float(v) for v in text.split(",")) if text is not None else defaults[name]
+            lo, hi = (float(v) for v in text.split(","))
             ranges[name] = (lo, hi)
-            WorldSettings(**{name: ranges[name]})
+            WorldSettings(**{name: ranges[name]})  # its range check, named by the flag
         except ValueError as exc:
             raise DataError(f"{flag}: expected LO,HI in range, got {text!r} ({exc})") from None
     return WorldSettings(parking=parking, **ranges)
