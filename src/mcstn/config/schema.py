@@ -254,6 +254,12 @@ class TrackerConfig:
     # heads, neck frozen), "head" (all of it: about 4x the cost) or "projections" (the output
     # heads' last 1x1 convs)
     adaptation_layers: Literal["head", "outputs", "projections"] = "outputs"
+    # refinement by the first scan's points (design §3.7): for an object whose given box holds
+    # at least this many first-scan points, the network's box is moved to where those points,
+    # laid on by ICP, fit the scan better (0: off)
+    refinement_min_points: int = 0
+    refinement_fit_margin: int = 0
+    refinement_max_shift_m: float = 0.6
 
 
 @dataclass

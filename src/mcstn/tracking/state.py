@@ -101,6 +101,7 @@ class TrackState:
     registration: Any = None
     network_follows: bool = True  # False: registration alone follows the object
     registration_compares: bool = False  # its box is weighed against the network's each frame
+    refiner: Any = None  # a FirstScanRefiner moving the network's boxes (design §3.7), or None
 
     @property
     def velocity(self) -> np.ndarray:

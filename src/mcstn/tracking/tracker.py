@@ -14,6 +14,7 @@ from mcstn.model.compiled import compile_network
 from mcstn.tracking.adaptation import adapt_head, eager_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
 from mcstn.tracking.heads import peaks_with_heads
+from mcstn.tracking.refinement import start_refinement
 from mcstn.tracking.registration_beside import (
     choose_beside_network,
     registration_step,
@@ -99,8 +100,11 @@ def finish_step(
     fallback = fallback_box(state, tracker_cfg.on_no_points) if inputs.no_points else None
     if fallback is not None:
         box, score = fallback, 0.0
-    elif state.calibration is not None:
-        box = state.calibration.correct(box)
+    else:
+        if state.calibration is not None:
+            box = state.calibration.correct(box)
+        if state.refiner is not None:
+            box = state.refiner.refine(points, box)
     registration_lost = None  # registration replaced the box: whether it lost the object
     if state.registration is not None:  # beside the network (design §3.6)
         network_score = None if fallback is not None else score
@@ -164,6 +168,10 @@ def start_methods(
         adapt_head(state, points, model, cfg, tracker_cfg, settings, device)
     if tracker_cfg.calibration:
         calibrate(state, points, model, cfg, tracker_cfg, settings, device)
+    if tracker_cfg.refinement_min_points > 0 and not fewer_points_in_box(
+        points, box, tracker_cfg.refinement_min_points
+    ):
+        start_refinement(state, points, tracker_cfg)
     compare = fewer_points_in_box(points, box, tracker_cfg.registration_compare_points)
     if tracker_cfg.registration_below_score > 0 or compare:
         start_registration(state, points, alone=False, compare=compare)

@@ -1,0 +1,95 @@
+"""Refinement by the first scan's points (design §3.7): the given box's own points, a real and
+exactly labelled view of the object, laid onto each new scan by ICP from the network's box.
+
+The first scan's object points never change, so unlike frame-to-frame registration
+(:mod:`mcstn.tracking.registration_tracker`) an error made once is not carried on: every
+frame is aligned to the labelled first view. The network finds the object; the refinement
+only moves its box when the aligned first-scan points fit the scan clearly better there
+(more of them within the ICP's final gate of a scan point) and the move stays small.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mcstn.geometry import boxes_from_box_frame, crop_in_box_frame
+from mcstn.tracking.registration import IcpSettings, points_within, register_points, voxel_thin
+
+
+@dataclass(frozen=True)
+class RefinementSettings:
+    """Crops and the acceptance test of :class:`FirstScanRefiner` (metres, radians)."""
+
+    object_margin: float = 0.15  # the given box grown by this per side: the object's points
+    ground_clearance: float = 0.25  # points lower than this above the box bottom are road
+    object_voxel: float = 0.1  # one object point per cell
+    max_object_points: int = 400
+    search_margin: float = 0.6  # the scan points around the network's box, per side (x, y)
+    scan_voxel: float = 0.1
+    min_points: int = 10  # fewer object or scan points: the box stays as it is
+    max_shift: float = 0.6  # m, a larger move is refused (the ICP slid)
+    max_turn: float = 0.35  # rad, likewise
+    fit_margin: int = 0  # the refined box must fit more than this many more object points
+    icp: IcpSettings = field(
+        default_factory=lambda: IcpSettings(gate_start=0.5, gate_end=0.2, max_iterations=30)
+    )
+
+
+class FirstScanRefiner:
+    """The object's first-scan points (box frame) and the ICP that lays them onto a scan."""
+
+    def __init__(self, points: np.ndarray, box: np.ndarray, settings: RefinementSettings):
+        self.settings = settings
+        self.object_points = self._object_points(points, box)  # (M, 3) box frame
+
+    def _crop(self, points: np.ndarray, box: np.ndarray, margin_xy: float) -> np.ndarray:
+        s = self.settings
+        half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2])
+        half[2] += s.object_margin
+        local = crop_in_box_frame(points, box, half)
+        return local[local[:, 2] > -box[5] / 2 + s.ground_clearance]
+
+    def _object_points(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
+        s = self.settings
+        local = voxel_thin(self._crop(points, box, s.object_margin), s.object_voxel)
+        if len(local) > s.max_object_points:  # an even stride: no random draw
+            keep = np.linspace(0, len(local) - 1, s.max_object_points).round().astype(int)
+            local = local[keep]
+        return local
+
+    @property
+    def usable(self) -> bool:
+        return len(self.object_points) >= self.settings.min_points
+
+    def refine(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
+        """``box`` (7,), moved (x, y, z, yaw) to where the first-scan points fit ``points``
+        (N, 3) better, or unchanged when they do not fit clearly better or moved too far."""
+        s = self.settings
+        target = voxel_thin(self._crop(points, box, s.search_margin), s.scan_voxel)
+        if len(target) < s.min_points or not self.usable:
+            return box
+        result = register_points(self.object_points, target, np.zeros(4), s.icp)
+        pose = result.pose  # x, y, z (m), yaw (rad) in the frame of ``box``
+        if np.hypot(pose[0], pose[1]) > s.max_shift or abs(pose[3]) > s.max_turn:
+            return box
+        gate = s.icp.gate_end
+        before = points_within(self.object_points, target, np.zeros(4), gate)
+        after = points_within(self.object_points, target, pose, gate)
+        if after <= before + s.fit_margin:
+            return box
+        local = np.zeros(7)
+        local[[0, 1, 2, 6]] = pose
+        local[3:6] = box[3:6]
+        return boxes_from_box_frame(local, box)
+
+
+def start_refinement(state, points: np.ndarray, tracker_cfg) -> None:
+    """Keep the first scan's object points of ``state`` for refining its later boxes."""
+    settings = RefinementSettings(
+        fit_margin=tracker_cfg.refinement_fit_margin,
+        max_shift=tracker_cfg.refinement_max_shift_m,
+    )
+    refiner = FirstScanRefiner(points, state.first_box, settings)
+    state.refiner = refiner if refiner.usable else None

@@ -1,0 +1,115 @@
+"""Refinement by the first scan's points (design §3.7)."""
+
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from mcstn.geometry import apply_offset, box_offset
+from mcstn.model import MCSTN
+from mcstn.tracking import Tracker
+from mcstn.tracking.lockstep import track_lockstep, track_sequential
+from mcstn.tracking.refinement import FirstScanRefiner, RefinementSettings
+from mcstn.tracking.state import check_points, step_inputs
+from mcstn.tracking.tracker import finish_step
+
+from .test_registration import SIZE, car_points, scene
+
+BOX = np.array([12.0, -3.0, -0.9, *SIZE, 0.4])
+
+
+def _scans(rng, motion=(0.8, 0.3, 0.02, 0.06)):
+    """The first scan at BOX and the next one with the car moved by ``motion`` (box frame)."""
+    local = car_points(rng)
+    moved = apply_offset(BOX, np.asarray(motion))
+    return scene(rng, BOX, local), scene(rng, moved, car_points(rng)), moved
+
+
+def test_a_displaced_box_is_moved_onto_the_object(rng):
+    first, second, truth = _scans(rng)
+    refiner = FirstScanRefiner(first, BOX, RefinementSettings())
+    assert refiner.usable and 10 <= len(refiner.object_points) <= 400
+    assert refiner.object_points[:, 2].min() > -SIZE[2] / 2 + 0.25  # the road is left out
+    for error in ([0.3, 0.0, 0.0, 0.0], [-0.2, 0.15, 0.1, 0.05], [0.0, -0.25, 0.0, -0.08]):
+        guess = apply_offset(truth, np.asarray(error))
+        refined = refiner.refine(second, guess)
+        offset = box_offset(refined[None], truth[None])[0]
+        assert np.hypot(*offset[:2]) < 0.05 and abs(offset[2]) < 0.05 and abs(offset[3]) < 0.02
+        np.testing.assert_array_equal(refined[3:6], guess[3:6])  # the size stays
+
+
+def test_the_box_stays_without_a_clearly_better_fit(rng):
+    first, second, truth = _scans(rng)
+    refiner = FirstScanRefiner(first, BOX, RefinementSettings())
+    empty = second[np.hypot(second[:, 0] - truth[0], second[:, 1] - truth[1]) > 6]
+    guess = apply_offset(truth, np.array([0.2, 0.0, 0.0, 0.0]))
+    np.testing.assert_array_equal(refiner.refine(empty, guess), guess)  # nothing to fit
+    far = RefinementSettings(max_shift=0.05)  # the fit lies farther than allowed
+    np.testing.assert_array_equal(FirstScanRefiner(first, BOX, far).refine(second, guess), guess)
+    strict = RefinementSettings(fit_margin=10_000)  # no fit is that much better
+    np.testing.assert_array_equal(FirstScanRefiner(first, BOX, strict).refine(second, guess), guess)
+
+
+def test_too_few_first_scan_points_turn_it_off(rng):
+    first, _, _ = _scans(rng)
+    far_away = BOX.copy()
+    far_away[:2] += 30.0
+    assert not FirstScanRefiner(first, far_away, RefinementSettings()).usable
+
+
+def _refined(cfg, points: int, max_shift: float = 0.6):
+    tracker = replace(cfg.tracker, refinement_min_points=points, refinement_max_shift_m=max_shift)
+    return replace(cfg, tracker=tracker)
+
+
+def _model(cfg):
+    torch.manual_seed(0)
+    return MCSTN(cfg.model).eval()
+
+
+def test_tracker_refines_only_objects_with_enough_points(toy_dataset, tiny_config):
+    assert tiny_config.tracker.refinement_min_points == 0  # off unless configured
+    model = _model(tiny_config)
+    tracklet = toy_dataset.tracklets[0]
+    points = toy_dataset.load_points(tracklet, 0)
+    for threshold, on in ((0, False), (50, True), (10_000, False)):
+        tracker = Tracker(model, _refined(tiny_config, threshold))
+        tracker.init(points, tracklet.boxes[0])
+        assert (tracker.state.refiner is not None) == on
+
+
+def test_a_tracking_step_refines_the_networks_box(toy_dataset, tiny_config):
+    """The box a step reports is the network's box refined: from 0.3 m off onto the toy car."""
+    tracklet = toy_dataset.tracklets[0]
+    tracker = Tracker(_model(tiny_config), _refined(tiny_config, 50))
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    points = check_points(toy_dataset.load_points(tracklet, 1))
+    inputs = step_inputs(tracker.state, points, tracker.settings, tiny_config.model)
+    truth = tracklet.boxes[1]
+    off = apply_offset(truth, np.array([0.3, -0.2, 0.0, 0.05]))
+    result = finish_step(
+        tracker.state, points, inputs, off, 0.9, tracker.tracker_config, tracker.settings
+    )
+    assert np.hypot(*(result.box[:2] - truth[:2])) < 0.05
+    np.testing.assert_array_equal(tracker.state.previous_box, result.box)  # fed back
+
+
+def test_lockstep_equals_one_by_one_with_refinement(toy_dataset, tiny_config):
+    model = _model(tiny_config)
+    cfg = _refined(tiny_config, 50, max_shift=2.0)
+    tracklets = toy_dataset.tracklets
+    plain = track_sequential(
+        lambda: Tracker(model, tiny_config), cfg, toy_dataset, tracklets, False
+    )
+    refined = track_sequential(lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, False)
+    batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
+    by_id = {r.tracklet.id: r for r in batched.runs}
+    for run in refined.runs:
+        np.testing.assert_allclose(
+            np.stack(run.boxes), np.stack(by_id[run.tracklet.id].boxes), atol=1e-4
+        )
+    moved = [
+        not np.allclose(np.stack(a.boxes), np.stack(b.boxes))
+        for a, b in zip(plain.runs, refined.runs)
+    ]
+    assert any(moved)  # the refinement changed boxes
