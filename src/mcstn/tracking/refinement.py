@@ -44,11 +44,11 @@ class FirstScanRefiner:
         self.settings = settings
         self.object_points = self._object_points(points, box)  # (M, 3) box frame
 
-    def _crop(self, points: np.ndarray, box: np.ndarray, margin_xy: float) -> np.ndarray:
+    def _crop(self, points, box: np.ndarray, margin_xy: float, window=None) -> np.ndarray:
         s = self.settings
         half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2])
         half[2] += s.object_margin
-        local = crop_in_box_frame(points, box, half)
+        local = crop_in_box_frame(points, box, half, window)
         return local[local[:, 2] > -box[5] / 2 + s.ground_clearance]
 
     def _object_points(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -63,11 +63,12 @@ class FirstScanRefiner:
     def usable(self) -> bool:
         return len(self.object_points) >= self.settings.min_points
 
-    def refine(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
+    def refine(self, points: np.ndarray, box: np.ndarray, window=None) -> np.ndarray:
         """``box`` (7,), moved (x, y, z, yaw) to where the first-scan points fit ``points``
-        (N, 3) better, or unchanged when they do not fit clearly better or moved too far."""
+        (N, 3) better, or unchanged when they do not fit clearly better or moved too far.
+        ``window``: a :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same result)."""
         s = self.settings
-        target = voxel_thin(self._crop(points, box, s.search_margin), s.scan_voxel)
+        target = voxel_thin(self._crop(points, box, s.search_margin, window), s.scan_voxel)
         if len(target) < s.min_points or not self.usable:
             return box
         result = register_points(self.object_points, target, np.zeros(4), s.icp)

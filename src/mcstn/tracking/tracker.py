@@ -104,7 +104,7 @@ def finish_step(
         if state.calibration is not None:
             box = state.calibration.correct(box)
         if state.refiner is not None:
-            box = state.refiner.refine(points, box)
+            box = state.refiner.refine(points, box, inputs.window)
     registration_lost = None  # registration replaced the box: whether it lost the object
     if state.registration is not None:  # beside the network (design §3.6)
         network_score = None if fallback is not None else score
