@@ -1,11 +1,13 @@
-"""What registration beside the network (design §3.6) costs a tracking step after init.
+"""What the test-time methods beside the network cost a tracking step after init.
 
 One process, interleaved: the shipped ``synthetic-car`` tracker with its test-time defaults
-against the same tracker with registration beside the network turned off
-(``registration_below_score=0``, ``registration_compare_points=0``), single-object ``Tracker``
+against the same tracker without refinement by the first scan's points (design §3.7,
+``refinement_min_points=0``) and without registration beside the network either (design §3.6,
+``registration_below_score=0``, ``registration_compare_points=0``), single-object ``Tracker``
 steps on real scans (PandaSet Car tracklets of ``../shared/data/pandaset_kitti``, held in
 memory), the variants alternating round by round with the order reversed every other round.
-Prints the median milliseconds per step of each and their ratio, with the CPU.
+Prints the median milliseconds per step of each and its ratio to the shipped defaults, with
+the CPU.
 
 Run: ``python benchmarks/registration_beside.py [--root DIR] [--tracklets 10] [--rounds 3]
 [--threads 1]``.
@@ -56,11 +58,13 @@ def main() -> None:
     scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
     shipped = Tracker.from_pretrained("synthetic-car")
     defaults = shipped.tracker_config
+    without_refinement = replace(defaults, refinement_min_points=0)
     variants = {
-        "without registration beside": replace(
-            defaults, registration_below_score=0.0, registration_compare_points=0
-        ),
         "shipped defaults": defaults,
+        "without refinement": without_refinement,
+        "without refinement, registration": replace(
+            without_refinement, registration_below_score=0.0, registration_compare_points=0
+        ),
     }
     times: dict[str, list[float]] = {name: [] for name in variants}
     for round_index in range(args.rounds):
@@ -76,9 +80,8 @@ def main() -> None:
     medians = {name: statistics.median(values) for name, values in times.items()}
     for name, values in times.items():
         rounds = ", ".join(f"{v:.1f}" for v in values)
-        print(f"{name:30s} {medians[name]:6.1f} ms/step (rounds: {rounds})")
-    ratio = medians["shipped defaults"] / medians["without registration beside"]
-    print(f"ratio shipped / without: {ratio:.3f}")
+        ratio = medians[name] / medians["shipped defaults"]
+        print(f"{name:34s} {medians[name]:6.1f} ms/step, {ratio:.3f} x shipped (rounds: {rounds})")
 
 
 if __name__ == "__main__":

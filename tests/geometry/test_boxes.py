@@ -133,6 +133,9 @@ def test_rotation_z_matches_corners():
     r = rotation_z(np.pi / 2)
     np.testing.assert_allclose(r @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
     assert rotation_z(np.zeros((4, 2))).shape == (4, 2, 3, 3)
+    yaws = np.array([-3.0, -0.4, 0.0, 1.2, np.pi])  # one angle: the same matrix as a batch
+    for yaw, batched in zip(yaws, rotation_z(yaws)):
+        assert np.array_equal(rotation_z(yaw), batched)
 
 
 def test_points_in_box_is_strict():

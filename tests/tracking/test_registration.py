@@ -72,6 +72,19 @@ def test_nearest_neighbours_match_a_reference_and_voxel_thin_keeps_one_per_cell(
     assert len(thin) == len(np.unique(cells, axis=0)) == 64
 
 
+def test_voxel_thin_keeps_the_first_point_of_each_cell_in_order(rng):
+    """The same points, in the same order, as the row-wise np.unique it replaces."""
+    for scale, voxel in ((0.3, 0.05), (80.0, 0.1), (5.0, 1.0)):
+        points = rng.normal(scale=scale, size=(3000, 3))
+        shuffle = np.random.default_rng(7)
+        order = np.random.default_rng(7).permutation(len(points))
+        cells = np.floor(points[order] / voxel).astype(np.int64)
+        _, first = np.unique(cells, axis=0, return_index=True)
+        assert np.array_equal(voxel_thin(points, voxel, shuffle), points[order[np.sort(first)]])
+        _, first = np.unique(np.floor(points / voxel), axis=0, return_index=True)
+        assert np.array_equal(voxel_thin(points, voxel), points[np.sort(first)])
+
+
 def test_every_search_keeps_the_brute_force_matches(rng, search_name):
     targets = rng.uniform(-3, 3, (2000, 3))
     brute, search = neighbour_search(targets, "brute"), neighbour_search(targets)

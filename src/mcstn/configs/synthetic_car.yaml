@@ -33,10 +33,12 @@ tracker:
   # test-time settings of the shipped weights (docs/real-lidar.md): first-frame calibration
   # for cars whose first box holds >= 40 points, the score below which a frame is lost, and
   # registration beside the network (design §3.6: a frame scoring below 0.4 takes
-  # registration's box; cars of < 20 first-box points compare the two every frame), all
-  # chosen on the simulator's validation worlds
+  # registration's box; cars of < 20 first-box points compare the two every frame), and
+  # refinement by the first scan's points for cars whose first box holds >= 20 (design §3.7),
+  # all chosen on the simulator's validation worlds
   calibration: true
   calibration_min_points: 40
   lost_score: 0.59
   registration_below_score: 0.4
   registration_compare_points: 20
+  refinement_min_points: 20

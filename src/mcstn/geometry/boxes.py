@@ -35,6 +35,8 @@ def rotation_z(yaw: np.ndarray | float) -> np.ndarray:
     """Rotation matrices about +z, shape (..., 3, 3), for angles in radians."""
     yaw = np.asarray(yaw, dtype=np.float64)
     c, s = np.cos(yaw), np.sin(yaw)
+    if yaw.ndim == 0:  # one angle (every ICP iteration): the same matrix, without the stacks
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     zero, one = np.zeros_like(yaw), np.ones_like(yaw)
     return np.stack(
         [np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1), np.stack([zero, zero, one], -1)],

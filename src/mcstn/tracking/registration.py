@@ -56,7 +56,10 @@ def voxel_thin(points: np.ndarray, voxel: float, rng: np.random.Generator | None
         return points
     order = rng.permutation(len(points)) if rng is not None else np.arange(len(points))
     cells = np.floor(points[order] / voxel).astype(np.int64)
-    _, first = np.unique(cells, axis=0, return_index=True)
+    cells -= cells.min(0)  # one int64 key per cell (x-major), = np.unique(cells, axis=0)
+    span = cells.max(0) + 1
+    keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+    _, first = np.unique(keys, return_index=True)
     return points[order[np.sort(first)]]
 
 
@@ -86,6 +89,11 @@ class BruteForceSearch:
             return None
         index, distance = nearest_neighbours(moved, candidates)
         return candidates[index], distance
+
+
+def _distinct(index: np.ndarray) -> int:
+    """How many different values ``index`` (K,) holds (= np.unique(index).size, faster)."""
+    return 0 if index.size == 0 else int(np.count_nonzero(np.diff(np.sort(index)))) + 1
 
 
 class KdTreeSearch(BruteForceSearch):
@@ -119,7 +127,7 @@ class KdTreeSearch(BruteForceSearch):
         index = np.where(found, index, 0)
         matched = self.target[index]
         distance = np.where(found, np.linalg.norm(matched - moved, axis=1), np.inf)
-        if np.unique(index[distance <= gate]).size < min_matches:  # distinct kept targets
+        if _distinct(index[distance <= gate]) < min_matches:  # distinct kept targets
             lower, upper = moved.min(0) - gate, moved.max(0) + gate
             near = np.all((self.target >= lower) & (self.target <= upper), 1)
             if np.count_nonzero(near) < min_matches:
@@ -190,7 +198,7 @@ def register_points(
         weights = np.minimum(1.0, s.huber / np.maximum(d, 1e-9))
         src, dst = moved[keep], matched[keep]
         angle, cs, ct = _procrustes_2d(src[:, :2], dst[:, :2], weights)
-        dz = float(np.average(dst[:, 2] - src[:, 2], weights=weights))
+        dz = float(((dst[:, 2] - src[:, 2]) * weights).sum() / weights.sum())  # = np.average
         c, sn = np.cos(angle), np.sin(angle)
         centre = pose[:2] - origin[:2] - cs
         new_xy = np.array([c * centre[0] - sn * centre[1], sn * centre[0] + c * centre[1]]) + ct
