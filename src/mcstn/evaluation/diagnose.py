@@ -250,9 +250,9 @@ def tracker_boxes(
 ) -> np.ndarray:
     """The :class:`Tracker`'s box (B, 7) with every test-time method ``cfg.tracker``
     configures (calibration, adaptation, registration beside the network, refinement by the
-    first scan's points: design §3.3-§3.7), on the next-scan cases only (NaN elsewhere): started on the case's object in
-    its scan, restarted from the true box in the next scan (registration too), one step
-    there."""
+    first scan's points: design §3.3-§3.7), on the next-scan cases only (NaN elsewhere):
+    started on the case's object in its scan, restarted from the true box in the next scan
+    (registration too), one step there."""
     tracker = Tracker(model, cfg, device)
     out = np.full((len(cases), 7), np.nan)
     for i, case in enumerate(cases):

@@ -96,7 +96,8 @@ def finish_step(
     settings,
 ) -> TrackResult:
     """Apply the no-points policy, the calibration, the refinement by the first scan's points
-    and the registration beside the network, record the prediction in ``state`` and report it with the evidence of a lost object."""
+    and the registration beside the network, record the prediction in ``state`` and report
+    it with the evidence of a lost object."""
     fallback = fallback_box(state, tracker_cfg.on_no_points) if inputs.no_points else None
     if fallback is not None:
         box, score = fallback, 0.0
