@@ -32,8 +32,8 @@ def test_a_run_overrides_the_shipped_settings():
 
 
 def test_shipped_configs_and_weights_agree_per_class():
-    """Calibration and refinement on for cars, off for pedestrians, in the configs and beside
-    the weights."""
+    """Calibration on for cars, off for pedestrians, refinement on for both, in the configs
+    and beside the weights."""
     from pathlib import Path
 
     from mcstn.config import load_experiment
@@ -51,9 +51,10 @@ def test_shipped_configs_and_weights_agree_per_class():
             "registration_below_score",
             "registration_compare_points",
             "refinement_min_points",
+            "refinement_clearance_m",
         )
         for field in fields:
             assert getattr(run, field) == getattr(shipped.tracker, field)
         assert run.registration_below_score > 0  # registration beside the network (§3.6)
         assert (run.registration_compare_points > 0) is calibrated  # compared: cars only
-        assert (run.refinement_min_points > 0) is calibrated  # refined: cars only (§3.7)
+        assert run.refinement_min_points > 0  # refinement by the first scan's points (§3.7)

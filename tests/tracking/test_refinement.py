@@ -13,6 +13,7 @@ from mcstn.tracking.refinement import FirstScanRefiner, RefinementSettings
 from mcstn.tracking.state import check_points, step_inputs
 from mcstn.tracking.tracker import finish_step
 
+from .runs import assert_same_boxes
 from .test_registration import SIZE, car_points, scene
 
 BOX = np.array([12.0, -3.0, -0.9, *SIZE, 0.4])
@@ -55,6 +56,23 @@ def test_too_few_first_scan_points_turn_it_off(rng):
     far_away = BOX.copy()
     far_away[:2] += 30.0
     assert not FirstScanRefiner(first, far_away, RefinementSettings()).usable
+
+
+def test_the_clearance_leaves_the_lower_points_out(rng, tiny_config):
+    """``tracker.refinement_clearance_m`` reaches the refiner: no kept point lies lower."""
+    from mcstn.tracking.refinement import start_refinement
+    from mcstn.tracking.state import crop_settings, start_state
+
+    first, _, _ = _scans(rng)
+    settings = crop_settings(tiny_config.tracker, tiny_config.model)
+    lowest = []
+    for clearance in (0.25, 0.9):
+        state = start_state(first, BOX, settings, np.random.default_rng(0))
+        tracker = replace(tiny_config.tracker, refinement_clearance_m=clearance)
+        start_refinement(state, first, tracker)
+        assert state.refiner.settings.ground_clearance == clearance
+        lowest.append(state.refiner.object_points[:, 2].min() + SIZE[2] / 2)  # above bottom
+    assert 0.25 < lowest[0] < 0.35 and 0.9 < lowest[1] < 1.0  # the car's points start there
 
 
 def _refined(cfg, points: int, max_shift: float = 0.6):
@@ -103,11 +121,7 @@ def test_lockstep_equals_one_by_one_with_refinement(toy_dataset, tiny_config):
     )
     refined = track_sequential(lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, False)
     batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
-    by_id = {r.tracklet.id: r for r in batched.runs}
-    for run in refined.runs:
-        np.testing.assert_allclose(
-            np.stack(run.boxes), np.stack(by_id[run.tracklet.id].boxes), atol=1e-4
-        )
+    assert_same_boxes(refined.runs, batched.runs)
     moved = [
         not np.allclose(np.stack(a.boxes), np.stack(b.boxes))
         for a, b in zip(plain.runs, refined.runs)

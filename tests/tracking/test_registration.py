@@ -241,3 +241,29 @@ def test_compared_step_fits_and_restore_undoes_it(rng):
     compared.follow(boxes[1], scans[1])
     again.follow(boxes[1], scans[1])
     assert np.array_equal(compared.track(scans[2]).box, again.track(scans[2]).box)
+
+
+def test_a_scan_window_changes_no_registration_step(rng):
+    """Steps given a ScanWindow of their scan (the tracker's, around the last box) equal the
+    steps that crop the full scan: track, track_compared and follow alike."""
+    from mcstn.geometry.crops import scan_window
+
+    boxes, scans = moving_car(rng, frames=4)
+    full, windowed = RegistrationTracker(), RegistrationTracker()
+    full.init(scans[0], boxes[0], seed=3)
+    windowed.init(scans[0], boxes[0], seed=3)
+    for index, (scan, box) in enumerate(zip(scans[1:], boxes[1:])):
+        window = scan_window(scan, boxes[index], np.array([8.0, 8.0, 3.0]))
+        if index == 0:
+            a, b = full.track(scan), windowed.track(scan, window)
+            assert np.array_equal(a.box, b.box) and a.search_points == b.search_points
+        elif index == 1:
+            a = full.track_compared(scan, box)
+            b = windowed.track_compared(scan, box, window)
+            assert np.array_equal(a.result.box, b.result.box)
+            assert (a.own_fit, a.other_fit) == (b.own_fit, b.other_fit)
+        else:
+            full.follow(box, scan)
+            windowed.follow(box, scan, window)
+        assert np.array_equal(full.template, windowed.template)
+        assert np.array_equal(full.velocity, windowed.velocity)

@@ -12,6 +12,8 @@ from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.registration_tracker import RegistrationTracker
 from mcstn.tracking.state import fewer_points_in_box
 
+from .runs import assert_same_boxes
+
 
 def _model(cfg):
     torch.manual_seed(0)
@@ -80,12 +82,9 @@ def test_lockstep_mixes_registration_and_network_like_one_by_one(toy_dataset, ti
     batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
     one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
     plain = track_lockstep(model, tiny_config, dataset, tracklets, batch_size=3, progress=False)
-    by_id = {r.tracklet.id: r for r in batched.runs}
-    for run in one_by_one.runs:
-        np.testing.assert_allclose(
-            np.stack(run.boxes), np.stack(by_id[run.tracklet.id].boxes), atol=1e-4
-        )
+    assert_same_boxes(one_by_one.runs, batched.runs)
     # tracklet 0 (6 points) went to registration, the others stayed with the network
+    by_id = {r.tracklet.id: r for r in batched.runs}
     plain_by_id = {r.tracklet.id: r for r in plain.runs}
     for tracklet in tracklets:
         same = np.allclose(
@@ -211,8 +210,4 @@ def test_compared_lockstep_equals_one_by_one(toy_dataset, tiny_config):
     tracklets = dataset.tracklets
     batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
     one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
-    by_id = {r.tracklet.id: r for r in batched.runs}
-    for run in one_by_one.runs:
-        np.testing.assert_allclose(
-            np.stack(run.boxes), np.stack(by_id[run.tracklet.id].boxes), atol=1e-4
-        )
+    assert_same_boxes(one_by_one.runs, batched.runs)

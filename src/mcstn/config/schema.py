@@ -260,6 +260,9 @@ class TrackerConfig:
     refinement_min_points: int = 0
     refinement_fit_margin: int = 0
     refinement_max_shift_m: float = 0.6
+    # first-scan and scan points lower than this above the box bottom are left out (metres):
+    # the road for a car; a pedestrian's moving legs too when higher
+    refinement_clearance_m: float = 0.25
 
 
 @dataclass

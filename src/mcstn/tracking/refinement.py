@@ -25,7 +25,7 @@ class RefinementSettings:
     object_margin: float = 0.15  # the given box grown by this per side: the object's points
     ground_clearance: float = 0.25  # points lower than this above the box bottom are road
     object_voxel: float = 0.1  # one object point per cell
-    max_object_points: int = 400
+    max_object_points: int = 200
     search_margin: float = 0.6  # the scan points around the network's box, per side (x, y)
     scan_voxel: float = 0.1
     min_points: int = 10  # fewer object or scan points: the box stays as it is
@@ -33,7 +33,9 @@ class RefinementSettings:
     max_turn: float = 0.35  # rad, likewise
     fit_margin: int = 0  # the refined box must fit more than this many more object points
     icp: IcpSettings = field(
-        default_factory=lambda: IcpSettings(gate_start=0.5, gate_end=0.2, max_iterations=30)
+        default_factory=lambda: IcpSettings(
+            gate_start=0.5, gate_end=0.2, gate_decay=0.7, max_iterations=12, tolerance=1e-3
+        )
     )
 
 
@@ -91,6 +93,7 @@ def start_refinement(state, points: np.ndarray, tracker_cfg) -> None:
     settings = RefinementSettings(
         fit_margin=tracker_cfg.refinement_fit_margin,
         max_shift=tracker_cfg.refinement_max_shift_m,
+        ground_clearance=tracker_cfg.refinement_clearance_m,
     )
     refiner = FirstScanRefiner(points, state.first_box, settings)
     state.refiner = refiner if refiner.usable else None

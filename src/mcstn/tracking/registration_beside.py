@@ -61,26 +61,28 @@ def choose_beside_network(
     box: np.ndarray,
     score: float | None,
     tracker_cfg: TrackerConfig,
+    window=None,
 ) -> tuple[np.ndarray, bool | None]:
     """This frame's box of an object registration follows beside the network: the network's
     ``box`` (7,), unless its ``score`` is below ``tracker_cfg.registration_below_score`` or,
     for an object registration compares every frame, registration's box leaves it still and
     fits the scan clearly better; then the registration tracker's. ``score`` None: the box
     did not come from the network, keep it. Returns the box and whether registration lost the
-    object (None: the network's box was kept)."""
+    object (None: the network's box was kept). ``window``: the step's ScanWindow of ``points``
+    (the same crops, read faster)."""
     registration = state.registration
     if score is not None and score < tracker_cfg.registration_below_score:
-        result = registration.track(points)
+        result = registration.track(points, window)
         return result.box, bool(result.lost)
     if score is None or not state.registration_compares:
-        registration.follow(box, points)
+        registration.follow(box, points, window)
         return box, None
     saved = registration.snapshot()
-    compared = registration.track_compared(points, box)
+    compared = registration.track_compared(points, box, window)
     moved = float(np.hypot(*(compared.result.box[:2] - saved.box[:2])))
     better = compared.own_fit > compared.other_fit + tracker_cfg.registration_fit_margin
     if not compared.result.lost and better and moved < tracker_cfg.registration_still_m:
         return compared.result.box, False
     registration.restore(saved)
-    registration.follow(box, points)
+    registration.follow(box, points, window)
     return box, None

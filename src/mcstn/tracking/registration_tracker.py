@@ -99,15 +99,17 @@ class RegistrationTracker:
         self.velocity = np.zeros(4)
         self.steps = 0
 
-    def _crop(self, points: np.ndarray, box: np.ndarray, margin_xy: float) -> np.ndarray:
-        """Points near ``box`` in its canonical frame, ground cut off (M, 3)."""
+    def _crop(self, points, box: np.ndarray, margin_xy: float, window=None) -> np.ndarray:
+        """Points near ``box`` in its canonical frame, ground cut off (M, 3). ``window``: a
+        :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same points, read faster)."""
         half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2])
         half[2] += self.template_margin
-        local = crop_in_box_frame(points, box, half)
+        local = crop_in_box_frame(points, box, half, window)
         return local[local[:, 2] > -box[5] / 2 + self.ground_clearance]
 
-    def _object_points(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
-        local = voxel_thin(self._crop(points, box, self.template_margin), self.source_voxel)
+    def _object_points(self, points: np.ndarray, box: np.ndarray, window=None) -> np.ndarray:
+        local = self._crop(points, box, self.template_margin, window)
+        local = voxel_thin(local, self.source_voxel)
         if len(local) > self.max_source_points:
             local = local[self.rng.choice(len(local), self.max_source_points, replace=False)]
         return local
@@ -131,14 +133,15 @@ class RegistrationTracker:
             starts.append(self.box.copy())
         return starts
 
-    def track(self, points: np.ndarray) -> TrackResult:
-        return self._step(check_points(points))[0]
+    def track(self, points: np.ndarray, window=None) -> TrackResult:
+        """One step on ``points`` (N, >=3); ``window``: a ScanWindow of them (same result)."""
+        return self._step(check_points(points), window=window)[0]
 
-    def track_compared(self, points: np.ndarray, other_box: np.ndarray) -> FitComparison:
+    def track_compared(self, points: np.ndarray, other_box: np.ndarray, window=None):
         """One step as :meth:`track`, and how well the object's points (those of the last box)
         fit this scan at the registered box and at ``other_box`` (7,), another tracker's
-        answer: the count within the ICP's final gate of a scan point."""
-        result, target, guess, template = self._step(check_points(points), other_box)
+        answer: the count within the ICP's final gate of a scan point (a FitComparison)."""
+        result, target, guess, template = self._step(check_points(points), other_box, window)
         gate = self.icp.gate_end
 
         def fit(box: np.ndarray) -> int:
@@ -146,7 +149,7 @@ class RegistrationTracker:
 
         return FitComparison(result, fit(result.box), fit(np.asarray(other_box, np.float64)))
 
-    def _step(self, points: np.ndarray, other_box: np.ndarray | None = None):
+    def _step(self, points: np.ndarray, other_box: np.ndarray | None = None, window=None):
         """Register, carry the box on, and return (result, the scan's object-region points in
         the guess's frame, the guess, the object's points before the step). The region
         reaches ``other_box`` too, when given."""
@@ -155,21 +158,24 @@ class RegistrationTracker:
         starts = self._starts(guess)
         reached = starts if other_box is None else [*starts, np.asarray(other_box)]
         reach = max(np.hypot(*(s[:2] - guess[:2])) for s in reached)
-        crop = self._crop(points, guess, self.search_margin + reach)
+        crop = self._crop(points, guess, self.search_margin + reach, window)
         target = voxel_thin(crop, self.target_voxel)
         template = self.template
         self.steps += 1
         if len(template) < self.min_points or len(target) < self.min_points:
-            return self._carry(guess, points, len(target), lost=True), target, guess, template
+            lost = self._carry(guess, points, len(target), True, window)
+            return lost, target, guess, template
         results = [self._register(target, guess, start) for start in starts]
         best = max(results, key=lambda r: (r.inliers, -r.residual))  # first wins ties
         if best.matches < self.min_points:
-            return self._carry(guess, points, len(target), lost=True), target, guess, template
+            lost = self._carry(guess, points, len(target), True, window)
+            return lost, target, guess, template
         local = np.zeros(7)
         local[[0, 1, 2, 6]] = best.pose
         local[3:6] = self.box[3:6]
         new_box = boxes_from_box_frame(local, guess)
-        return self._carry(new_box, points, len(target), lost=False), target, guess, template
+        found = self._carry(new_box, points, len(target), False, window)
+        return found, target, guess, template
 
     def snapshot(self) -> RegistrationSnapshot:
         """What a step changes, to undo it with :meth:`restore`."""
@@ -182,13 +188,13 @@ class RegistrationTracker:
         self.box, self.velocity = snapshot.box.copy(), snapshot.velocity.copy()
         self.template, self.steps = snapshot.template, snapshot.steps
 
-    def follow(self, box: np.ndarray, points: np.ndarray) -> None:
+    def follow(self, box: np.ndarray, points: np.ndarray, window=None) -> None:
         """Take ``box`` (7,), found in ``points`` by another tracker, as this step's result:
         the next guess moves on from it and the object's points are cut around it."""
         self.steps += 1
-        self._carry(box, points, 0, lost=False)
+        self._carry(box, points, 0, False, window)
 
-    def _carry(self, new_box: np.ndarray, points: np.ndarray, count: int, lost: bool):
+    def _carry(self, new_box, points: np.ndarray, count: int, lost: bool, window=None):
         """Make ``new_box`` the last box: velocity, object points and the result."""
         new_box = np.asarray(new_box, dtype=np.float64).copy()
         new_box[3:6] = self.box[3:6]
@@ -196,7 +202,7 @@ class RegistrationTracker:
         motion = new_box - self.box
         self.velocity = np.array([*motion[:3], float(normalize_angle(motion[6]))])
         self.box = new_box
-        template = self._object_points(points, new_box)
+        template = self._object_points(points, new_box, window)
         if len(template) >= self.min_points:
             self.template = template
         return TrackResult(new_box.copy(), 0.0, count, lost)

@@ -110,7 +110,7 @@ def finish_step(
     if state.registration is not None:  # beside the network (design §3.6)
         network_score = None if fallback is not None else score
         box, registration_lost = choose_beside_network(
-            state, points, box, network_score, tracker_cfg
+            state, points, box, network_score, tracker_cfg, inputs.window
         )
     deviation = motion_deviation(state, box, inputs.timestamp, tracker_cfg.frame_interval_s)
     low_score = score < tracker_cfg.lost_score and registration_lost is not False
