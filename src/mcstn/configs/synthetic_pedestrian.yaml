@@ -19,7 +19,6 @@ tracker:
   registration_compare_points: 0
   # refinement by the first scan's points (design §3.7): pedestrians whose first box holds
   # >= 10 points, their points higher than 0.6 m above the box bottom only (the legs move);
-  # both values chosen on the simulator's validation worlds, on/off set by PandaSet
-  # (docs/real-lidar.md)
+  # chosen on the simulator's validation worlds (docs/real-lidar.md)
   refinement_min_points: 10
   refinement_clearance_m: 0.6

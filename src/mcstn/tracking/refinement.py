@@ -25,7 +25,7 @@ class RefinementSettings:
     object_margin: float = 0.15  # the given box grown by this per side: the object's points
     ground_clearance: float = 0.25  # points lower than this above the box bottom are road
     object_voxel: float = 0.1  # one object point per cell
-    max_object_points: int = 200
+    max_object_points: int = 400
     search_margin: float = 0.6  # the scan points around the network's box, per side (x, y)
     scan_voxel: float = 0.1
     min_points: int = 10  # fewer object or scan points: the box stays as it is
