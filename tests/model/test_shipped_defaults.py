@@ -52,6 +52,7 @@ def test_shipped_configs_and_weights_agree_per_class():
             "registration_compare_points",
             "refinement_min_points",
             "refinement_clearance_m",
+            "on_no_points",
         )
         for field in fields:
             assert getattr(run, field) == getattr(shipped.tracker, field)

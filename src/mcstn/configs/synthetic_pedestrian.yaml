@@ -22,3 +22,6 @@ tracker:
   # chosen on the simulator's validation worlds (docs/real-lidar.md)
   refinement_min_points: 10
   refinement_clearance_m: 0.6
+  # an empty search region (fewer than min_points points) keeps the last box instead of
+  # trusting the network there; chosen on the simulator's validation worlds
+  on_no_points: keep
