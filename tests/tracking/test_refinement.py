@@ -9,8 +9,8 @@ from mcstn.geometry import apply_offset, box_offset
 from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
-from mcstn.tracking.refinement import FirstScanRefiner, RefinementSettings
-from mcstn.tracking.state import check_points, step_inputs
+from mcstn.tracking.refinement import FirstScanRefiner, RefinementSettings, start_refinement
+from mcstn.tracking.state import check_points, crop_settings, start_state, step_inputs
 from mcstn.tracking.tracker import finish_step
 
 from .runs import assert_same_boxes
@@ -60,9 +60,6 @@ def test_too_few_first_scan_points_turn_it_off(rng):
 
 def test_the_clearance_leaves_the_lower_points_out(rng, tiny_config):
     """``tracker.refinement_clearance_m`` reaches the refiner: no kept point lies lower."""
-    from mcstn.tracking.refinement import start_refinement
-    from mcstn.tracking.state import crop_settings, start_state
-
     first, _, _ = _scans(rng)
     settings = crop_settings(tiny_config.tracker, tiny_config.model)
     lowest = []

@@ -14,8 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcstn.geometry import boxes_from_box_frame, crop_in_box_frame
-from mcstn.tracking.registration import IcpSettings, points_within, register_points, voxel_thin
+from mcstn.geometry import boxes_from_box_frame
+from mcstn.tracking.registration import (
+    IcpSettings,
+    object_region,
+    points_within,
+    register_points,
+    voxel_thin,
+)
 
 
 @dataclass(frozen=True)
@@ -48,10 +54,7 @@ class FirstScanRefiner:
 
     def _crop(self, points, box: np.ndarray, margin_xy: float, window=None) -> np.ndarray:
         s = self.settings
-        half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2])
-        half[2] += s.object_margin
-        local = crop_in_box_frame(points, box, half, window)
-        return local[local[:, 2] > -box[5] / 2 + s.ground_clearance]
+        return object_region(points, box, margin_xy, s.object_margin, s.ground_clearance, window)
 
     def _object_points(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
         s = self.settings
@@ -70,8 +73,10 @@ class FirstScanRefiner:
         (N, 3) better, or unchanged when they do not fit clearly better or moved too far.
         ``window``: a :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same result)."""
         s = self.settings
+        if not self.usable:
+            return box
         target = voxel_thin(self._crop(points, box, s.search_margin, window), s.scan_voxel)
-        if len(target) < s.min_points or not self.usable:
+        if len(target) < s.min_points:
             return box
         result = register_points(self.object_points, target, np.zeros(4), s.icp)
         pose = result.pose  # x, y, z (m), yaw (rad) in the frame of ``box``

@@ -8,13 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcstn.geometry import (
-    boxes_from_box_frame,
-    boxes_to_box_frame,
-    crop_in_box_frame,
-    normalize_angle,
+from mcstn.geometry import boxes_from_box_frame, boxes_to_box_frame, normalize_angle
+from mcstn.tracking.registration import (
+    IcpSettings,
+    object_region,
+    points_within,
+    register_points,
+    voxel_thin,
 )
-from mcstn.tracking.registration import IcpSettings, points_within, register_points, voxel_thin
 from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import check_box, check_points
 
@@ -100,12 +101,9 @@ class RegistrationTracker:
         self.steps = 0
 
     def _crop(self, points, box: np.ndarray, margin_xy: float, window=None) -> np.ndarray:
-        """Points near ``box`` in its canonical frame, ground cut off (M, 3). ``window``: a
-        :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same points, read faster)."""
-        half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2])
-        half[2] += self.template_margin
-        local = crop_in_box_frame(points, box, half, window)
-        return local[local[:, 2] > -box[5] / 2 + self.ground_clearance]
+        """Points near ``box`` in its canonical frame, ground cut off (M, 3)."""
+        margin_z, clearance = self.template_margin, self.ground_clearance
+        return object_region(points, box, margin_xy, margin_z, clearance, window)
 
     def _object_points(self, points: np.ndarray, box: np.ndarray, window=None) -> np.ndarray:
         local = self._crop(points, box, self.template_margin, window)
@@ -163,19 +161,19 @@ class RegistrationTracker:
         template = self.template
         self.steps += 1
         if len(template) < self.min_points or len(target) < self.min_points:
-            lost = self._carry(guess, points, len(target), True, window)
-            return lost, target, guess, template
+            result = self._carry(guess, points, len(target), lost=True, window=window)
+            return result, target, guess, template
         results = [self._register(target, guess, start) for start in starts]
         best = max(results, key=lambda r: (r.inliers, -r.residual))  # first wins ties
         if best.matches < self.min_points:
-            lost = self._carry(guess, points, len(target), True, window)
-            return lost, target, guess, template
+            result = self._carry(guess, points, len(target), lost=True, window=window)
+            return result, target, guess, template
         local = np.zeros(7)
         local[[0, 1, 2, 6]] = best.pose
         local[3:6] = self.box[3:6]
         new_box = boxes_from_box_frame(local, guess)
-        found = self._carry(new_box, points, len(target), False, window)
-        return found, target, guess, template
+        result = self._carry(new_box, points, len(target), lost=False, window=window)
+        return result, target, guess, template
 
     def snapshot(self) -> RegistrationSnapshot:
         """What a step changes, to undo it with :meth:`restore`."""
@@ -192,7 +190,7 @@ class RegistrationTracker:
         """Take ``box`` (7,), found in ``points`` by another tracker, as this step's result:
         the next guess moves on from it and the object's points are cut around it."""
         self.steps += 1
-        self._carry(box, points, 0, False, window)
+        self._carry(box, points, 0, lost=False, window=window)
 
     def _carry(self, new_box, points: np.ndarray, count: int, lost: bool, window=None):
         """Make ``new_box`` the last box: velocity, object points and the result."""
