@@ -32,8 +32,8 @@ def test_a_run_overrides_the_shipped_settings():
 
 
 def test_shipped_configs_and_weights_agree_per_class():
-    """Calibration on for cars, off for pedestrians, refinement on for both, in the configs
-    and beside the weights."""
+    """Calibration on for cars, off for pedestrians, refinement and the height prior on for
+    both, in the configs and beside the weights."""
     from pathlib import Path
 
     from mcstn.config import load_experiment
@@ -53,9 +53,12 @@ def test_shipped_configs_and_weights_agree_per_class():
             "refinement_min_points",
             "refinement_clearance_m",
             "on_no_points",
+            "climb_step_m",
+            "climb_grade",
         )
         for field in fields:
             assert getattr(run, field) == getattr(shipped.tracker, field)
         assert run.registration_below_score > 0  # registration beside the network (§3.6)
         assert (run.registration_compare_points > 0) is calibrated  # compared: cars only
         assert run.refinement_min_points > 0  # refinement by the first scan's points (§3.7)
+        assert run.climb_step_m >= 0 and run.climb_grade > 0  # the height prior (§3.9)

@@ -263,6 +263,10 @@ class TrackerConfig:
     # first-scan and scan points lower than this above the box bottom are left out (metres):
     # the road for a car; a pedestrian's moving legs too when higher
     refinement_clearance_m: float = 0.25
+    # the height prior (design §3.9): a box rises or falls by at most ``climb_step_m`` per
+    # frame plus ``climb_grade`` times the ground distance it moved (metres; step < 0: off)
+    climb_step_m: float = -1.0
+    climb_grade: float = 0.03
 
 
 @dataclass

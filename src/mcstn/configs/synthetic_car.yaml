@@ -42,3 +42,7 @@ tracker:
   registration_below_score: 0.4
   registration_compare_points: 20
   refinement_min_points: 20
+  # the height prior (design §3.9): a box rises or falls by at most 0.01 m a frame plus 3 %
+  # of the ground distance it moved; chosen on the simulator's validation worlds
+  climb_step_m: 0.01
+  climb_grade: 0.03

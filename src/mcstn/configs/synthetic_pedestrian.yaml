@@ -25,3 +25,8 @@ tracker:
   # an empty search region (fewer than min_points points) keeps the last box instead of
   # trusting the network there; chosen on the simulator's validation worlds
   on_no_points: keep
+  # the height prior (design §3.9): at most 0.0025 m a frame plus 2 % of the ground distance
+  # moved (a pedestrian's height is the network's least certain output); chosen on the
+  # simulator's validation worlds
+  climb_step_m: 0.0025
+  climb_grade: 0.02

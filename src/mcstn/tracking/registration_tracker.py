@@ -192,6 +192,12 @@ class RegistrationTracker:
         self.steps += 1
         self._carry(box, points, 0, lost=False, window=window)
 
+    def move_height(self, dz: float) -> None:
+        """The chosen box of this step was moved up by ``dz`` metres after this tracker took
+        it (the height prior, design §3.9): move the last box and its motion along."""
+        self.box[2] += dz
+        self.velocity[2] += dz
+
     def _carry(self, new_box, points: np.ndarray, count: int, lost: bool, window=None):
         """Make ``new_box`` the last box: velocity, object points and the result."""
         new_box = np.asarray(new_box, dtype=np.float64).copy()

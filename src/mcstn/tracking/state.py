@@ -212,6 +212,13 @@ def advance(
         state.timestamps.append(float(timestamp))
 
 
+def frames_since(state: TrackState, timestamp: float | None, frame_interval_s: float) -> float:
+    """Nominal frames since the object's last box: 1 unless every scan so far had a time."""
+    if timestamp is None or len(state.timestamps) != len(state.history):
+        return 1.0
+    return (float(timestamp) - state.timestamps[-1]) / frame_interval_s
+
+
 def motion_deviation(
     state: TrackState, box: np.ndarray, timestamp: float | None, frame_interval_s: float
 ) -> float:

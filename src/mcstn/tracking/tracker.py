@@ -13,6 +13,7 @@ from mcstn.hardware import resolve_precision
 from mcstn.model.compiled import compile_network
 from mcstn.tracking.adaptation import adapt_head, eager_network
 from mcstn.tracking.calibration import calibration_inputs, fit_calibration, start_offsets
+from mcstn.tracking.climb import limit_climb
 from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.refinement import start_refinement
 from mcstn.tracking.registration_beside import (
@@ -28,6 +29,7 @@ from mcstn.tracking.state import (
     check_points,
     crop_settings,
     fewer_points_in_box,
+    frames_since,
     motion_deviation,
     start_state,
     step_inputs,
@@ -86,6 +88,18 @@ def fallback_box(state: TrackState, policy: str) -> np.ndarray | None:
     return None
 
 
+def climbed(state: TrackState, box: np.ndarray, timestamp, tracker_cfg: TrackerConfig):
+    """``box`` under the height prior (design §3.9) from the object's previous box; a
+    registration tracker beside the network moves its last box along."""
+    frames = frames_since(state, timestamp, tracker_cfg.frame_interval_s)
+    limited = limit_climb(
+        box, state.previous_box, tracker_cfg.climb_step_m, tracker_cfg.climb_grade, frames
+    )
+    if limited is not box and state.registration is not None:
+        state.registration.move_height(float(limited[2] - box[2]))
+    return limited
+
+
 def finish_step(
     state: TrackState,
     points: np.ndarray,
@@ -95,9 +109,9 @@ def finish_step(
     tracker_cfg: TrackerConfig,
     settings,
 ) -> TrackResult:
-    """Apply the no-points policy, the calibration, the refinement by the first scan's points
-    and the registration beside the network, record the prediction in ``state`` and report
-    it with the evidence of a lost object."""
+    """Apply the no-points policy, the calibration, the refinement by the first scan's points,
+    the registration beside the network and the height prior, record the prediction in
+    ``state`` and report it with the evidence of a lost object."""
     fallback = fallback_box(state, tracker_cfg.on_no_points) if inputs.no_points else None
     if fallback is not None:
         box, score = fallback, 0.0
@@ -112,6 +126,8 @@ def finish_step(
         box, registration_lost = choose_beside_network(
             state, points, box, network_score, tracker_cfg, inputs.window
         )
+    if fallback is None:  # the height prior (design §3.9), on the chosen box
+        box = climbed(state, box, inputs.timestamp, tracker_cfg)
     deviation = motion_deviation(state, box, inputs.timestamp, tracker_cfg.frame_interval_s)
     low_score = score < tracker_cfg.lost_score and registration_lost is not False
     lost = bool(inputs.no_points or low_score or deviation > tracker_cfg.max_deviation_m)

@@ -1,15 +1,16 @@
 """What the test-time methods beside the network cost a tracking step after init.
 
 One process, interleaved: the shipped ``synthetic-car`` tracker with its test-time defaults
-against the same tracker without refinement by the first scan's points (design §3.7,
-``refinement_min_points=0``) and without registration beside the network either (design §3.6,
+against the same tracker without the height prior (design §3.9, ``climb_step_m=-1``), then
+also without refinement by the first scan's points (design §3.7, ``refinement_min_points=0``),
+then also without registration beside the network (design §3.6,
 ``registration_below_score=0``, ``registration_compare_points=0``), single-object ``Tracker``
 steps on real scans (PandaSet Car tracklets of ``../shared/data/pandaset_kitti``, held in
 memory), the variants alternating round by round with the order reversed every other round.
 Prints the median milliseconds per step of each and its ratio to the shipped defaults, with
 the CPU.
 
-Run: ``python benchmarks/registration_beside.py [--root DIR] [--tracklets 10] [--rounds 3]
+Run: ``python benchmarks/test_time_methods.py [--root DIR] [--tracklets 10] [--rounds 3]
 [--threads 1]``.
 """
 
@@ -58,11 +59,13 @@ def main() -> None:
     scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
     shipped = Tracker.from_pretrained("synthetic-car")
     defaults = shipped.tracker_config
-    without_refinement = replace(defaults, refinement_min_points=0)
+    without_prior = replace(defaults, climb_step_m=-1.0)
+    without_refinement = replace(without_prior, refinement_min_points=0)
     variants = {
         "shipped defaults": defaults,
-        "without refinement": without_refinement,
-        "without refinement, registration": replace(
+        "without height prior": without_prior,
+        "without prior, refinement": without_refinement,
+        "without prior, refinement, registration": replace(
             without_refinement, registration_below_score=0.0, registration_compare_points=0
         ),
     }
@@ -81,7 +84,7 @@ def main() -> None:
     for name, values in times.items():
         rounds = ", ".join(f"{v:.1f}" for v in values)
         ratio = medians[name] / medians["shipped defaults"]
-        print(f"{name:34s} {medians[name]:6.1f} ms/step, {ratio:.3f} x shipped (rounds: {rounds})")
+        print(f"{name:40s} {medians[name]:6.1f} ms/step, {ratio:.3f} x shipped (rounds: {rounds})")
 
 
 if __name__ == "__main__":

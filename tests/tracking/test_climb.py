@@ -1,0 +1,108 @@
+"""The height prior (design §3.9): a box's height change between scans is bounded."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from mcstn.model import MCSTN
+from mcstn.tracking import Tracker
+from mcstn.tracking.climb import limit_climb
+from mcstn.tracking.lockstep import track_lockstep, track_sequential
+from mcstn.tracking.state import check_points, step_inputs
+from mcstn.tracking.tracker import finish_step
+
+from .runs import assert_same_boxes
+
+PREVIOUS = np.array([10.0, 2.0, -0.8, 1.8, 4.5, 1.6, 0.3])
+
+
+def _moved(dx: float, dy: float, dz: float) -> np.ndarray:
+    box = PREVIOUS.copy()
+    box[:3] += (dx, dy, dz)
+    return box
+
+
+def test_a_small_climb_is_kept_as_it_is():
+    box = _moved(0.0, 0.0, 0.009)
+    assert limit_climb(box, PREVIOUS, 0.01, 0.03) is box
+
+
+@pytest.mark.parametrize("dz", [0.5, -0.5])
+def test_a_large_climb_is_cut_to_the_step(dz):
+    limited = limit_climb(_moved(0.0, 0.0, dz), PREVIOUS, 0.01, 0.03)
+    assert limited[2] == pytest.approx(PREVIOUS[2] + np.sign(dz) * 0.01)
+    np.testing.assert_array_equal(np.delete(limited, 2), np.delete(_moved(0, 0, dz), 2))
+
+
+def test_the_grade_allows_more_climb_the_farther_a_box_moved():
+    # 3 m over the ground at a 3 % grade: 0.01 + 0.09 m; then 5 m (a 3-4-5 move)
+    limited = limit_climb(_moved(3.0, 0.0, 0.5), PREVIOUS, 0.01, 0.03)
+    assert limited[2] - PREVIOUS[2] == pytest.approx(0.01 + 0.03 * 3.0)
+    limited = limit_climb(_moved(3.0, 4.0, 0.5), PREVIOUS, 0.01, 0.03)
+    assert limited[2] - PREVIOUS[2] == pytest.approx(0.01 + 0.03 * 5.0)
+
+
+def test_the_step_scales_with_the_frames_since_the_previous_box():
+    limited = limit_climb(_moved(0.0, 0.0, 0.5), PREVIOUS, 0.01, 0.0, frames=4.0)
+    assert limited[2] - PREVIOUS[2] == pytest.approx(0.04)
+    limited = limit_climb(_moved(0.0, 0.0, 0.5), PREVIOUS, 0.01, 0.0, frames=0.5)
+    assert limited[2] - PREVIOUS[2] == pytest.approx(0.01)  # never less than one frame's
+
+
+def test_a_negative_step_turns_it_off():
+    box = _moved(0.0, 0.0, 3.0)
+    assert limit_climb(box, PREVIOUS, -1.0, 0.03) is box
+
+
+def _model(cfg):
+    torch.manual_seed(0)
+    return MCSTN(cfg.model).eval()
+
+
+def _climbing(cfg, step: float, grade: float = 0.0):
+    return replace(cfg, tracker=replace(cfg.tracker, climb_step_m=step, climb_grade=grade))
+
+
+def test_a_tracking_step_holds_the_box_down(toy_dataset, tiny_config):
+    """A network box 0.4 m above the previous one is reported 0.01 m above it, and fed back."""
+    tracklet = toy_dataset.tracklets[0]
+    tracker = Tracker(_model(tiny_config), _climbing(tiny_config, 0.01))
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    points = check_points(toy_dataset.load_points(tracklet, 1))
+    inputs = step_inputs(tracker.state, points, tracker.settings, tiny_config.model)
+    high = tracklet.boxes[0].copy()
+    high[2] += 0.4
+    result = finish_step(
+        tracker.state, points, inputs, high, 0.9, tracker.tracker_config, tracker.settings
+    )
+    assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.01)
+    np.testing.assert_array_equal(tracker.state.previous_box, result.box)
+
+
+def test_a_zero_limit_keeps_the_first_height_and_lockstep_agrees(toy_dataset, tiny_config):
+    model = _model(tiny_config)
+    cfg = _climbing(tiny_config, 0.0)
+    tracklets = toy_dataset.tracklets
+    flat = track_sequential(lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, False)
+    for run in flat.runs:
+        heights = np.stack(run.boxes)[:, 2]
+        np.testing.assert_array_equal(heights, run.tracklet.boxes[0][2])
+    batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
+    assert_same_boxes(flat.runs, batched.runs)
+
+
+def test_a_longer_gap_between_timed_scans_allows_more_climb(toy_dataset, tiny_config):
+    tracklet = toy_dataset.tracklets[0]
+    tracker = Tracker(_model(tiny_config), _climbing(tiny_config, 0.01))
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0], timestamp=0.0)
+    points = check_points(toy_dataset.load_points(tracklet, 1))
+    cfg = tracker.tracker_config
+    inputs = step_inputs(
+        tracker.state, points, tracker.settings, tiny_config.model, 3, 0.4, cfg.frame_interval_s
+    )
+    high = tracklet.boxes[0].copy()
+    high[2] += 0.4
+    result = finish_step(tracker.state, points, inputs, high, 0.9, cfg, tracker.settings)
+    assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.04)  # 4 frames' worth
