@@ -6,9 +6,10 @@ also without refinement by the first scan's points (design §3.7, ``refinement_m
 then also without registration beside the network (design §3.6,
 ``registration_below_score=0``, ``registration_compare_points=0``), single-object ``Tracker``
 steps on real scans (PandaSet Car tracklets of ``../shared/data/pandaset_kitti``, held in
-memory), the variants alternating round by round with the order reversed every other round.
-Prints the median milliseconds per step of each and its ratio to the shipped defaults, with
-the CPU.
+memory). The variants take turns tracklet by tracklet (the order reversed every other
+tracklet and round), so a slow spell of a shared machine falls on all of them alike. Prints
+the median over rounds of each variant's milliseconds per step and its ratio to the shipped
+defaults, with the CPU.
 
 Run: ``python benchmarks/test_time_methods.py [--root DIR] [--tracklets 10] [--rounds 3]
 [--threads 1]``.
@@ -30,17 +31,26 @@ from mcstn.tracking import Tracker
 ROOT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pandaset_kitti"
 
 
-def step_milliseconds(tracker: Tracker, tracklets, scans) -> float:
-    """Mean milliseconds of ``track`` over every frame after the first of ``tracklets``."""
-    total, steps = 0.0, 0
-    for tracklet in tracklets:
-        frames = scans[tracklet.id]
-        tracker.init(frames[0], tracklet.boxes[0], seed=0)
-        for points in frames[1:]:
-            start = time.perf_counter()
-            tracker.track(points)
-            total, steps = total + time.perf_counter() - start, steps + 1
-    return 1e3 * total / steps
+def tracklet_seconds(tracker: Tracker, tracklet, frames) -> float:
+    """Seconds of ``track`` over every frame of ``tracklet`` after the first (``frames``)."""
+    tracker.init(frames[0], tracklet.boxes[0], seed=0)
+    total = 0.0
+    for points in frames[1:]:
+        start = time.perf_counter()
+        tracker.track(points)
+        total += time.perf_counter() - start
+    return total
+
+
+def round_milliseconds(trackers: dict, tracklets, scans, flip: bool) -> dict[str, float]:
+    """One round: each variant's mean milliseconds per step, taking turns per tracklet."""
+    seconds = dict.fromkeys(trackers, 0.0)
+    for index, tracklet in enumerate(tracklets):
+        names = list(trackers) if (index % 2 == 0) != flip else list(trackers)[::-1]
+        for name in names:
+            seconds[name] += tracklet_seconds(trackers[name], tracklet, scans[tracklet.id])
+    steps = sum(len(scans[t.id]) - 1 for t in tracklets)
+    return {name: 1e3 * value / steps for name, value in seconds.items()}
 
 
 def main() -> None:
@@ -69,12 +79,15 @@ def main() -> None:
             without_refinement, registration_below_score=0.0, registration_compare_points=0
         ),
     }
+    trackers = {
+        name: Tracker(shipped.model, shipped.config, tracker_config=config)
+        for name, config in variants.items()
+    }
     times: dict[str, list[float]] = {name: [] for name in variants}
     for round_index in range(args.rounds):
-        names = list(variants) if round_index % 2 == 0 else list(variants)[::-1]
-        for name in names:
-            tracker = Tracker(shipped.model, shipped.config, tracker_config=variants[name])
-            times[name].append(step_milliseconds(tracker, tracklets, scans))
+        milliseconds = round_milliseconds(trackers, tracklets, scans, round_index % 2 == 1)
+        for name, value in milliseconds.items():
+            times[name].append(value)
     frames = sum(len(scans[t.id]) - 1 for t in tracklets)
     print(
         f"{cpu_info().describe()}; {args.threads} thread(s); {len(tracklets)} tracklets, "

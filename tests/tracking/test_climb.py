@@ -106,3 +106,20 @@ def test_a_longer_gap_between_timed_scans_allows_more_climb(toy_dataset, tiny_co
     high[2] += 0.4
     result = finish_step(tracker.state, points, inputs, high, 0.9, cfg, tracker.settings)
     assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.04)  # 4 frames' worth
+
+
+def test_registration_beside_the_network_takes_the_bounded_height(toy_dataset, tiny_config):
+    """The chosen box is fed back to both: registration's last box is the bounded one."""
+    tracklet = toy_dataset.tracklets[0]
+    cfg = _climbing(tiny_config, 0.01)
+    cfg = replace(cfg, tracker=replace(cfg.tracker, registration_below_score=0.5))
+    tracker = Tracker(_model(tiny_config), cfg)
+    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+    points = check_points(toy_dataset.load_points(tracklet, 1))
+    inputs = step_inputs(tracker.state, points, tracker.settings, tiny_config.model)
+    high = tracklet.boxes[0].copy()
+    high[2] += 0.4
+    result = finish_step(tracker.state, points, inputs, high, 0.9, cfg.tracker, tracker.settings)
+    registration = tracker.state.registration
+    np.testing.assert_allclose(registration.box, result.box, atol=1e-12)
+    assert registration.velocity[2] == pytest.approx(0.01)  # its motion: the bounded climb

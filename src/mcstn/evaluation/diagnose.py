@@ -250,7 +250,8 @@ def tracker_boxes(
 ) -> np.ndarray:
     """The :class:`Tracker`'s box (B, 7) with every test-time method ``cfg.tracker``
     configures (calibration, adaptation, registration beside the network, refinement by the
-    first scan's points: design §3.3-§3.7), on the next-scan cases only (NaN elsewhere):
+    first scan's points, the height prior: design §3.3-§3.9), on the next-scan cases only (NaN
+    elsewhere):
     started on the case's object in its scan, restarted from the true box in the next scan
     (registration too), one step there."""
     tracker = Tracker(model, cfg, device)
