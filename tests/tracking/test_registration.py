@@ -3,7 +3,7 @@ import importlib.util
 import numpy as np
 import pytest
 
-from mcstn.geometry import normalize_angle, points_from_box_frame
+from mcstn.geometry import normalize_angle, points_from_box_frame, rotation_z
 from mcstn.tracking import PreviousBoxTracker, registration
 from mcstn.tracking.baselines import RegistrationTracker, baseline_trackers
 from mcstn.tracking.registration import (
@@ -218,6 +218,24 @@ def test_points_within_counts_the_fit_of_a_pose():
     assert points_within(source, target, np.array([10.5, 5.0, 1.0, yaw]), 0.1) == 0
     assert points_within(source, target, np.array([10.5, 5.0, 1.0, yaw]), 0.6) == 3
     assert points_within(source[:0], target, np.zeros(4), 1.0) == 0
+
+
+def test_fits_of_poses_are_the_fits_of_each_pose(rng, search_name):
+    """One neighbour search for several poses counts what points_within counts pose by pose
+    (the poses far apart and far from the origin, the gates wide and narrow)."""
+    from mcstn.tracking.registration import fits_of_poses, points_within
+
+    source = car_points(rng)[::4]
+    target = source @ rotation_z(0.3).T + [20.0, -7.0, -1.0]
+    target = np.concatenate([target, rng.uniform(-30, 30, (500, 3))])
+    poses = [np.array([20.0, -7.0, -1.0, 0.3]), np.array([20.4, -6.8, -1.1, 0.25])]
+    poses.append(np.array([3.0, 2.0, 0.0, 0.0]))  # nowhere near the object
+    for gate in (0.05, 0.2, 0.6):
+        want = [points_within(source, target, pose, gate) for pose in poses]
+        assert fits_of_poses(source, target, poses, gate) == want
+        assert want[0] == len(source) and want[0] > want[2]
+        assert want[1] < want[0] or gate > 0.2  # 0.45 m off: only a wide gate forgives it
+    assert fits_of_poses(source[:0], target, poses, 0.2) == [0, 0, 0]
 
 
 def test_compared_step_fits_and_restore_undoes_it(rng):

@@ -17,8 +17,8 @@ import numpy as np
 from mcstn.geometry import boxes_from_box_frame
 from mcstn.tracking.registration import (
     IcpSettings,
+    fits_of_poses,
     object_region,
-    points_within,
     register_points,
     voxel_thin,
 )
@@ -83,8 +83,7 @@ class FirstScanRefiner:
         if np.hypot(pose[0], pose[1]) > s.max_shift or abs(pose[3]) > s.max_turn:
             return box
         gate = s.icp.gate_end
-        before = points_within(self.object_points, target, np.zeros(4), gate)
-        after = points_within(self.object_points, target, pose, gate)
+        before, after = fits_of_poses(self.object_points, target, [np.zeros(4), pose], gate)
         if after <= before + s.fit_margin:
             return box
         local = np.zeros(7)

@@ -130,9 +130,9 @@ class KdTreeSearch(BruteForceSearch):
 
     def nearest(self, moved: np.ndarray, gate: float, min_matches: int):
         bound = gate * (1.0 + 1e-6) + 1e-9  # a hair wider: the gate test below decides
-        if self.library == "small_gicp":
-            index, squared = self.tree.batch_nearest_neighbor_search(moved)
-            index, found = np.asarray(index), np.asarray(squared) <= bound * bound
+        if self.library == "small_gicp":  # k = 1: the nearest, as arrays (not Python lists)
+            index, squared = self.tree.batch_knn_search(moved, 1)
+            index, found = index[:, 0], squared[:, 0] <= bound * bound
         else:
             _, index = self.tree.query(moved, k=1, distance_upper_bound=bound)
             found = index < len(self.target)
@@ -197,18 +197,19 @@ def register_points(
             break
         matched, distance = found
         keep = distance <= gate
-        inliers = int(keep.sum())
+        inliers = int(np.count_nonzero(keep))
         if inliers >= s.min_matches and s.trim < 1.0:
             kept = distance[keep]
             k = int(np.ceil(s.trim * len(kept))) - 1
             keep &= distance <= np.partition(kept, k)[k]
-        matches = int(keep.sum())
+        kept_rows = np.flatnonzero(keep)  # one integer index for the three takes below
+        matches = len(kept_rows)
         if matches < s.min_matches:
             break
-        d = distance[keep]
+        d = distance[kept_rows]
         residual = float(d.mean())
         weights = np.minimum(1.0, s.huber / np.maximum(d, 1e-9))
-        src, dst = moved[keep], matched[keep]
+        src, dst = moved[kept_rows], matched[kept_rows]
         angle, cs, ct = _procrustes_2d(src[:, :2], dst[:, :2], weights)
         dz = float(((dst[:, 2] - src[:, 2]) * weights).sum() / weights.sum())  # = np.average
         c, sn = np.cos(angle), np.sin(angle)
@@ -231,13 +232,23 @@ def register_points(
 def points_within(source: np.ndarray, target: np.ndarray, pose: np.ndarray, gate: float) -> int:
     """How many ``source`` points (M, 3, object frame) laid at ``pose`` (x, y, z (m), yaw (rad),
     or a (7,) box) lie within ``gate`` metres of a ``target`` point (N, 3): the fit of a pose."""
+    return fits_of_poses(source, target, [pose], gate)[0]
+
+
+def fits_of_poses(source: np.ndarray, target: np.ndarray, poses, gate: float) -> list[int]:
+    """:func:`points_within` of each of ``poses`` (one neighbour search over ``target``, near
+    the first pose's position like :func:`register_points`)."""
     source = np.asarray(source, dtype=np.float64)[:, :3]
     target = np.asarray(target, dtype=np.float64)[:, :3]
-    pose = np.asarray(pose, dtype=np.float64)
-    pose = pose[[0, 1, 2, 6]] if pose.shape == (7,) else pose
+    poses = [np.asarray(pose, dtype=np.float64) for pose in poses]
+    poses = [pose[[0, 1, 2, 6]] if pose.shape == (7,) else pose for pose in poses]
     if len(source) == 0 or len(target) == 0:
-        return 0
-    origin = pose[:3]
-    moved = source @ rotation_z(pose[3]).T  # near the origin, like register_points
-    found = neighbour_search(target - origin).nearest(moved, gate, 1)
-    return 0 if found is None else int(np.count_nonzero(found[1] <= gate))
+        return [0] * len(poses)
+    origin = poses[0][:3]
+    search = neighbour_search(target - origin)
+    counts = []
+    for pose in poses:
+        moved = source @ rotation_z(pose[3]).T + (pose[:3] - origin)
+        found = search.nearest(moved, gate, 1)
+        counts.append(0 if found is None else int(np.count_nonzero(found[1] <= gate)))
+    return counts

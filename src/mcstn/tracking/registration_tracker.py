@@ -11,8 +11,8 @@ import numpy as np
 from mcstn.geometry import boxes_from_box_frame, boxes_to_box_frame, normalize_angle
 from mcstn.tracking.registration import (
     IcpSettings,
+    fits_of_poses,
     object_region,
-    points_within,
     register_points,
     voxel_thin,
 )
@@ -140,12 +140,9 @@ class RegistrationTracker:
         fit this scan at the registered box and at ``other_box`` (7,), another tracker's
         answer: the count within the ICP's final gate of a scan point (a FitComparison)."""
         result, target, guess, template = self._step(check_points(points), other_box, window)
-        gate = self.icp.gate_end
-
-        def fit(box: np.ndarray) -> int:
-            return points_within(template, target, boxes_to_box_frame(box, guess), gate)
-
-        return FitComparison(result, fit(result.box), fit(np.asarray(other_box, np.float64)))
+        poses = [boxes_to_box_frame(box, guess) for box in (result.box, other_box)]
+        own_fit, other_fit = fits_of_poses(template, target, poses, self.icp.gate_end)
+        return FitComparison(result, own_fit, other_fit)
 
     def _step(self, points: np.ndarray, other_box: np.ndarray | None = None, window=None):
         """Register, carry the box on, and return (result, the scan's object-region points in
