@@ -157,3 +157,40 @@ def test_parts_breakdown_adds_up_to_the_forward(bench):
     table = parts.format_rows(rows, 2, 1e11)
     for name in rows:
         assert name in table
+
+
+def test_compare_releases_loads_a_release_beside_this_one(tmp_path):
+    """benchmarks/compare_releases.py copies a revision's package under another name: its
+    Tracker is its own, its modules import only the copy, its weights are the copy's."""
+    import re
+    import subprocess
+
+    import mcstn.tracking
+
+    repo = BENCH.parent
+    if not (repo / ".git").exists():
+        pytest.skip("not a git checkout")
+    spec = importlib.util.spec_from_file_location("mcstn_bench_cmp", BENCH / "compare_releases.py")
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+    commit = compare.renamed_package("HEAD", "mcstn_r9", tmp_path)
+    head = subprocess.run(
+        ["git", "-C", str(repo), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    )
+    assert commit == head.stdout.strip()
+    for module in (tmp_path / "mcstn_r9").rglob("*.py"):
+        code = module.read_text()
+        assert not re.search(r"^\s*(from|import) mcstn\b", code, re.MULTILINE), module
+    sys.path.insert(0, str(tmp_path))
+    try:
+        tracking = importlib.import_module("mcstn_r9.tracking")
+        checkpoints = importlib.import_module("mcstn_r9.model.checkpoints")
+        assert tracking.Tracker is not mcstn.tracking.Tracker
+        assert tracking.Tracker.__module__ == "mcstn_r9.tracking.tracker"
+        weights = Path(checkpoints.pretrained_path("synthetic-car")).resolve()
+        assert weights.is_relative_to(tmp_path.resolve()) and weights.is_file()
+    finally:
+        sys.path.remove(str(tmp_path))
+        for name in [n for n in sys.modules if n.split(".")[0] == "mcstn_r9"]:
+            del sys.modules[name]
+    assert not any(tmp_path.glob("*_checkout"))  # the worktree is removed again
