@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 import torch
 
-from mcstn.model import MCSTN
 from mcstn.model.head import V2BHead
 from mcstn.tracking import Tracker
 from mcstn.tracking.adaptation import adapt_head, adapted_parameters, first_scan_pairs
 from mcstn.tracking.heads import OutputHeads, peaks_with_heads
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.state import check_points, crop_settings, start_state
+
+from .runs import seeded_model
 
 
 def _adapted(cfg, steps=3, pairs=8, layers="head", calibration=False):
@@ -29,11 +30,6 @@ def _adapted(cfg, steps=3, pairs=8, layers="head", calibration=False):
         calibration=calibration,
     )
     return dataclasses.replace(cfg, tracker=tracker)
-
-
-def _model(cfg) -> MCSTN:
-    torch.manual_seed(0)
-    return MCSTN(cfg.model).eval()
 
 
 def _first_state(dataset, tracklet, cfg, seed=0):
@@ -62,7 +58,7 @@ def test_first_scan_pairs_follow_the_sampler(toy_dataset, tiny_config):
 @pytest.mark.parametrize("layers", ["head", "outputs", "projections"])
 def test_loss_on_first_scan_pairs_decreases(toy_dataset, tiny_config, layers):
     cfg = _adapted(tiny_config, steps=15, layers=layers)
-    model = _model(cfg)
+    model = seeded_model(cfg)
     state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[0], cfg)
     adaptation = adapt_head(state, points, model, cfg, cfg.tracker, settings, torch.device("cpu"))
     assert adaptation.pairs == 8 and len(adaptation.losses) == 15
@@ -78,7 +74,7 @@ def test_loss_on_first_scan_pairs_decreases(toy_dataset, tiny_config, layers):
 
 def test_tracklets_get_their_own_heads_and_the_shared_model_is_unchanged(toy_dataset, tiny_config):
     cfg = _adapted(tiny_config, calibration=True)
-    model = _model(cfg)
+    model = seeded_model(cfg)
     before = copy.deepcopy(model.state_dict())
     trackers = []
     for tracklet in toy_dataset.tracklets[:2]:
@@ -97,7 +93,7 @@ def test_tracklets_get_their_own_heads_and_the_shared_model_is_unchanged(toy_dat
 
 def test_same_seed_same_head_and_boxes(toy_dataset, tiny_config):
     cfg = _adapted(tiny_config)
-    model = _model(cfg)
+    model = seeded_model(cfg)
     tracklet = toy_dataset.tracklets[1]
 
     def run(seed):
@@ -114,7 +110,7 @@ def test_same_seed_same_head_and_boxes(toy_dataset, tiny_config):
 
 @pytest.mark.parametrize("kind", ["V2BHead", "OutputHeads"])
 def test_per_input_heads_equal_the_shared_forward_peak(tiny_config, kind):
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     generator = torch.Generator().manual_seed(0)
     template = torch.randn(3, tiny_config.model.template_points, 3, generator=generator)
     search = torch.randn(3, tiny_config.model.search_points, 3, generator=generator)
@@ -132,7 +128,7 @@ def test_per_input_heads_equal_the_shared_forward_peak(tiny_config, kind):
 @pytest.mark.parametrize("calibration", [False, True])
 def test_adapted_lockstep_equals_one_object_trackers(toy_dataset, tiny_config, calibration):
     cfg = _adapted(tiny_config, calibration=calibration)
-    model = _model(cfg)
+    model = seeded_model(cfg)
     tracklets = toy_dataset.tracklets[:3]
     batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
     single = track_sequential(
@@ -154,7 +150,7 @@ def test_adapted_maps_give_the_full_maps_loss_and_gradients(toy_dataset, tiny_co
     from mcstn.model import MCSTNLoss, encode_targets
     from mcstn.tracking.adaptation import adapted_maps, frozen_features, trainable_copy
 
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[2], tiny_config)
     pairs = first_scan_pairs(state, points, settings, tiny_config, 6)
     pairs.gt[0, :2] = 4.7  # a centre on the canvas border: windows cut by its edge

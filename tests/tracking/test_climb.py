@@ -4,16 +4,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import torch
 
-from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
 from mcstn.tracking.climb import limit_climb
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
-from mcstn.tracking.state import check_points, step_inputs
-from mcstn.tracking.tracker import finish_step
 
-from .runs import assert_same_boxes
+from .runs import assert_same_boxes, seeded_model, step_with_network_box
 
 PREVIOUS = np.array([10.0, 2.0, -0.8, 1.8, 4.5, 1.6, 0.3])
 
@@ -56,11 +52,6 @@ def test_a_negative_step_turns_it_off():
     assert limit_climb(box, PREVIOUS, -1.0, 0.03) is box
 
 
-def _model(cfg):
-    torch.manual_seed(0)
-    return MCSTN(cfg.model).eval()
-
-
 def _climbing(cfg, step: float, grade: float = 0.0):
     return replace(cfg, tracker=replace(cfg.tracker, climb_step_m=step, climb_grade=grade))
 
@@ -68,21 +59,16 @@ def _climbing(cfg, step: float, grade: float = 0.0):
 def test_a_tracking_step_holds_the_box_down(toy_dataset, tiny_config):
     """A network box 0.4 m above the previous one is reported 0.01 m above it, and fed back."""
     tracklet = toy_dataset.tracklets[0]
-    tracker = Tracker(_model(tiny_config), _climbing(tiny_config, 0.01))
-    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
-    points = check_points(toy_dataset.load_points(tracklet, 1))
-    inputs = step_inputs(tracker.state, points, tracker.settings, tiny_config.model)
+    tracker = Tracker(seeded_model(tiny_config), _climbing(tiny_config, 0.01))
     high = tracklet.boxes[0].copy()
     high[2] += 0.4
-    result = finish_step(
-        tracker.state, points, inputs, high, 0.9, tracker.tracker_config, tracker.settings
-    )
+    result = step_with_network_box(tracker, toy_dataset, tracklet, high)
     assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.01)
     np.testing.assert_array_equal(tracker.state.previous_box, result.box)
 
 
 def test_a_zero_limit_keeps_the_first_height_and_lockstep_agrees(toy_dataset, tiny_config):
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     cfg = _climbing(tiny_config, 0.0)
     tracklets = toy_dataset.tracklets
     flat = track_sequential(lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, False)
@@ -95,16 +81,10 @@ def test_a_zero_limit_keeps_the_first_height_and_lockstep_agrees(toy_dataset, ti
 
 def test_a_longer_gap_between_timed_scans_allows_more_climb(toy_dataset, tiny_config):
     tracklet = toy_dataset.tracklets[0]
-    tracker = Tracker(_model(tiny_config), _climbing(tiny_config, 0.01))
-    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0], timestamp=0.0)
-    points = check_points(toy_dataset.load_points(tracklet, 1))
-    cfg = tracker.tracker_config
-    inputs = step_inputs(
-        tracker.state, points, tracker.settings, tiny_config.model, 3, 0.4, cfg.frame_interval_s
-    )
+    tracker = Tracker(seeded_model(tiny_config), _climbing(tiny_config, 0.01))
     high = tracklet.boxes[0].copy()
     high[2] += 0.4
-    result = finish_step(tracker.state, points, inputs, high, 0.9, cfg, tracker.settings)
+    result = step_with_network_box(tracker, toy_dataset, tracklet, high, timestamp=0.4)
     assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.04)  # 4 frames' worth
 
 
@@ -113,13 +93,10 @@ def test_registration_beside_the_network_takes_the_bounded_height(toy_dataset, t
     tracklet = toy_dataset.tracklets[0]
     cfg = _climbing(tiny_config, 0.01)
     cfg = replace(cfg, tracker=replace(cfg.tracker, registration_below_score=0.5))
-    tracker = Tracker(_model(tiny_config), cfg)
-    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
-    points = check_points(toy_dataset.load_points(tracklet, 1))
-    inputs = step_inputs(tracker.state, points, tracker.settings, tiny_config.model)
+    tracker = Tracker(seeded_model(tiny_config), cfg)
     high = tracklet.boxes[0].copy()
     high[2] += 0.4
-    result = finish_step(tracker.state, points, inputs, high, 0.9, cfg.tracker, tracker.settings)
+    result = step_with_network_box(tracker, toy_dataset, tracklet, high)
     registration = tracker.state.registration
     np.testing.assert_allclose(registration.box, result.box, atol=1e-12)
     assert registration.velocity[2] == pytest.approx(0.01)  # its motion: the bounded climb

@@ -3,17 +3,14 @@
 from dataclasses import replace
 
 import numpy as np
-import torch
 
 from mcstn.geometry import apply_offset, box_offset
-from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.refinement import FirstScanRefiner, RefinementSettings, start_refinement
-from mcstn.tracking.state import check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import finish_step
+from mcstn.tracking.state import crop_settings, start_state
 
-from .runs import assert_same_boxes
+from .runs import assert_same_boxes, seeded_model, step_with_network_box
 from .test_registration import SIZE, car_points, scene
 
 BOX = np.array([12.0, -3.0, -0.9, *SIZE, 0.4])
@@ -77,14 +74,9 @@ def _refined(cfg, points: int, max_shift: float = 0.6):
     return replace(cfg, tracker=tracker)
 
 
-def _model(cfg):
-    torch.manual_seed(0)
-    return MCSTN(cfg.model).eval()
-
-
 def test_tracker_refines_only_objects_with_enough_points(toy_dataset, tiny_config):
     assert tiny_config.tracker.refinement_min_points == 0  # off unless configured
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     tracklet = toy_dataset.tracklets[0]
     points = toy_dataset.load_points(tracklet, 0)
     for threshold, on in ((0, False), (50, True), (10_000, False)):
@@ -96,21 +88,16 @@ def test_tracker_refines_only_objects_with_enough_points(toy_dataset, tiny_confi
 def test_a_tracking_step_refines_the_networks_box(toy_dataset, tiny_config):
     """The box a step reports is the network's box refined: from 0.3 m off onto the toy car."""
     tracklet = toy_dataset.tracklets[0]
-    tracker = Tracker(_model(tiny_config), _refined(tiny_config, 50))
-    tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
-    points = check_points(toy_dataset.load_points(tracklet, 1))
-    inputs = step_inputs(tracker.state, points, tracker.settings, tiny_config.model)
+    tracker = Tracker(seeded_model(tiny_config), _refined(tiny_config, 50))
     truth = tracklet.boxes[1]
     off = apply_offset(truth, np.array([0.3, -0.2, 0.0, 0.05]))
-    result = finish_step(
-        tracker.state, points, inputs, off, 0.9, tracker.tracker_config, tracker.settings
-    )
+    result = step_with_network_box(tracker, toy_dataset, tracklet, off)
     assert np.hypot(*(result.box[:2] - truth[:2])) < 0.05
     np.testing.assert_array_equal(tracker.state.previous_box, result.box)  # fed back
 
 
 def test_lockstep_equals_one_by_one_with_refinement(toy_dataset, tiny_config):
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     cfg = _refined(tiny_config, 50, max_shift=2.0)
     tracklets = toy_dataset.tracklets
     plain = track_sequential(

@@ -6,18 +6,12 @@ import numpy as np
 import torch
 
 from mcstn.geometry import points_in_box
-from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.registration_tracker import RegistrationTracker
 from mcstn.tracking.state import fewer_points_in_box
 
-from .runs import assert_same_boxes
-
-
-def _model(cfg):
-    torch.manual_seed(0)
-    return MCSTN(cfg.model).eval()
+from .runs import assert_same_boxes, seeded_model
 
 
 def _with_threshold(cfg, points: int):
@@ -77,7 +71,7 @@ def test_sparse_object_is_tracked_exactly_as_the_registration_tracker(toy_datase
 
 def test_lockstep_mixes_registration_and_network_like_one_by_one(toy_dataset, tiny_config):
     dataset = Thinned(toy_dataset)
-    cfg, model = _with_threshold(tiny_config, 20), _model(tiny_config)
+    cfg, model = _with_threshold(tiny_config, 20), seeded_model(tiny_config)
     tracklets = dataset.tracklets
     batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
     one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
@@ -95,7 +89,7 @@ def test_lockstep_mixes_registration_and_network_like_one_by_one(toy_dataset, ti
 
 def test_empty_scan_is_lost_with_no_points(toy_dataset, tiny_config):
     cfg = _with_threshold(tiny_config, 10**6)
-    tracker = Tracker(_model(tiny_config), cfg)
+    tracker = Tracker(seeded_model(tiny_config), cfg)
     tracklet = toy_dataset.tracklets[0]
     tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
     result = tracker.track(np.zeros((0, 3), np.float32))
@@ -112,7 +106,7 @@ def _beside(cfg, score: float, lost_score: float = 0.0):
 def test_off_by_default_and_at_zero(toy_dataset, tiny_config):
     assert tiny_config.tracker.registration_below_score == 0.0
     assert tiny_config.tracker.registration_below_points == 0
-    tracker = Tracker(_model(tiny_config), tiny_config)
+    tracker = Tracker(seeded_model(tiny_config), tiny_config)
     tracklet = toy_dataset.tracklets[0]
     tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
     assert tracker.state.registration is None and tracker.state.network_follows
@@ -124,7 +118,7 @@ def test_every_frame_below_the_score_is_the_registration_trackers(toy_dataset, t
     it draws nothing from the generator it shares with the network's point sampling)."""
     dataset = Thinned(toy_dataset, keep=150, every=True)
     cfg = _beside(tiny_config, 2.0)
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     tracklets = dataset.tracklets
     ours = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
     reference = track_sequential(RegistrationTracker, cfg, dataset, tracklets, False)
@@ -138,7 +132,7 @@ def test_every_frame_below_the_score_is_the_registration_trackers(toy_dataset, t
 
 
 def test_lockstep_equals_one_by_one_with_both_sources(toy_dataset, tiny_config):
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     tracklets = toy_dataset.tracklets
     plain = track_lockstep(model, tiny_config, toy_dataset, tracklets, progress=False)
     threshold = float(np.median(np.concatenate([r.scores[1:] for r in plain.runs])))
@@ -162,7 +156,7 @@ def test_a_registered_frame_is_not_lost_for_its_low_score(toy_dataset, tiny_conf
         (_beside(tiny_config, 2.0, 1.5), False),
         (_beside(tiny_config, 0, 1.5), True),
     ]:
-        tracker = Tracker(_model(tiny_config), cfg)
+        tracker = Tracker(seeded_model(tiny_config), cfg)
         tracker.init(points[0], tracklet.boxes[0])
         results = [tracker.track(p) for p in points[1:]]
         assert all(r.score < 1.5 for r in results)
@@ -190,7 +184,7 @@ def _compared(cfg, points: int):
 def test_compared_sparse_still_objects_take_the_registered_box(toy_dataset, tiny_config):
     """An untrained network wanders off still, sparse objects; compared every frame,
     registration's box (still, better fit) holds them; above the threshold nothing changes."""
-    dataset, model = StillObjects(toy_dataset), _model(tiny_config)
+    dataset, model = StillObjects(toy_dataset), seeded_model(tiny_config)
     tracklets = dataset.tracklets
 
     def centre_errors(cfg):
@@ -206,7 +200,7 @@ def test_compared_sparse_still_objects_take_the_registered_box(toy_dataset, tiny
 
 def test_compared_lockstep_equals_one_by_one(toy_dataset, tiny_config):
     dataset = Thinned(toy_dataset, keep=30)  # tracklet 0 sparse (compared), the rest not
-    cfg, model = _compared(tiny_config, 40), _model(tiny_config)
+    cfg, model = _compared(tiny_config, 40), seeded_model(tiny_config)
     tracklets = dataset.tracklets
     batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
     one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)

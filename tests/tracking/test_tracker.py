@@ -1,22 +1,17 @@
 import numpy as np
 import pytest
-import torch
 
 from mcstn.errors import TrackerInputError
 from mcstn.evaluation.runner import evaluate_baseline, evaluate_tracking
 from mcstn.hardware import cpu_info
-from mcstn.model import MCSTN
 from mcstn.tracking import KalmanTracker, PreviousBoxTracker, Tracker, TrackResult
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 
-
-def _model(cfg):
-    torch.manual_seed(0)
-    return MCSTN(cfg.model).eval()
+from .runs import seeded_model
 
 
 def test_untrained_tracker_gives_valid_boxes(toy_dataset, tiny_config):
-    tracker = Tracker(_model(tiny_config), tiny_config)
+    tracker = Tracker(seeded_model(tiny_config), tiny_config)
     tracklet = toy_dataset.tracklets[0]
     tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
     for i in range(1, len(tracklet)):
@@ -31,7 +26,7 @@ def test_untrained_tracker_gives_valid_boxes(toy_dataset, tiny_config):
 
 
 def test_batched_equals_sequential(toy_dataset, tiny_config):
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     tracklets = toy_dataset.tracklets
     batched = track_lockstep(
         model, tiny_config, toy_dataset, tracklets, batch_size=3, progress=False
@@ -75,7 +70,7 @@ def test_ground_truth_tracker_scores_100(toy_dataset, tiny_config):
 
 
 def test_evaluate_tracking_pools_first_frames(toy_dataset, tiny_config):
-    result = evaluate_tracking(_model(tiny_config), toy_dataset, tiny_config, progress=False)
+    result = evaluate_tracking(seeded_model(tiny_config), toy_dataset, tiny_config, progress=False)
     assert result.num_frames() == sum(len(t) for t in toy_dataset.tracklets)
     assert 0 <= result.success() <= 100 and 0 <= result.precision() <= 100
     for t in result.tracklets:  # first frame = GT
@@ -99,7 +94,7 @@ def test_no_points_policies(toy_dataset, tiny_config):
     far_away = np.array([[500.0, 500.0, 0.0, 0.0]] * 10, dtype=np.float32)
     for policy in ("network", "keep", "constant_velocity"):
         tiny_config.tracker.on_no_points = policy
-        tracker = Tracker(_model(tiny_config), tiny_config)
+        tracker = Tracker(seeded_model(tiny_config), tiny_config)
         tracker.init(points, tracklet.boxes[0])
         tracker.track(toy_dataset.load_points(tracklet, 1))
         before = tracker.state.previous_box.copy()
@@ -124,13 +119,13 @@ def test_no_points_policies(toy_dataset, tiny_config):
     ],
 )
 def test_bad_tracker_input_is_a_clear_error(tiny_config, points, box):
-    tracker = Tracker(_model(tiny_config), tiny_config)
+    tracker = Tracker(seeded_model(tiny_config), tiny_config)
     with pytest.raises(TrackerInputError):
         tracker.init(points, box)
 
 
 def test_track_before_init_and_nan_points(toy_dataset, tiny_config):
-    tracker = Tracker(_model(tiny_config), tiny_config)
+    tracker = Tracker(seeded_model(tiny_config), tiny_config)
     with pytest.raises(TrackerInputError):
         tracker.track(np.zeros((5, 3)))
     tracklet = toy_dataset.tracklets[0]
@@ -181,7 +176,7 @@ def test_bf16_on_this_cpu_runs_what_it_says(toy_dataset):
 def test_loader_and_crop_threads_do_not_change_results(
     toy_dataset, tiny_config, workers, crop_threads
 ):
-    model = _model(tiny_config)
+    model = seeded_model(tiny_config)
     tracklets = toy_dataset.tracklets
 
     def run(workers, crop_threads):
