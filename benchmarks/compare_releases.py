@@ -26,17 +26,20 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import torch
 
-from mcstn.hardware import cpu_info
-from mcstn.runtime import retain_freed_memory
-from mcstn.tracking import Tracker
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import tracking_round, tracklet_seconds  # noqa: E402
+from workload import PANDASET, real_car_tracklets  # noqa: E402
+
+from mcstn.hardware import cpu_info  # noqa: E402
+from mcstn.runtime import retain_freed_memory  # noqa: E402
+from mcstn.tracking import Tracker  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-ROOT = REPO / ".." / "shared" / "data" / "pandaset_kitti"
 IMPORT = re.compile(r"\bmcstn(?=[.\s\"'])")  # mcstn.x, "from mcstn import", "mcstn" in strings
 
 
@@ -65,20 +68,15 @@ def renamed_package(revision: str, name: str, folder: Path) -> str:
 
 
 def main() -> None:
-    from mcstn.data.kitti import KittiTracking
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--release", action="append", required=True, help="a git revision")
-    parser.add_argument("--root", default=str(ROOT))
+    parser.add_argument("--root", default=str(PANDASET))
     parser.add_argument("--tracklets", type=int, default=10)
     parser.add_argument("--rounds", type=int, default=8)
     args = parser.parse_args()
     retain_freed_memory()
     torch.set_num_threads(1)
-    dataset = KittiTracking(args.root, split="0", category="Car")
-    every = max(len(dataset.tracklets) // args.tracklets, 1)
-    tracklets = dataset.tracklets[::every][: args.tracklets]
-    scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
+    tracklets, scans = real_car_tracklets(args.root, args.tracklets)
     with tempfile.TemporaryDirectory() as folder:
         sys.path.insert(0, folder)
         trackers = {"this release": Tracker.from_pretrained("synthetic-car")}
@@ -102,29 +100,15 @@ def main() -> None:
 
 
 def time_trackers(trackers: dict, tracklets, scans, rounds: int) -> dict[str, list[float]]:
-    """Each tracker's mean milliseconds per ``track`` after init, per round, in turns."""
-    steps = sum(len(scans[t.id]) - 1 for t in tracklets)
-    frames = scans[tracklets[0].id]
-    for tracker in trackers.values():  # warm-up, untimed: first calls allocate and dispatch
-        tracker.init(frames[0], tracklets[0].boxes[0], seed=0)
-        for points in frames[1:]:
-            tracker.track(points)
+    """Each tracker's mean wall milliseconds per ``track`` after init, per round, in turns
+    (:func:`timing.tracking_round`), after one untimed warm-up tracklet each."""
+    for tracker in trackers.values():  # first calls allocate and dispatch
+        tracklet_seconds(tracker, tracklets[0], scans[tracklets[0].id])
     times: dict[str, list[float]] = {name: [] for name in trackers}
     for round_index in range(rounds):
-        seconds = dict.fromkeys(trackers, 0.0)
-        for index, tracklet in enumerate(tracklets):
-            names = list(trackers)
-            names = names if (index + round_index) % 2 == 0 else names[::-1]
-            frames = scans[tracklet.id]
-            for name in names:
-                tracker = trackers[name]
-                tracker.init(frames[0], tracklet.boxes[0], seed=0)
-                for points in frames[1:]:
-                    start = time.perf_counter()
-                    tracker.track(points)
-                    seconds[name] += time.perf_counter() - start
-        for name, value in seconds.items():
-            times[name].append(1e3 * value / steps)
+        milliseconds = tracking_round(trackers, tracklets, scans, round_index % 2 == 1)
+        for name, (wall, _) in milliseconds.items():
+            times[name].append(wall)
         print(
             f"round {round_index}: " + ", ".join(f"{n} {v[-1]:.2f}" for n, v in times.items()),
             flush=True,

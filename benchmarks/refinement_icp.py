@@ -1,13 +1,13 @@
 """The ICP of refinement by the first scan's points (design §3.7), alone, on real calls.
 
 Runs the shipped ``synthetic-car`` tracker (its test-time defaults) over PandaSet Car
-tracklets of ``../shared/data/pandaset_kitti`` once, records every call of
-``FirstScanRefiner.refine`` (the object's first-scan points and the step's scan), cuts each
-call's target as ``refine`` does, then replays ``register_points`` on those (source, target)
-pairs for several rounds. Prints the CPU, the calls, their mean ICP iterations, the median
-and the fastest round's microseconds per ICP (CPU time, ``time.process_time``), and a digest
-of every resulting pose, so that two checkouts can be shown to compute the same poses:
-``PYTHONPATH=<checkout>/src python benchmarks/refinement_icp.py``, alternately.
+tracklets of ``../shared/data/pandaset_kitti`` once, records the arguments of every
+``register_points`` call the refinement makes (the object's first-scan points, the scan's
+points around the network's box), then replays those calls for several rounds. Prints the
+CPU, the calls, their mean ICP iterations, the median and the fastest round's microseconds
+per ICP (CPU time, ``time.process_time``), and a digest of every resulting pose, so that two
+checkouts can be shown to compute the same poses: ``PYTHONPATH=<checkout>/src python
+benchmarks/refinement_icp.py``, alternately.
 
 Run: ``python benchmarks/refinement_icp.py [--root DIR] [--tracklets 10] [--rounds 7]``.
 """
@@ -17,77 +17,62 @@ from __future__ import annotations
 import argparse
 import hashlib
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from mcstn.hardware import cpu_info
-from mcstn.tracking import Tracker
-from mcstn.tracking.refinement import FirstScanRefiner
-from mcstn.tracking.registration import register_points, voxel_thin
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-ROOT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pandaset_kitti"
+from timing import tracklet_seconds  # noqa: E402
+from workload import PANDASET, real_car_tracklets  # noqa: E402
+
+from mcstn.hardware import cpu_info  # noqa: E402
+from mcstn.tracking import Tracker, refinement  # noqa: E402
+from mcstn.tracking.registration import register_points  # noqa: E402
 
 
-def recorded_pairs(tracker: Tracker, tracklets, scans) -> list[tuple]:
-    """(object points (M, 3), scan target (N, 3), IcpSettings) of every refinement call of a
-    tracking run that reaches the ICP."""
+def recorded_calls(tracker: Tracker, tracklets, scans) -> list[tuple]:
+    """The (positional, keyword) arguments of every ``register_points`` call the refinement
+    makes in a tracking run of ``tracklets`` (object points, scan target, start, IcpSettings)."""
     calls = []
-    refine = FirstScanRefiner.refine
 
-    def recording(self, points, box, window=None):
-        calls.append((self, points, np.array(box, dtype=np.float64), window))
-        return refine(self, points, box, window)
+    def recording(*arguments, **keywords):
+        calls.append((arguments, keywords))
+        return register_points(*arguments, **keywords)
 
-    FirstScanRefiner.refine = recording
+    refinement.register_points = recording  # the name refine() calls
     try:
         for tracklet in tracklets:
-            frames = scans[tracklet.id]
-            tracker.init(frames[0], tracklet.boxes[0], seed=0)
-            for points in frames[1:]:
-                tracker.track(points)
+            tracklet_seconds(tracker, tracklet, scans[tracklet.id])
     finally:
-        FirstScanRefiner.refine = refine
-    pairs = []
-    for refiner, points, box, window in calls:
-        s = refiner.settings
-        if not refiner.usable:
-            continue
-        target = voxel_thin(refiner._crop(points, box, s.search_margin, window), s.scan_voxel)
-        if len(target) >= s.min_points:
-            pairs.append((refiner.object_points, target, s.icp))
-    return pairs
+        refinement.register_points = register_points
+    return calls
 
 
 def main() -> None:
-    from mcstn.data.kitti import KittiTracking
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--root", default=str(ROOT))
+    parser.add_argument("--root", default=str(PANDASET))
     parser.add_argument("--tracklets", type=int, default=10)
     parser.add_argument("--rounds", type=int, default=7)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    dataset = KittiTracking(args.root, split="0", category="Car")
-    every = max(len(dataset.tracklets) // args.tracklets, 1)
-    tracklets = dataset.tracklets[::every][: args.tracklets]
-    scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
-    tracker = Tracker.from_pretrained("synthetic-car")
-    pairs = recorded_pairs(tracker, tracklets, scans)
-    results = [register_points(source, target, np.zeros(4), icp) for source, target, icp in pairs]
+    tracklets, scans = real_car_tracklets(args.root, args.tracklets)
+    calls = recorded_calls(Tracker.from_pretrained("synthetic-car"), tracklets, scans)
+    results = [register_points(*arguments, **keywords) for arguments, keywords in calls]
     rounds = []
     for _ in range(args.rounds):
         start = time.process_time()
-        for source, target, icp in pairs:
-            register_points(source, target, np.zeros(4), icp)
-        rounds.append(1e6 * (time.process_time() - start) / len(pairs))
+        for arguments, keywords in calls:
+            register_points(*arguments, **keywords)
+        rounds.append(1e6 * (time.process_time() - start) / len(calls))
     poses = np.stack([result.pose for result in results])
     digest = hashlib.sha256(poses.tobytes()).hexdigest()[:16]
     iterations = np.mean([result.iterations for result in results])
     print(
-        f"{cpu_info().describe()}; {len(pairs)} refinement ICPs ({iterations:.1f} iterations "
+        f"{cpu_info().describe()}; {len(calls)} refinement ICPs ({iterations:.1f} iterations "
         f"each on average); CPU microseconds per ICP: median {statistics.median(rounds):.0f}, "
         f"fastest round {min(rounds):.0f}; poses sha256 {digest}"
     )

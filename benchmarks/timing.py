@@ -1,5 +1,6 @@
 """Timed calls (seconds, synced on CUDA): plain, best block medians of alternating variants,
-and blocks paired with a re-measured floor rate so a ratio does not drift with the machine.
+blocks paired with a re-measured floor rate so a ratio does not drift with the machine, and
+trackers taking turns tracklet by tracklet.
 """
 
 from __future__ import annotations
@@ -63,3 +64,31 @@ def paired_runs(fn, flops: float, probe, runs: int, device):
     """``paired_with_rate`` over ``runs`` calls in 8 blocks (1 block below 8 runs)."""
     blocks = 8 if runs >= 8 else 1
     return paired_with_rate(fn, flops, probe, blocks, runs // blocks, device)
+
+
+def tracklet_seconds(tracker, tracklet, frames) -> tuple[float, float]:
+    """Wall and CPU seconds (``time.process_time``) of ``tracker.track`` over every frame of
+    ``tracklet`` after the first (``frames``: its scans), after ``init`` on the first."""
+    tracker.init(frames[0], tracklet.boxes[0], seed=0)
+    wall = cpu = 0.0
+    for points in frames[1:]:
+        wall_start, cpu_start = time.perf_counter(), time.process_time()
+        tracker.track(points)
+        wall += time.perf_counter() - wall_start
+        cpu += time.process_time() - cpu_start
+    return wall, cpu
+
+
+def tracking_round(trackers: dict, tracklets, scans: dict, flip: bool) -> dict[str, tuple]:
+    """One round of ``trackers`` (by name) taking turns tracklet by tracklet, the order
+    reversed every other tracklet (and, with ``flip``, the other way round): each tracker's
+    mean (wall, CPU) milliseconds per step after init."""
+    seconds = {name: [0.0, 0.0] for name in trackers}
+    for index, tracklet in enumerate(tracklets):
+        names = list(trackers) if (index % 2 == 0) != flip else list(trackers)[::-1]
+        for name in names:
+            wall, cpu = tracklet_seconds(trackers[name], tracklet, scans[tracklet.id])
+            seconds[name][0] += wall
+            seconds[name][1] += cpu
+    steps = sum(len(scans[t.id]) - 1 for t in tracklets)
+    return {name: (1e3 * wall / steps, 1e3 * cpu / steps) for name, (wall, cpu) in seconds.items()}

@@ -1,8 +1,11 @@
 """What the benchmarks feed the tracker: KITTI-like scans (sensor frame, metres), tracklets over
-scans held in memory, and a tracking step's (template, search) network inputs.
+scans held in memory, real tracklets with their scans in memory, and a tracking step's
+(template, search) network inputs.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -52,6 +55,22 @@ class InMemoryDataset:
 
     def load_points(self, tracklet, index):
         return self.scans[index]
+
+
+PANDASET = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pandaset_kitti"
+
+
+def real_car_tracklets(root=PANDASET, count: int = 10) -> tuple[list, dict]:
+    """``count`` Car tracklets of split ``0`` of a KITTI-layout folder (default the shared
+    PandaSet sequence), evenly spread over its tracklets, and their scans in memory:
+    (tracklets, {tracklet id: [scan (N, >=3) per frame]})."""
+    from mcstn.data.kitti import KittiTracking
+
+    dataset = KittiTracking(str(root), split="0", category="Car")
+    every = max(len(dataset.tracklets) // count, 1)
+    tracklets = dataset.tracklets[::every][:count]
+    scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
+    return tracklets, scans
 
 
 def tracking_inputs(cfg, scans, boxes, device) -> tuple[torch.Tensor, torch.Tensor]:
