@@ -55,8 +55,8 @@ weights: $(STAMP)
 	$(MCSTN) train --config configs/synthetic_car.yaml & \
 	$(MCSTN) train --config configs/synthetic_pedestrian.yaml & \
 	wait
-	$(PY) scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car
-	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian
+	$(PY) scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car --config synthetic_car
+	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian --config synthetic_pedestrian
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

@@ -1,8 +1,11 @@
 """Copy a trained checkpoint into the package as shipped fp16 weights and register its name.
 
-    python scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car
+    python scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car [--config synthetic_car]
 
-Writes ``src/mcstn/weights/<name>.pt`` and its entry in ``src/mcstn/weights/models.json``.
+Writes ``src/mcstn/weights/<name>.pt`` and its entry in ``src/mcstn/weights/models.json``. The
+entry's ``config`` names the shipped config whose tracker section holds the weights'
+test-time defaults (design §3.2): ``--config``, else the one the entry named before, which is
+kept.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
+from mcstn.config import shipped_configs
 from mcstn.model.checkpoints import export_weights, load_checkpoint
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "mcstn" / "weights"
@@ -20,18 +24,25 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("checkpoint")
     parser.add_argument("name", help="shipped model name, e.g. synthetic-car")
+    parser.add_argument(
+        "--config", help="the shipped config of its test-time defaults, e.g. synthetic_car"
+    )
     args = parser.parse_args(argv)
     ckpt = load_checkpoint(args.checkpoint)
     out = export_weights(ckpt, WEIGHTS / f"{args.name}.pt", half=True)
     registry_path = WEIGHTS / "models.json"
     registry = json.loads(registry_path.read_text()) if registry_path.is_file() else {}
     metrics = ckpt.get("metrics", {}) or {}
+    config = args.config or registry.get(args.name, {}).get("config")
+    if config is not None and config not in shipped_configs():
+        raise SystemExit(f"--config {config}: not a shipped config ({', '.join(shipped_configs())})")
     registry[args.name] = {
         "file": out.name,
         "category": ckpt["config"]["data"]["category"],
         "epoch": int(ckpt.get("epoch", 0)),
         "best_val": metrics.get("best"),
         "source": str(args.checkpoint),
+        **({"config": config} if config else {}),
     }
     registry_path.write_text(json.dumps(registry, indent=2, sort_keys=True) + "\n")
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and {registry_path}")

@@ -75,10 +75,15 @@ def test_a_box_of_spaces_shows_the_expected_form(tmp_path, folder, capsys):
 def test_track_takes_tracker_overrides_as_the_readme_shows(tmp_path, folder, capsys):
     ckpt = tiny_checkpoint(tmp_path / "t.pt")
     argv = ["--checkpoint", ckpt, "--out", tmp_path / "o.json"]
-    assert _track(folder, *argv, "--set", "tracker.on_no_points=keep") == 0
-    assert _track(folder, *argv, "--set", "tracker.on_no_points=constant_velocity") == 0
-    assert _track(folder, *argv, "--set", "tracker.on_no_points=sometimes") == 1
-    assert "on_no_points" in capsys.readouterr().err
+    assert _track(folder, *argv, "--set", "tracker.network_only=true") == 0
+    fallback = "tracker.empty_search.fallback=constant_velocity"
+    assert (
+        _track(folder, *argv, "--set", "tracker.empty_search.enabled=true", "--set", fallback) == 0
+    )
+    assert _track(folder, *argv, "--set", "tracker.empty_search.fallback=sometimes") == 1
+    assert "empty_search.fallback" in capsys.readouterr().err
+    assert _track(folder, *argv, "--set", "tracker.on_no_points=keep") == 1  # the old spelling
+    assert "use tracker.empty_search" in capsys.readouterr().err
     assert _track(folder, *argv, "--set", "model.num_heads=2") == 1
     assert "model.num_heads: the network has" in capsys.readouterr().err
 

@@ -48,4 +48,4 @@ def test_track_applies_and_records_test_time_fields(scans_and_checkpoint, tmp_pa
     saved = yaml.safe_load((tmp_path / "boxes.config.yaml").read_text())
     assert saved["model"]["search_points"] == 48 and saved["model"]["num_heads"] == 4
     assert saved["tracker"]["search_margin_xy"] == 1.5
-    assert saved["tracker"]["on_no_points"] == "keep"
+    assert saved["tracker"]["empty_search"] == {"enabled": True, "fallback": "keep"}

@@ -172,7 +172,8 @@ def test_test_time_defaults_on_the_next_scan_only():
         point_channels=(16, 32), num_heads=4, search_points=64, template_points=32
     )
     model = MCSTN(cfg.model).eval()
-    beside = replace(cfg, tracker=replace(cfg.tracker, registration_below_score=2.0))
+    registration = replace(cfg.tracker.registration, enabled=True, below_score=2.0)
+    beside = replace(cfg, tracker=replace(cfg.tracker, registration=registration))
     methods = {
         "beside": lambda cases, scans: tracker_boxes(model, beside, cases, scans),
         "network": lambda cases, scans: network_boxes(model, cfg, cases, scans),

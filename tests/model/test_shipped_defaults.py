@@ -1,10 +1,14 @@
-"""Test-time tracker settings recorded beside the shipped weights (``models.json``)."""
+"""The shipped weights' test-time defaults: one source, the tracker section of the shipped
+config each ``models.json`` entry names (design §3.2)."""
 
 from __future__ import annotations
 
 import json
 import shutil
+import sys
+from pathlib import Path
 
+from mcstn.config import load_experiment
 from mcstn.model.checkpoints import (
     load_network,
     pretrained_models,
@@ -12,53 +16,65 @@ from mcstn.model.checkpoints import (
     shipped_tracker_defaults,
 )
 
+REPO = Path(__file__).resolve().parents[2]
+
 
 def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
     entry = pretrained_models()["synthetic-car"]
-    assert entry["tracker"]["calibration"] is True
-    expected = [f"tracker.{k}={json.dumps(v)}" for k, v in entry["tracker"].items()]
-    assert shipped_tracker_defaults(pretrained_path("synthetic-car")) == expected
+    assert entry["config"] == "synthetic_car" and "tracker" not in entry
+    defaults = shipped_tracker_defaults(pretrained_path("synthetic-car"))
+    assert "tracker.calibration.enabled=true" in defaults
+    assert "tracker.calibration.min_points=40" in defaults
     _, cfg = load_network("synthetic-car")
-    assert cfg.tracker.calibration and cfg.tracker.calibration_min_points == 40
+    assert cfg.tracker == load_experiment("synthetic_car").tracker  # the whole section
     copy = shutil.copy(pretrained_path("synthetic-car"), tmp_path / "car.pt")
     assert shipped_tracker_defaults(copy) == []
     _, plain = load_network(copy)
-    assert plain.tracker.calibration is False  # what the file itself stores
+    assert plain.tracker.calibration.enabled is False  # what the file itself stores
 
 
 def test_a_run_overrides_the_shipped_settings():
-    _, cfg = load_network("synthetic-car", overrides=["tracker.calibration=false"])
-    assert cfg.tracker.calibration is False
+    _, cfg = load_network("synthetic-car", overrides=["tracker.calibration.enabled=false"])
+    assert cfg.tracker.calibration.enabled is False
+    _, alone = load_network("synthetic-car", overrides=["tracker.network_only=true"])
+    assert alone.tracker.network_only and alone.tracker.calibration.enabled
 
 
-def test_shipped_configs_and_weights_agree_per_class():
-    """Calibration on for cars, off for pedestrians, refinement and the height prior on for
-    both, in the configs and beside the weights."""
-    from pathlib import Path
+def test_each_class_says_what_it_uses():
+    """Cars: calibration, refinement of dense cars, registration beside (low scores, sparse
+    cars compared), the height prior. Pedestrians: no calibration, the last box on empty
+    regions, refinement hips and up, registration on low scores only, the height prior."""
+    car = load_experiment("synthetic_car").tracker
+    pedestrian = load_experiment("synthetic_pedestrian").tracker
+    assert car.calibration.enabled and not pedestrian.calibration.enabled
+    assert not car.empty_search.enabled and pedestrian.empty_search.enabled
+    assert car.registration.compare_sparse and not pedestrian.registration.compare_sparse
+    for tracker in (car, pedestrian):
+        assert tracker.refinement.enabled and tracker.registration.enabled
+        assert tracker.height_prior.enabled and tracker.lost.min_score > 0
+        assert not tracker.adaptation.enabled and not tracker.registration_alone.enabled
+    assert (car.dense_points, pedestrian.dense_points) == (20, 10)
+    assert pedestrian.refinement.clearance_m == 0.6
+    for name in ("synthetic_car", "synthetic_pedestrian"):  # every stage named in the file
+        text = (REPO / "configs" / f"{name}.yaml").read_text()
+        for stage in ("registration_alone", "empty_search", "adaptation", "calibration"):
+            assert f"  {stage}:" in text
+        for stage in ("refinement", "registration", "height_prior"):
+            assert f"  {stage}:" in text
 
-    from mcstn.config import load_experiment
 
-    configs = Path(__file__).resolve().parents[2] / "configs"
-    for config, weights, calibrated in (
-        ("synthetic_car", "synthetic-car", True),
-        ("synthetic_pedestrian", "synthetic-pedestrian", False),
-    ):
-        run = load_experiment(configs / f"{config}.yaml").tracker
-        _, shipped = load_network(weights)
-        assert run.calibration is shipped.tracker.calibration is calibrated
-        assert run.lost_score == shipped.tracker.lost_score > 0
-        fields = (
-            "registration_below_score",
-            "registration_compare_points",
-            "refinement_min_points",
-            "refinement_clearance_m",
-            "on_no_points",
-            "climb_step_m",
-            "climb_grade",
-        )
-        for field in fields:
-            assert getattr(run, field) == getattr(shipped.tracker, field)
-        assert run.registration_below_score > 0  # registration beside the network (§3.6)
-        assert (run.registration_compare_points > 0) is calibrated  # compared: cars only
-        assert run.refinement_min_points > 0  # refinement by the first scan's points (§3.7)
-        assert run.climb_step_m >= 0 and run.climb_grade > 0  # the height prior (§3.9)
+def test_shipping_weights_keeps_the_entry_that_names_the_defaults(tmp_path, monkeypatch):
+    """scripts/ship_weights.py rewrites an entry: its ``config`` is kept."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        import ship_weights
+    finally:
+        sys.path.pop(0)
+    weights = tmp_path / "weights"
+    weights.mkdir()
+    registry = {"synthetic-car": dict(pretrained_models()["synthetic-car"])}
+    (weights / "models.json").write_text(json.dumps(registry))
+    monkeypatch.setattr(ship_weights, "WEIGHTS", weights)
+    assert ship_weights.main([str(pretrained_path("synthetic-car")), "synthetic-car"]) == 0
+    entry = json.loads((weights / "models.json").read_text())["synthetic-car"]
+    assert entry["config"] == "synthetic_car" and (weights / "synthetic-car.pt").is_file()

@@ -4,10 +4,15 @@ tracking step with a network answer chosen by the test."""
 import numpy as np
 import torch
 
+from mcstn.config import ExperimentConfig, from_dict, merge_overrides, to_dict
 from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
-from mcstn.tracking.state import check_points, step_inputs
-from mcstn.tracking.tracker import finish_step
+from mcstn.tracking import network as network_module
+
+
+def configured(cfg: ExperimentConfig, *overrides: str) -> ExperimentConfig:
+    """``cfg`` with ``key.path=value`` overrides (``"tracker.calibration.enabled=true"``)."""
+    return from_dict(ExperimentConfig, merge_overrides(to_dict(cfg), list(overrides)))
 
 
 def assert_same_boxes(runs, other_runs, atol: float = 1e-4) -> None:
@@ -25,24 +30,28 @@ def seeded_model(cfg) -> MCSTN:
     return MCSTN(cfg.model).eval()
 
 
-def step_with_network_box(tracker: Tracker, dataset, tracklet, network_box, timestamp=None):
+def answering(monkeypatch, box, score: float = 0.9) -> None:
+    """Make every network step answer ``box`` (7,) with ``score`` (the pipeline's stages then
+    act on that answer)."""
+
+    def answer(model, model_cfg, inputs, device, precision="fp32", generator=None, heads=None):
+        return np.tile(np.asarray(box, dtype=np.float64), (len(inputs), 1)), np.full(
+            len(inputs), score, dtype=np.float32
+        )
+
+    monkeypatch.setattr(network_module, "predict_boxes", answer)
+
+
+def step_with_network_box(
+    tracker: Tracker, dataset, tracklet, network_box, monkeypatch, timestamp=None
+):
     """Start ``tracker`` on ``tracklet``'s first scan (at time 0 when ``timestamp`` is given),
-    then finish one step on its second scan (at ``timestamp``) as if the network had answered
-    ``network_box`` (7,) with score 0.9: what the test-time methods make of that answer."""
+    then one step on its second scan (at ``timestamp``) in which the network answers
+    ``network_box`` (7,) with score 0.9: what the test-time stages make of that answer."""
     tracker.init(
         dataset.load_points(tracklet, 0),
         tracklet.boxes[0],
         timestamp=None if timestamp is None else 0.0,
     )
-    points = check_points(dataset.load_points(tracklet, 1))
-    cfg = tracker.tracker_config
-    inputs = step_inputs(
-        tracker.state,
-        points,
-        tracker.settings,
-        tracker.config.model,
-        cfg.min_points,
-        timestamp,
-        cfg.frame_interval_s,
-    )
-    return finish_step(tracker.state, points, inputs, network_box, 0.9, cfg, tracker.settings)
+    answering(monkeypatch, network_box)
+    return tracker.track(dataset.load_points(tracklet, 1), timestamp)

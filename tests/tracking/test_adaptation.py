@@ -5,7 +5,6 @@ the one-object tracker."""
 from __future__ import annotations
 
 import copy
-import dataclasses
 
 import numpy as np
 import pytest
@@ -13,23 +12,23 @@ import torch
 
 from mcstn.model.head import V2BHead
 from mcstn.tracking import Tracker
-from mcstn.tracking.adaptation import adapt_head, adapted_parameters, first_scan_pairs
 from mcstn.tracking.heads import OutputHeads, peaks_with_heads
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
+from mcstn.tracking.stages.adaptation import adapt_head, adapted_parameters, first_scan_pairs
 from mcstn.tracking.state import check_points, crop_settings, start_state
 
-from .runs import seeded_model
+from .runs import configured, seeded_model
 
 
 def _adapted(cfg, steps=3, pairs=8, layers="head", calibration=False):
-    tracker = dataclasses.replace(
-        cfg.tracker,
-        adaptation_steps=steps,
-        adaptation_pairs=pairs,
-        adaptation_layers=layers,
-        calibration=calibration,
+    return configured(
+        cfg,
+        "tracker.adaptation.enabled=true",
+        f"tracker.adaptation.steps={steps}",
+        f"tracker.adaptation.pairs={pairs}",
+        f"tracker.adaptation.layers={layers}",
+        f"tracker.calibration.enabled={str(calibration).lower()}",
     )
-    return dataclasses.replace(cfg, tracker=tracker)
 
 
 def _first_state(dataset, tracklet, cfg, seed=0):
@@ -45,7 +44,7 @@ def _parameters(module) -> list[torch.Tensor]:
 
 def test_first_scan_pairs_follow_the_sampler(toy_dataset, tiny_config):
     state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[0], tiny_config)
-    pairs = first_scan_pairs(state, points, settings, tiny_config, 8)
+    pairs = first_scan_pairs(state, points, settings, tiny_config, 8, np.random.default_rng(1))
     model_cfg = tiny_config.model
     assert len(pairs) == 8
     assert pairs.template.shape == (8, model_cfg.template_points, 3)
@@ -60,7 +59,10 @@ def test_loss_on_first_scan_pairs_decreases(toy_dataset, tiny_config, layers):
     cfg = _adapted(tiny_config, steps=15, layers=layers)
     model = seeded_model(cfg)
     state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[0], cfg)
-    adaptation = adapt_head(state, points, model, cfg, cfg.tracker, settings, torch.device("cpu"))
+    rng = np.random.default_rng(1)
+    adaptation = adapt_head(
+        state, points, model, cfg, cfg.tracker.adaptation, settings, torch.device("cpu"), rng
+    )
     assert adaptation.pairs == 8 and len(adaptation.losses) == 15
     assert adaptation.losses[-1] < adaptation.losses[0]
     assert not state.head.training
@@ -148,11 +150,11 @@ def test_adapted_lockstep_equals_one_object_trackers(toy_dataset, tiny_config, c
 @pytest.mark.parametrize("layers", ["head", "outputs", "projections"])
 def test_adapted_maps_give_the_full_maps_loss_and_gradients(toy_dataset, tiny_config, layers):
     from mcstn.model import MCSTNLoss, encode_targets
-    from mcstn.tracking.adaptation import adapted_maps, frozen_features, trainable_copy
+    from mcstn.tracking.stages.adaptation import adapted_maps, frozen_features, trainable_copy
 
     model = seeded_model(tiny_config)
     state, points, settings = _first_state(toy_dataset, toy_dataset.tracklets[2], tiny_config)
-    pairs = first_scan_pairs(state, points, settings, tiny_config, 6)
+    pairs = first_scan_pairs(state, points, settings, tiny_config, 6, np.random.default_rng(2))
     pairs.gt[0, :2] = 4.7  # a centre on the canvas border: windows cut by its edge
     with torch.no_grad():
         template, search = torch.from_numpy(pairs.template), torch.from_numpy(pairs.search)

@@ -3,8 +3,6 @@ lockstep evaluator agreeing with the one-object tracker."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -12,9 +10,11 @@ import torch
 from mcstn.geometry import apply_offset
 from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
-from mcstn.tracking import tracker as tracker_module
-from mcstn.tracking.calibration import Calibration, fit_calibration, start_offsets
+from mcstn.tracking import network as network_module
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
+from mcstn.tracking.stages.calibration import Calibration, fit_calibration, start_offsets
+
+from .runs import configured
 
 TRUTH = np.array([10.0, -2.0, -0.9, 1.8, 4.2, 1.5, 0.4])
 BIAS = np.array([-0.25, 0.08, 0.12, np.deg2rad(3.0)])  # along, across, up (m), yaw (rad)
@@ -55,28 +55,25 @@ def _static_scan(rng) -> np.ndarray:
 def test_calibration_removes_a_constant_bias_and_feeds_it_back(
     tiny_config, monkeypatch, calibrated
 ):
-    monkeypatch.setattr(tracker_module, "predict_boxes", _biased_oracle)
-    cfg = dataclasses.replace(
-        tiny_config, tracker=dataclasses.replace(tiny_config.tracker, calibration=calibrated)
-    )
+    monkeypatch.setattr(network_module, "predict_boxes", _biased_oracle)
+    cfg = configured(tiny_config, f"tracker.calibration.enabled={str(calibrated).lower()}")
     tracker = Tracker(MCSTN(cfg.model), cfg)
     rng = np.random.default_rng(0)
     tracker.init(_static_scan(rng), TRUTH)
     boxes = np.stack([tracker.track(_static_scan(rng)).box for _ in range(4)])
+    stage = tracker.state.stage("calibration")
     if calibrated:
-        assert isinstance(tracker.state.calibration, Calibration)
-        np.testing.assert_allclose(tracker.state.calibration.bias, BIAS, atol=1e-9)
+        assert isinstance(stage.calibration, Calibration)
+        np.testing.assert_allclose(stage.calibration.bias, BIAS, atol=1e-9)
         np.testing.assert_allclose(boxes, np.tile(TRUTH, (4, 1)), atol=1e-9)
         np.testing.assert_allclose(tracker.state.previous_box, TRUTH, atol=1e-9)  # fed back
     else:
-        assert tracker.state.calibration is None
+        assert stage is None
         np.testing.assert_allclose(boxes[-1], apply_offset(TRUTH, BIAS), atol=1e-9)
 
 
 def test_calibrated_lockstep_equals_one_object_trackers(toy_dataset, tiny_config):
-    cfg = dataclasses.replace(
-        tiny_config, tracker=dataclasses.replace(tiny_config.tracker, calibration=True)
-    )
+    cfg = configured(tiny_config, "tracker.calibration.enabled=true")
     torch.manual_seed(0)
     model = MCSTN(cfg.model).eval()
     tracklets = toy_dataset.tracklets
@@ -96,13 +93,16 @@ def test_calibrated_lockstep_equals_one_object_trackers(toy_dataset, tiny_config
 
 
 def test_objects_with_few_first_points_are_not_calibrated(tiny_config, monkeypatch):
-    monkeypatch.setattr(tracker_module, "predict_boxes", _biased_oracle)
+    monkeypatch.setattr(network_module, "predict_boxes", _biased_oracle)
     rng = np.random.default_rng(0)
     scan = _static_scan(rng)  # 500 points inside the box
-    for min_points, calibrated in ((400, True), (600, False)):
-        tracker_cfg = dataclasses.replace(
-            tiny_config.tracker, calibration=True, calibration_min_points=min_points
+    for min_points, calibrated in ((400, True), (500, True), (501, False), (600, False)):
+        cfg = configured(
+            tiny_config,
+            "tracker.calibration.enabled=true",
+            f"tracker.calibration.min_points={min_points}",
         )
-        tracker = Tracker(MCSTN(tiny_config.model), tiny_config, tracker_config=tracker_cfg)
+        tracker = Tracker(MCSTN(cfg.model), tiny_config, tracker_config=cfg.tracker)
         tracker.init(scan, TRUTH)
-        assert (tracker.state.calibration is not None) is calibrated
+        assert tracker.state.box_points == 500
+        assert (tracker.state.stage("calibration") is not None) is calibrated

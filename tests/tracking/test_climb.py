@@ -1,15 +1,13 @@
 """The height prior (design §3.9): a box's height change between scans is bounded."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
 from mcstn.tracking import Tracker
-from mcstn.tracking.climb import limit_climb
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
+from mcstn.tracking.stages.height_prior import limit_climb
 
-from .runs import assert_same_boxes, seeded_model, step_with_network_box
+from .runs import assert_same_boxes, configured, seeded_model, step_with_network_box
 
 PREVIOUS = np.array([10.0, 2.0, -0.8, 1.8, 4.5, 1.6, 0.3])
 
@@ -47,22 +45,32 @@ def test_the_step_scales_with_the_frames_since_the_previous_box():
     assert limited[2] - PREVIOUS[2] == pytest.approx(0.01)  # never less than one frame's
 
 
-def test_a_negative_step_turns_it_off():
-    box = _moved(0.0, 0.0, 3.0)
-    assert limit_climb(box, PREVIOUS, -1.0, 0.03) is box
+def _climbing(cfg, step: float, grade: float = 0.0, *more: str):
+    return configured(
+        cfg,
+        "tracker.height_prior.enabled=true",
+        f"tracker.height_prior.step_m={step}",
+        f"tracker.height_prior.grade={grade}",
+        *more,
+    )
 
 
-def _climbing(cfg, step: float, grade: float = 0.0):
-    return replace(cfg, tracker=replace(cfg.tracker, climb_step_m=step, climb_grade=grade))
+def test_the_height_prior_is_off_unless_enabled(toy_dataset, tiny_config, monkeypatch):
+    tracklet = toy_dataset.tracklets[0]
+    high = tracklet.boxes[0].copy()
+    high[2] += 3.0
+    tracker = Tracker(seeded_model(tiny_config), tiny_config)
+    result = step_with_network_box(tracker, toy_dataset, tracklet, high, monkeypatch)
+    assert result.box[2] == pytest.approx(high[2])
 
 
-def test_a_tracking_step_holds_the_box_down(toy_dataset, tiny_config):
+def test_a_tracking_step_holds_the_box_down(toy_dataset, tiny_config, monkeypatch):
     """A network box 0.4 m above the previous one is reported 0.01 m above it, and fed back."""
     tracklet = toy_dataset.tracklets[0]
     tracker = Tracker(seeded_model(tiny_config), _climbing(tiny_config, 0.01))
     high = tracklet.boxes[0].copy()
     high[2] += 0.4
-    result = step_with_network_box(tracker, toy_dataset, tracklet, high)
+    result = step_with_network_box(tracker, toy_dataset, tracklet, high, monkeypatch)
     assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.01)
     np.testing.assert_array_equal(tracker.state.previous_box, result.box)
 
@@ -79,24 +87,37 @@ def test_a_zero_limit_keeps_the_first_height_and_lockstep_agrees(toy_dataset, ti
     assert_same_boxes(flat.runs, batched.runs)
 
 
-def test_a_longer_gap_between_timed_scans_allows_more_climb(toy_dataset, tiny_config):
+def test_a_longer_gap_between_timed_scans_allows_more_climb(toy_dataset, tiny_config, monkeypatch):
     tracklet = toy_dataset.tracklets[0]
     tracker = Tracker(seeded_model(tiny_config), _climbing(tiny_config, 0.01))
     high = tracklet.boxes[0].copy()
     high[2] += 0.4
-    result = step_with_network_box(tracker, toy_dataset, tracklet, high, timestamp=0.4)
+    result = step_with_network_box(tracker, toy_dataset, tracklet, high, monkeypatch, 0.4)
     assert result.box[2] == pytest.approx(tracklet.boxes[0][2] + 0.04)  # 4 frames' worth
 
 
-def test_registration_beside_the_network_takes_the_bounded_height(toy_dataset, tiny_config):
-    """The chosen box is fed back to both: registration's last box is the bounded one."""
+def test_registration_beside_the_network_takes_the_bounded_height(
+    toy_dataset, tiny_config, monkeypatch
+):
+    """The final box is committed to both: registration's last box, motion and object points
+    are those of the bounded box, on a frame the network answered and on one registration
+    answered (its box raised by the network's score below the threshold)."""
     tracklet = toy_dataset.tracklets[0]
-    cfg = _climbing(tiny_config, 0.01)
-    cfg = replace(cfg, tracker=replace(cfg.tracker, registration_below_score=0.5))
-    tracker = Tracker(seeded_model(tiny_config), cfg)
-    high = tracklet.boxes[0].copy()
-    high[2] += 0.4
-    result = step_with_network_box(tracker, toy_dataset, tracklet, high)
-    registration = tracker.state.registration
-    np.testing.assert_allclose(registration.box, result.box, atol=1e-12)
-    assert registration.velocity[2] == pytest.approx(0.01)  # its motion: the bounded climb
+    for below_score in (0.5, 0.95):  # the network (score 0.9) answers, then registration
+        cfg = _climbing(
+            tiny_config,
+            0.01,
+            0.0,
+            "tracker.registration.enabled=true",
+            f"tracker.registration.below_score={below_score}",
+        )
+        tracker = Tracker(seeded_model(tiny_config), cfg)
+        high = tracklet.boxes[0].copy()
+        high[2] += 0.4
+        result = step_with_network_box(tracker, toy_dataset, tracklet, high, monkeypatch)
+        assert result.source == ("network" if below_score < 0.9 else "registration")
+        registration = tracker.state.stage("registration").registration
+        np.testing.assert_allclose(registration.box, result.box, atol=1e-12)
+        climb = result.box[2] - tracklet.boxes[0][2]
+        assert abs(climb) <= 0.01 + 1e-12
+        assert registration.velocity[2] == pytest.approx(climb)  # its motion: bounded

@@ -3,21 +3,27 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from mcstn.geometry import apply_offset
 from mcstn.model import MCSTN
 from mcstn.tracking import Tracker
-from mcstn.tracking import tracker as tracker_module
-from mcstn.tracking.state import TrackState, motion_deviation, search_reference
+from mcstn.tracking import network as network_module
+from mcstn.tracking.motion import (
+    elapsed_frames,
+    motion_deviation,
+    search_reference,
+    velocity_per_frame,
+)
+from mcstn.tracking.state import TrackState
+
+from .runs import configured
 
 BOX = np.array([10.0, 0.0, -0.9, 1.8, 4.2, 1.5, 0.0])
 
 
-def _state(boxes, timestamps=()) -> TrackState:
+def _state(boxes, timestamps=None) -> TrackState:
     boxes = [np.asarray(b, dtype=np.float64) for b in boxes]
     empty = np.zeros((0, 3), np.float32)
     return TrackState(
@@ -26,9 +32,20 @@ def _state(boxes, timestamps=()) -> TrackState:
         boxes[-1],
         empty,
         np.random.default_rng(0),
+        box_points=0,
         history=boxes,
-        timestamps=list(timestamps),
+        timestamps=list(timestamps) if timestamps is not None else [None] * len(boxes),
     )
+
+
+def _reference(state, timestamp):
+    elapsed = elapsed_frames(state, timestamp, 0.1)
+    return search_reference(state, elapsed, velocity_per_frame(state, 0.1))
+
+
+def _deviation(state, box, timestamp):
+    elapsed = elapsed_frames(state, timestamp, 0.1)
+    return motion_deviation(state, box, elapsed, velocity_per_frame(state, 0.1))
 
 
 def _moved(dx: float) -> np.ndarray:
@@ -39,21 +56,40 @@ def _moved(dx: float) -> np.ndarray:
 
 def test_search_reference_moves_on_only_over_long_known_gaps():
     state = _state([BOX, _moved(1.2)], [0.0, 0.1])  # 12 m/s
-    np.testing.assert_array_equal(search_reference(state, None), _moved(1.2))
-    np.testing.assert_array_equal(search_reference(state, 0.2), _moved(1.2))  # one frame
-    np.testing.assert_allclose(search_reference(state, 1.1), _moved(1.2 + 12 * 0.9))
+    np.testing.assert_array_equal(_reference(state, None), _moved(1.2))
+    np.testing.assert_array_equal(_reference(state, 0.2), _moved(1.2))  # one frame
+    np.testing.assert_allclose(_reference(state, 1.1), _moved(1.2 + 12 * 0.9))
     untimed = _state([BOX, _moved(1.2)])
-    np.testing.assert_array_equal(search_reference(untimed, 1.1), _moved(1.2))
+    np.testing.assert_array_equal(_reference(untimed, 1.1), _moved(1.2))
 
 
 def test_motion_deviation_per_nominal_frame():
     state = _state([BOX, _moved(1.0)])
-    assert motion_deviation(state, _moved(2.0), None, 0.1) == pytest.approx(0.0)
-    assert motion_deviation(state, _moved(4.0), None, 0.1) == pytest.approx(2.0)
+    assert _deviation(state, _moved(2.0), None) == pytest.approx(0.0)
+    assert _deviation(state, _moved(4.0), None) == pytest.approx(2.0)
     timed = _state([BOX, _moved(1.0)], [0.0, 0.1])
     # 5 frames later the prediction is 5 m further on; 1 m off it is 0.2 m per frame
-    assert motion_deviation(timed, _moved(7.0), 0.6, 0.1) == pytest.approx(0.2)
-    assert motion_deviation(_state([BOX]), _moved(9.0), None, 0.1) == 0.0
+    assert _deviation(timed, _moved(7.0), 0.6) == pytest.approx(0.2)
+    assert _deviation(_state([BOX]), _moved(9.0), None) == 0.0
+
+
+def test_the_deviation_counts_nominal_frames_not_the_previous_gap():
+    """Boxes 0.2 s apart (2 frames, 1 m): 0.1 s later the prediction is 0.5 m on."""
+    timed = _state([BOX, _moved(1.0)], [0.0, 0.2])
+    assert elapsed_frames(timed, 0.3, 0.1) == pytest.approx(1.0)
+    np.testing.assert_allclose(velocity_per_frame(timed, 0.1), [0.5, 0, 0, 0])
+    assert _deviation(timed, _moved(1.5), 0.3) == pytest.approx(0.0)
+
+
+def test_one_scan_without_a_timestamp_is_one_frame_for_every_reader():
+    """The last box has no time: the scan after it is one frame later for the motion prior,
+    the deviation and the height prior alike (no shift, no stretched prediction)."""
+    state = _state([BOX, _moved(1.0), _moved(2.0)], [0.0, 0.1, None])
+    assert elapsed_frames(state, 0.4, 0.1) == 1.0
+    speed = velocity_per_frame(state, 0.1)[0]
+    assert speed == pytest.approx(1.0)  # last two boxes: one frame assumed
+    np.testing.assert_array_equal(_reference(state, 0.4), _moved(2.0))
+    assert _deviation(state, _moved(3.0), 0.4) == pytest.approx(0.0)
 
 
 def _object_scan(box, rng) -> np.ndarray:
@@ -72,7 +108,7 @@ def _centroid_network(
 
 @pytest.mark.parametrize("timed", [False, True])
 def test_prior_follows_an_object_across_one_second_gaps(tiny_config, monkeypatch, timed):
-    monkeypatch.setattr(tracker_module, "predict_boxes", _centroid_network)
+    monkeypatch.setattr(network_module, "predict_boxes", _centroid_network)
     tracker = Tracker(MCSTN(tiny_config.model), tiny_config)
     rng = np.random.default_rng(0)
     times = [0.0, 0.1, 1.1, 2.1, 3.1]  # two scans at 10 Hz, then one a second
@@ -88,11 +124,9 @@ def test_prior_follows_an_object_across_one_second_gaps(tiny_config, monkeypatch
 
 
 def test_lost_reflects_a_low_score(tiny_config, monkeypatch):
-    monkeypatch.setattr(tracker_module, "predict_boxes", _centroid_network)  # score 0.8
+    monkeypatch.setattr(network_module, "predict_boxes", _centroid_network)  # score 0.8
     for threshold, expected in ((0.5, False), (0.9, True)):
-        cfg = dataclasses.replace(
-            tiny_config, tracker=dataclasses.replace(tiny_config.tracker, lost_score=threshold)
-        )
+        cfg = configured(tiny_config, f"tracker.lost.min_score={threshold}")
         tracker = Tracker(MCSTN(cfg.model), cfg)
         rng = np.random.default_rng(0)
         tracker.init(_object_scan(BOX, rng), BOX)

@@ -1,16 +1,13 @@
 """Refinement by the first scan's points (design §3.7)."""
 
-from dataclasses import replace
-
 import numpy as np
 
 from mcstn.geometry import apply_offset, box_offset
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
-from mcstn.tracking.refinement import FirstScanRefiner, RefinementSettings, start_refinement
-from mcstn.tracking.state import crop_settings, start_state
+from mcstn.tracking.stages.refinement import FirstScanRefiner, RefinementSettings
 
-from .runs import assert_same_boxes, seeded_model, step_with_network_box
+from .runs import assert_same_boxes, configured, seeded_model, step_with_network_box
 from .test_registration import SIZE, car_points, scene
 
 BOX = np.array([12.0, -3.0, -0.9, *SIZE, 0.4])
@@ -56,42 +53,51 @@ def test_too_few_first_scan_points_turn_it_off(rng):
 
 
 def test_the_clearance_leaves_the_lower_points_out(rng, tiny_config):
-    """``tracker.refinement_clearance_m`` reaches the refiner: no kept point lies lower."""
+    """``tracker.refinement.clearance_m`` reaches the refiner: no kept point lies lower."""
     first, _, _ = _scans(rng)
-    settings = crop_settings(tiny_config.tracker, tiny_config.model)
+    model = seeded_model(tiny_config)
     lowest = []
     for clearance in (0.25, 0.9):
-        state = start_state(first, BOX, settings, np.random.default_rng(0))
-        tracker = replace(tiny_config.tracker, refinement_clearance_m=clearance)
-        start_refinement(state, first, tracker)
-        assert state.refiner.settings.ground_clearance == clearance
-        lowest.append(state.refiner.object_points[:, 2].min() + SIZE[2] / 2)  # above bottom
+        cfg = configured(_refined(tiny_config, 10), f"tracker.refinement.clearance_m={clearance}")
+        tracker = Tracker(model, cfg)
+        tracker.init(first, BOX)
+        refiner = tracker.state.stage("refinement").refiner
+        assert refiner.settings.ground_clearance == clearance
+        lowest.append(refiner.object_points[:, 2].min() + SIZE[2] / 2)  # above bottom
     assert 0.25 < lowest[0] < 0.35 and 0.9 < lowest[1] < 1.0  # the car's points start there
 
 
-def _refined(cfg, points: int, max_shift: float = 0.6):
-    tracker = replace(cfg.tracker, refinement_min_points=points, refinement_max_shift_m=max_shift)
-    return replace(cfg, tracker=tracker)
+def _refined(cfg, dense_points: int, max_shift: float = 0.6):
+    return configured(
+        cfg,
+        "tracker.refinement.enabled=true",
+        f"tracker.dense_points={dense_points}",
+        f"tracker.refinement.max_shift_m={max_shift}",
+    )
 
 
-def test_tracker_refines_only_objects_with_enough_points(toy_dataset, tiny_config):
-    assert tiny_config.tracker.refinement_min_points == 0  # off unless configured
+def test_tracker_refines_only_dense_objects(toy_dataset, tiny_config):
+    assert not tiny_config.tracker.refinement.enabled  # off unless configured
     model = seeded_model(tiny_config)
     tracklet = toy_dataset.tracklets[0]
     points = toy_dataset.load_points(tracklet, 0)
-    for threshold, on in ((0, False), (50, True), (10_000, False)):
+    tracker = Tracker(model, tiny_config)
+    tracker.init(points, tracklet.boxes[0])
+    assert tracker.state.stage("refinement") is None
+    count = tracker.state.box_points
+    for threshold, on in ((50, True), (count, True), (count + 1, False), (10_000, False)):
         tracker = Tracker(model, _refined(tiny_config, threshold))
         tracker.init(points, tracklet.boxes[0])
-        assert (tracker.state.refiner is not None) == on
+        assert (tracker.state.stage("refinement") is not None) == on
 
 
-def test_a_tracking_step_refines_the_networks_box(toy_dataset, tiny_config):
+def test_a_tracking_step_refines_the_networks_box(toy_dataset, tiny_config, monkeypatch):
     """The box a step reports is the network's box refined: from 0.3 m off onto the toy car."""
     tracklet = toy_dataset.tracklets[0]
     tracker = Tracker(seeded_model(tiny_config), _refined(tiny_config, 50))
     truth = tracklet.boxes[1]
     off = apply_offset(truth, np.array([0.3, -0.2, 0.0, 0.05]))
-    result = step_with_network_box(tracker, toy_dataset, tracklet, off)
+    result = step_with_network_box(tracker, toy_dataset, tracklet, off, monkeypatch)
     assert np.hypot(*(result.box[:2] - truth[:2])) < 0.05
     np.testing.assert_array_equal(tracker.state.previous_box, result.box)  # fed back
 

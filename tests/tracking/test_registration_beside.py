@@ -9,13 +9,18 @@ from mcstn.geometry import points_in_box
 from mcstn.tracking import Tracker
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.registration_tracker import RegistrationTracker
-from mcstn.tracking.state import fewer_points_in_box
+from mcstn.tracking.streams import ObjectStreams
 
-from .runs import assert_same_boxes, seeded_model
+from .runs import assert_same_boxes, configured, seeded_model
 
 
 def _with_threshold(cfg, points: int):
-    return replace(cfg, tracker=replace(cfg.tracker, registration_below_points=points))
+    """Registration alone below ``points`` first-box points."""
+    return configured(
+        cfg,
+        "tracker.registration_alone.enabled=true",
+        f"tracker.registration_alone.below_points={points}",
+    )
 
 
 class Thinned:
@@ -41,16 +46,28 @@ def test_threshold_counts_the_given_box_points(toy_dataset, tiny_config):
     points = toy_dataset.load_points(tracklet, 0)[:, :3]
     inside = int(points_in_box(points, tracklet.boxes[0]).sum())
     assert inside > 50
-    for threshold, expected in [(0, False), (inside, False), (inside + 1, True)]:
-        cfg = _with_threshold(tiny_config, threshold).tracker
-        assert fewer_points_in_box(points, tracklet.boxes[0], cfg.registration_below_points) is (
-            expected
-        )
+    model = seeded_model(tiny_config)
+    for threshold, alone in [(0, False), (inside, False), (inside + 1, True)]:
+        tracker = Tracker(model, _with_threshold(tiny_config, threshold))
+        tracker.init(points, tracklet.boxes[0])
+        assert tracker.state.box_points == inside
+        assert tracker.state.network_follows is not alone
+        names = [stage.name for stage in tracker.state.stages]
+        assert names == (["registration_alone"] if alone else [])
+
+
+class StageSeeded(RegistrationTracker):
+    """The registration tracker drawing from the stream the pipeline gives the stage
+    ``registration_alone`` of an object with this seed (design §3.2)."""
+
+    def init(self, points, box, seed=None) -> None:
+        super().init(points, box, seed=ObjectStreams(seed).stage("registration_alone"))
 
 
 def test_sparse_object_is_tracked_exactly_as_the_registration_tracker(toy_dataset, tiny_config):
-    """Below the threshold the tracker's boxes are the registration tracker's, bit for bit,
-    and the network is never asked (a model that fails when called proves it)."""
+    """Below the threshold the tracker's boxes are the registration tracker's, bit for bit
+    (seeded with the stage's stream), and the network is never asked (a model that fails
+    when called proves it)."""
 
     class Unusable(torch.nn.Module):
         def forward(self, *args):
@@ -59,7 +76,7 @@ def test_sparse_object_is_tracked_exactly_as_the_registration_tracker(toy_datase
     cfg = _with_threshold(tiny_config, 10**6)
     tracklets = toy_dataset.tracklets
     ours = track_sequential(lambda: Tracker(Unusable(), cfg), cfg, toy_dataset, tracklets, False)
-    reference = track_sequential(RegistrationTracker, cfg, toy_dataset, tracklets, False)
+    reference = track_sequential(StageSeeded, cfg, toy_dataset, tracklets, False)
     for a, b in zip(ours.runs, reference.runs):
         np.testing.assert_array_equal(np.stack(a.boxes), np.stack(b.boxes))
         assert a.no_points == b.no_points
@@ -98,24 +115,29 @@ def test_empty_scan_is_lost_with_no_points(toy_dataset, tiny_config):
     assert len(tracker.state.history) == 2
 
 
-def _beside(cfg, score: float, lost_score: float = 0.0):
-    tracker = replace(cfg.tracker, registration_below_score=score, lost_score=lost_score)
-    return replace(cfg, tracker=tracker)
+def _beside(cfg, score: float, lost_score: float = 0.0, *more: str):
+    return configured(
+        cfg,
+        "tracker.registration.enabled=true",
+        f"tracker.registration.below_score={score}",
+        f"tracker.lost.min_score={lost_score}",
+        *more,
+    )
 
 
-def test_off_by_default_and_at_zero(toy_dataset, tiny_config):
-    assert tiny_config.tracker.registration_below_score == 0.0
-    assert tiny_config.tracker.registration_below_points == 0
+def test_off_by_default(toy_dataset, tiny_config):
+    assert not tiny_config.tracker.registration.enabled
+    assert not tiny_config.tracker.registration_alone.enabled
     tracker = Tracker(seeded_model(tiny_config), tiny_config)
     tracklet = toy_dataset.tracklets[0]
     tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
-    assert tracker.state.registration is None and tracker.state.network_follows
+    assert tracker.state.stages == [] and tracker.state.network_follows
 
 
 def test_every_frame_below_the_score_is_the_registration_trackers(toy_dataset, tiny_config):
     """A threshold above any score hands every frame to registration: the boxes are those of
     the registration tracker alone (objects of 150 points: its template holds under 200, so
-    it draws nothing from the generator it shares with the network's point sampling)."""
+    it draws nothing, and the reference tracker's other seed does not matter)."""
     dataset = Thinned(toy_dataset, keep=150, every=True)
     cfg = _beside(tiny_config, 2.0)
     model = seeded_model(tiny_config)
@@ -128,7 +150,7 @@ def test_every_frame_below_the_score_is_the_registration_trackers(toy_dataset, t
     tracker = Tracker(model, cfg)
     tracklet = tracklets[0]
     tracker.init(dataset.load_points(tracklet, 0), tracklet.boxes[0])
-    assert 8 <= len(tracker.state.registration.template) < 200
+    assert 8 <= len(tracker.state.stage("registration").registration.template) < 200
 
 
 def test_lockstep_equals_one_by_one_with_both_sources(toy_dataset, tiny_config):
@@ -163,6 +185,22 @@ def test_a_registered_frame_is_not_lost_for_its_low_score(toy_dataset, tiny_conf
         assert [r.lost for r in results] == [lost, lost]
 
 
+def test_a_frame_registration_answered_but_lost_is_lost_at_any_score_threshold(
+    toy_dataset, tiny_config
+):
+    """Design §3.4: lost comes from the source that answered. The scan holds only road points:
+    the network's search region is not empty, registration finds nothing above the road and
+    loses the object; with ``lost.min_score`` 0 (no score is lost) the frame is lost still."""
+    tracklet = toy_dataset.tracklets[0]
+    first = toy_dataset.load_points(tracklet, 0)
+    road = first[first[:, 2] < -1.6]
+    tracker = Tracker(seeded_model(tiny_config), _beside(tiny_config, 2.0, 0.0))
+    tracker.init(first, tracklet.boxes[0])
+    result = tracker.track(road)
+    assert not result.no_points and result.search_points > 0
+    assert result.source == "registration" and result.lost
+
+
 class StillObjects:
     """The toy dataset's objects standing still at their first box: 30 points each."""
 
@@ -177,8 +215,15 @@ class StillObjects:
         return self.inner.load_points(tracklet, 0)  # the same scan: nothing moves
 
 
-def _compared(cfg, points: int):
-    return replace(cfg, tracker=replace(cfg.tracker, registration_compare_points=points))
+def _compared(cfg, dense_points: int, *more: str):
+    """Registration compared every frame for objects below ``dense_points`` first-box points."""
+    return configured(
+        cfg,
+        "tracker.registration.enabled=true",
+        "tracker.registration.compare_sparse=true",
+        f"tracker.dense_points={dense_points}",
+        *more,
+    )
 
 
 def test_compared_sparse_still_objects_take_the_registered_box(toy_dataset, tiny_config):
@@ -205,3 +250,30 @@ def test_compared_lockstep_equals_one_by_one(toy_dataset, tiny_config):
     batched = track_lockstep(model, cfg, dataset, tracklets, batch_size=3, progress=False)
     one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
     assert_same_boxes(one_by_one.runs, batched.runs)
+
+
+def test_a_stage_that_changes_no_box_leaves_every_box_bit_equal(toy_dataset, tiny_config):
+    """Registration compared every frame but never accepted (it must leave the object within
+    a negative distance): it runs, thins and draws from its own stream each frame, and every
+    box, score and flag is bit-equal to the network's alone, one by one and in lockstep."""
+    model, tracklets = seeded_model(tiny_config), toy_dataset.tracklets
+    cfg = _compared(tiny_config, 10**6, "tracker.registration.still_m=-1.0")
+
+    def one_by_one(config):
+        return track_sequential(lambda: Tracker(model, config), cfg, toy_dataset, tracklets, False)
+
+    def batched(config):
+        return track_lockstep(model, config, toy_dataset, tracklets, batch_size=3, progress=False)
+
+    for track in (one_by_one, batched):  # a batch of 3 rounds otherwise than one of 1
+        plain, beside = track(tiny_config), track(cfg)
+        by_id = {r.tracklet.id: r for r in beside.runs}
+        for run in plain.runs:
+            other = by_id[run.tracklet.id]
+            np.testing.assert_array_equal(np.stack(run.boxes), np.stack(other.boxes))
+            assert run.scores == other.scores and run.no_points == other.no_points
+    tracker = Tracker(model, cfg)
+    tracker.init(toy_dataset.load_points(tracklets[0], 0), tracklets[0].boxes[0])
+    stage = tracker.state.stage("registration")
+    fresh = tracker.state.streams.stage("registration").bit_generator.state
+    assert stage.compares and stage.registration.rng.bit_generator.state != fresh  # it drew

@@ -7,7 +7,7 @@ from mcstn.hardware import cpu_info
 from mcstn.tracking import KalmanTracker, PreviousBoxTracker, Tracker, TrackResult
 from mcstn.tracking.lockstep import track_lockstep, track_sequential
 
-from .runs import seeded_model
+from .runs import configured, seeded_model
 
 
 def test_untrained_tracker_gives_valid_boxes(toy_dataset, tiny_config):
@@ -93,14 +93,23 @@ def test_no_points_policies(toy_dataset, tiny_config):
     points = toy_dataset.load_points(tracklet, 0)
     far_away = np.array([[500.0, 500.0, 0.0, 0.0]] * 10, dtype=np.float32)
     for policy in ("network", "keep", "constant_velocity"):
-        tiny_config.tracker.on_no_points = policy
-        tracker = Tracker(seeded_model(tiny_config), tiny_config)
+        enabled = str(policy != "network").lower()
+        fallback = "keep" if policy == "network" else policy
+        cfg = configured(
+            tiny_config,
+            f"tracker.empty_search.enabled={enabled}",
+            f"tracker.empty_search.fallback={fallback}",
+        )
+        tracker = Tracker(seeded_model(cfg), cfg)
         tracker.init(points, tracklet.boxes[0])
         tracker.track(toy_dataset.load_points(tracklet, 1))
         before = tracker.state.previous_box.copy()
-        velocity = tracker.state.velocity
+        first = tracker.state.history[0]
+        velocity = before[[0, 1, 2, 6]] - first[[0, 1, 2, 6]]
         result = tracker.track(far_away)
-        assert result.lost and result.search_points == 0
+        assert result.lost and result.search_points == 0 and result.no_points
+        assert (result.score == 0.0) is (policy != "network")
+        assert result.source == ("network" if policy == "network" else "fallback")
         if policy == "keep":
             np.testing.assert_allclose(result.box, before)
         elif policy == "constant_velocity":
@@ -140,7 +149,7 @@ def test_bf16_tracking_stays_close_to_fp32(toy_dataset):
     the same objects as float32."""
     tracker = Tracker.from_pretrained("synthetic-car")
     cfg = tracker.config
-    cfg.tracker.calibration = False  # arithmetic alone (a bias measured in bf16 shifts a track)
+    cfg.tracker.network_only = True  # arithmetic alone (a bias measured in bf16 shifts a track)
     fp32 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)
     cfg.tracker.precision = "bf16-force"
     bf16 = track_lockstep(tracker.model, cfg, toy_dataset, toy_dataset.tracklets, progress=False)

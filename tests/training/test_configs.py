@@ -14,7 +14,7 @@ EXPECTED = {
     "kitti_car", "kitti_pedestrian", "kitti_van", "kitti_cyclist",
     "nuscenes_car", "nuscenes_pedestrian", "nuscenes_truck", "nuscenes_bicycle",
     "waymo_vehicle", "waymo_pedestrian", "synthetic_car", "synthetic_pedestrian",
-    "synthetic_car_base", "synthetic_pedestrian_base",
+    "synthetic_car_base", "synthetic_pedestrian_base", "synthetic_stage2",
 }  # fmt: skip
 
 
@@ -29,9 +29,10 @@ def test_config_loads(path):
     assert cfg.model.search_points == 1024 and cfg.model.template_points == 512
     assert cfg.train.batch_size == 32
     # stage 2 of the shipped weights fine-tunes stage 1 at a lower rate; all else: design §4
-    finetune = path.stem in ("synthetic_car", "synthetic_pedestrian")
+    # (synthetic_stage2: the recipe both classes' stage-2 files build on, without weights)
+    finetune = path.stem in ("synthetic_car", "synthetic_pedestrian", "synthetic_stage2")
     assert cfg.train.lr == (3e-4 if finetune else 1e-3)
-    assert bool(cfg.train.init_weights) == finetune
+    assert bool(cfg.train.init_weights) == (finetune and path.stem != "synthetic_stage2")
     # point augmentation is for the simulator's worlds only: the paper's recipes stay as they are
     assert cfg.samples.augment.enabled == finetune
     if path.stem.startswith("kitti_"):

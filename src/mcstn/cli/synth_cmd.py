@@ -20,6 +20,17 @@ def register(subparsers) -> None:
         "velodyne/, label_02/ and calib/ (KITTI tracking layout). Same seed, same files.",
     )
     p.add_argument("--out", required=True, help="output folder (the KITTI tracking root)")
+    _add_world_options(p)
+    _add_sensor_options(p)
+    _add_street_options(p)
+    p.add_argument("--preview", default=None, metavar="PNG", help="also render a BEV PNG")
+    p.add_argument("--preview-frame", type=int, default=0, help="frame shown by --preview")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def _add_world_options(p) -> None:
+    """Scenes, frames, seed, classes, replayed trajectories and the output format."""
     p.add_argument("--scenes", type=int, default=1, help="number of scenes (default 1)")
     p.add_argument(
         "--frames",
@@ -47,6 +58,10 @@ def register(subparsers) -> None:
     )
     register_format_options(p)
     p.add_argument("--first-scene", type=int, default=0, help="id of the first scene written")
+
+
+def _add_sensor_options(p) -> None:
+    """The simulated LiDAR."""
     p.add_argument("--azimuth-columns", type=int, default=2000, help="LiDAR columns per turn")
     p.add_argument(
         "--beams",
@@ -63,6 +78,10 @@ def register(subparsers) -> None:
         "--azimuth-columns), or random (model, mounting height 1.6-2.1 m and noise drawn per "
         "scene; resolution scaled by --azimuth-columns / 2000); not with --beams",
     )
+
+
+def _add_street_options(p) -> None:
+    """What the generated streets hold and what is labelled."""
     p.add_argument(
         "--label-view",
         choices=("camera", "all"),
@@ -90,10 +109,6 @@ def register(subparsers) -> None:
         help="generated streets: the ego's cruise speed (m/s), drawn per scene from U(LO, HI) "
         "(default 6,11); the vehicles near it follow it",
     )
-    p.add_argument("--preview", default=None, metavar="PNG", help="also render a BEV PNG")
-    p.add_argument("--preview-frame", type=int, default=0, help="frame shown by --preview")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.set_defaults(func=run)
 
 
 def parse_sequences(text: str | None) -> list[int] | None:

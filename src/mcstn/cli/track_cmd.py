@@ -58,9 +58,10 @@ def register(subparsers) -> None:
         "--on-no-points",
         choices=("network", "keep", "constant_velocity"),
         default=None,
-        help="what to do when the search region is empty (default: the checkpoint's config)",
+        help="what to do when the search region is empty: the network's box, the last box, or "
+        "the last box moved on (default: the checkpoint's tracker.empty_search)",
     )
-    add_overrides_arg(p, help="a tracker setting, e.g. --set tracker.on_no_points=keep")
+    add_overrides_arg(p, help="a tracker setting, e.g. --set tracker.network_only=true")
     p.add_argument(
         "--allow-empty-start",
         action="store_true",

@@ -65,9 +65,15 @@ def checkpoint_for(category: str | None, checkpoints: dict[str | None, str]) -> 
 
 
 def run_overrides(on_no_points: str | None, overrides: list[str]) -> list[str]:
-    """The ``--set`` values of a track run, ``--on-no-points`` included (checked against the
-    network by :func:`mcstn.model.checkpoints.network_config_for_run` when it loads)."""
-    return [*overrides, *([f"tracker.on_no_points={on_no_points}"] if on_no_points else [])]
+    """The ``--set`` values of a track run, ``--on-no-points`` included as the
+    ``tracker.empty_search`` section (checked against the network by
+    :func:`mcstn.model.checkpoints.network_config_for_run` when it loads)."""
+    if on_no_points is None:
+        return list(overrides)
+    if on_no_points == "network":
+        return [*overrides, "tracker.empty_search.enabled=false"]
+    empty = ["tracker.empty_search.enabled=true", f"tracker.empty_search.fallback={on_no_points}"]
+    return [*overrides, *empty]
 
 
 class TrackerFactory:

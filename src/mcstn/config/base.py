@@ -50,6 +50,9 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value
+        if isinstance(value, bool) and any(f.name == "enabled" for f in dataclasses.fields(tp)):
+            word = "true" if value else "false"
+            raise ConfigError(f"{path} is a section now: write {path}.enabled: {word}")
         if not isinstance(value, dict):
             raise ConfigError(f"{path}: expected a mapping for {tp.__name__}, got {value!r}")
         return from_dict(tp, value, path)
@@ -97,6 +100,11 @@ def from_dict(cls: type[T], data: dict[str, Any], path: str = "") -> T:
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = [k for k in data if k not in fields]
+    renamed = getattr(cls, "renamed_keys", {})
+    for key in unknown:
+        if key in renamed:
+            where = f"{path}." if path else ""
+            raise ConfigError(f"{where}{key} was replaced: use {renamed[key]}")
     if unknown:
         where = f"{path}." if path else ""
         raise ConfigError(

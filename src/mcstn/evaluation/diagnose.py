@@ -23,9 +23,11 @@ from mcstn.config import ExperimentConfig
 from mcstn.errors import ConfigError
 from mcstn.evaluation.diagnose_errors import SETTINGS, case_rows, step_errors, summarize_errors
 from mcstn.geometry import apply_offset, points_in_box
-from mcstn.tracking.lockstep import tracklet_seed
-from mcstn.tracking.state import check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import Tracker, calibrate, fallback_box, predict_boxes
+from mcstn.tracking.lockstep import scan_time, tracklet_seed
+from mcstn.tracking.pipeline import Pipeline, restart_from
+from mcstn.tracking.stages import only_stages
+from mcstn.tracking.state import check_points
+from mcstn.tracking.tracker import Tracker
 
 NETWORK = "MCSTN"
 CALIBRATED = "MCSTN + calibration"
@@ -54,6 +56,7 @@ class DiagnosticObject:
     box: np.ndarray  # (7,) true box, sensor frame
     points: int  # scan points strictly inside the box
     key: tuple  # (scene, frame) of its scan
+    time: float | None = None  # seconds, of its scan where the dataset records it
 
 
 @dataclass
@@ -79,6 +82,14 @@ class DiagnosticCase:
     def scan_key(self) -> tuple:
         """The (scene, frame) of the scan the step runs on."""
         return (self.target or self.obj).key
+
+    @property
+    def times(self) -> tuple[float | None, float | None]:
+        """(start scan, step scan) times of a next-scan case; (None, None) otherwise (one scan:
+        no time passes)."""
+        if self.target is None:
+            return None, None
+        return self.obj.time, self.target.time
 
     @property
     def setting(self) -> str:
@@ -165,8 +176,9 @@ def _object(dataset, tracklet, index, scans, min_points) -> DiagnosticObject | N
     count = int(points_in_box(scan, box).sum())
     if count < min_points:
         return None
+    key = (tracklet.scene, tracklet.frames[index])
     return DiagnosticObject(
-        tracklet, index, box.copy(), count, (tracklet.scene, tracklet.frames[index])
+        tracklet, index, box.copy(), count, key, scan_time(dataset, tracklet, index)
     )
 
 
@@ -204,41 +216,38 @@ def network_boxes(
     device: str | torch.device = "cpu",
     calibrated: bool = False,
 ) -> np.ndarray:
-    """MCSTN's box (B, 7) after one step per case, ``cfg.eval.batch_size`` cases per forward
-    pass. Template = the true box's crop (first and previous template alike); search region
-    around the case's start in the case's scan; the tracker's no-points policy applies.
-    ``calibrated``: next-scan cases are calibrated on their first scan (design §3.3) and the
-    other cases, which calibration would solve by construction, are NaN (not measured)."""
-    settings = crop_settings(cfg.tracker, cfg.model)
+    """MCSTN's box (B, 7) after one step per case, ``cfg.eval.batch_size`` cases per pipeline
+    step (:mod:`mcstn.tracking.pipeline`) with no stage but the empty search region's
+    fallback as configured. Template = the true box's crop (first and previous template
+    alike); search region around the case's start in the case's scan. ``calibrated``:
+    first-frame calibration too (design §3.3), on the next-scan cases only (the others,
+    which calibration would solve by construction, are NaN: not measured)."""
+    kept = {"empty_search", "calibration"} if calibrated else {"empty_search"}
+    pipeline = Pipeline(model, cfg, device, only_stages(cfg.tracker, kept))
     batch = max(int(cfg.eval.batch_size), 1)
     out = np.full((len(cases), 7), np.nan)
     measured = [i for i, c in enumerate(cases) if not calibrated or c.target is not None]
     for begin in range(0, len(measured), batch):
-        chunk = measured[begin : begin + batch]
-        states, inputs = [], []
-        for i in chunk:
-            case = cases[i]
-            scan = scans[case.obj.key]
-            state = start_state(
-                scan, case.obj.box, settings, tracklet_seed(cfg.tracker.seed, case.name)
-            )
-            if calibrated:
-                calibrate(state, scan, model, cfg, cfg.tracker, settings, torch.device(device))
-            state.previous_box = case.start.copy()
-            states.append(state)
-            step = step_inputs(
-                state, scans[case.scan_key], settings, cfg.model, cfg.tracker.min_points
-            )
-            inputs.append(step)
-        boxes, _ = predict_boxes(model, cfg.model, inputs, device, cfg.tracker.precision)
-        for i, state, step, box in zip(chunk, states, inputs, boxes):
-            fallback = fallback_box(state, cfg.tracker.on_no_points) if step.no_points else None
-            if fallback is None and state.calibration is not None:
-                box = state.calibration.correct(box)
-            box = np.array(box if fallback is None else fallback, dtype=np.float64)
-            box[3:6] = state.first_box[3:6]
-            out[i] = box
+        chunk = [cases[i] for i in measured[begin : begin + batch]]
+        states = _started(pipeline, chunk, scans, cfg.tracker.seed)
+        times = [case.times[1] for case in chunk]
+        results = pipeline.step(states, [scans[case.scan_key] for case in chunk], times)
+        out[measured[begin : begin + batch]] = [result.box for result in results]
     return out
+
+
+def _started(pipeline: Pipeline, cases, scans, seed: int) -> list:
+    """The pipeline's objects of ``cases``: started on each case's object and scan, then
+    restarted from the case's start box."""
+    states = pipeline.start(
+        [scans[case.obj.key] for case in cases],
+        [case.obj.box for case in cases],
+        [tracklet_seed(seed, case.name) for case in cases],
+        [case.times[0] for case in cases],
+    )
+    for state, case in zip(states, cases):
+        restart_from(state, case.start)
+    return states
 
 
 def tracker_boxes(
@@ -248,24 +257,20 @@ def tracker_boxes(
     scans: Mapping[tuple, np.ndarray],
     device: str | torch.device = "cpu",
 ) -> np.ndarray:
-    """The :class:`Tracker`'s box (B, 7) with every test-time method ``cfg.tracker``
-    configures (calibration, adaptation, registration beside the network, refinement by the
-    first scan's points, the height prior: design §3.3-§3.9), on the next-scan cases only (NaN
-    elsewhere):
-    started on the case's object in its scan, restarted from the true box in the next scan
-    (registration too), one step there."""
+    """The :class:`Tracker`'s box (B, 7) with every test-time stage ``cfg.tracker`` enables
+    (design §3.2), on the next-scan cases only (NaN elsewhere): started on the case's object
+    in its scan, restarted from the true box in the next scan (every stage too), one step
+    there."""
     tracker = Tracker(model, cfg, device)
     out = np.full((len(cases), 7), np.nan)
     for i, case in enumerate(cases):
         if case.target is None:
             continue
-        tracker.init(
-            scans[case.obj.key], case.obj.box, seed=tracklet_seed(cfg.tracker.seed, case.name)
-        )
-        tracker.state.previous_box = case.start.copy()
-        if tracker.state.registration is not None:
-            tracker.state.registration.restart_from(case.start)
-        out[i] = tracker.track(scans[case.scan_key]).box
+        seed = tracklet_seed(cfg.tracker.seed, case.name)
+        start_time, step_time = case.times
+        tracker.init(scans[case.obj.key], case.obj.box, seed=seed, timestamp=start_time)
+        tracker.restart_from(case.start)
+        out[i] = tracker.track(scans[case.scan_key], step_time).box
     return out
 
 

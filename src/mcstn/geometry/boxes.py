@@ -145,6 +145,21 @@ def box_offset(boxes: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.concatenate([local[..., X : Z + 1], local[..., YAW : YAW + 1]], -1)
 
 
+def box_half_extent(
+    box: np.ndarray, scale: float = 1.0, margin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> np.ndarray:
+    """Half-extents (3,) of ``box`` (7,) scaled by ``scale`` and then grown by ``margin`` =
+    (mx, my, mz) metres per side, along the box's x (length), y (width) and z (metres)."""
+    box = as_boxes(box)
+    return np.array(
+        [
+            box[L] * scale / 2 + margin[0],
+            box[W] * scale / 2 + margin[1],
+            box[H] * scale / 2 + margin[2],
+        ]
+    )
+
+
 def points_in_box(
     points: np.ndarray,
     box: np.ndarray,
@@ -152,17 +167,10 @@ def points_in_box(
     margin: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> np.ndarray:
     """Boolean mask (N,) of points strictly inside ``box`` scaled by ``scale`` and then grown
-    by ``margin`` = (mx, my, mz) metres per side along the box's x (length), y (width), z."""
+    by ``margin`` = (mx, my, mz) metres per side along the box's x (length), y (width), z.
+    The points themselves, in the box frame: :func:`mcstn.geometry.crops.crop_box`."""
     local = points_to_box_frame(points, box)
-    box = as_boxes(box)
-    half = np.array(
-        [
-            box[L] * scale / 2 + margin[0],
-            box[W] * scale / 2 + margin[1],
-            box[H] * scale / 2 + margin[2],
-        ]
-    )
-    return np.all(np.abs(local) < half, axis=1)
+    return np.all(np.abs(local) < box_half_extent(box, scale, margin), axis=1)
 
 
 def center_distance(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:

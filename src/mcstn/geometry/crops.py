@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcstn.geometry.boxes import as_boxes, points_to_box_frame
+from mcstn.geometry.boxes import as_boxes, box_half_extent, points_to_box_frame
 
 DEFAULT_CUBE = (4.8, 4.8, 2.4)  # metres, half-extents of the network's input cube
 
@@ -119,6 +119,31 @@ def crop_in_box_frame(
     inside &= np.abs(local[:, 1]) < half[1]
     inside &= np.abs(local[:, 2]) < half[2]
     return local[inside]
+
+
+def crop_box(
+    points: np.ndarray,
+    box: np.ndarray,
+    scale: float = 1.0,
+    margin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    clearance: float | None = None,
+    window: ScanWindow | None = None,
+) -> np.ndarray:
+    """The points (M, 3) of ``points`` (N, >=3, sensor frame) strictly inside ``box`` ×``scale``
+    grown by ``margin`` = (mx, my, mz) metres per side, in the box's canonical frame: the one
+    point-in-box crop of the trackers (first-box counts, object points, ICP targets, the
+    Kalman gate). ``clearance``: only points higher than this many metres above the box's
+    bottom (the road cut off). ``window``: a :class:`ScanWindow` of the same ``points``."""
+    box = as_boxes(box)
+    local = crop_in_box_frame(points, box, box_half_extent(box, scale, margin), window)
+    if clearance is None:
+        return local
+    return local[local[:, 2] > -box[5] / 2 + clearance]
+
+
+def count_in_box(points: np.ndarray, box: np.ndarray) -> int:
+    """How many of ``points`` (N, >=3) lie strictly inside ``box`` (7,)."""
+    return len(crop_box(points, box))
 
 
 def search_half_extent(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:

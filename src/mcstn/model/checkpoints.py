@@ -25,6 +25,7 @@ import torch
 from mcstn.atomic import atomic_write
 from mcstn.config.base import from_dict, merge_overrides, override_keys, to_dict
 from mcstn.config.schema import ExperimentConfig, ModelConfig
+from mcstn.config.upgrade import upgrade_config
 from mcstn.errors import CheckpointError, ConfigError
 
 CHECKPOINT_FORMAT = "mcstn-checkpoint"
@@ -222,7 +223,7 @@ def config_from_checkpoint(ckpt: dict, source: str = "checkpoint") -> Experiment
     """The experiment config stored in a checkpoint or weights file (defaults where the file
     holds only part of it, e.g. a weights file with just the model section)."""
     try:
-        return from_dict(ExperimentConfig, dict(ckpt["config"]))
+        return from_dict(ExperimentConfig, upgrade_config(dict(ckpt["config"])))
     except ConfigError as exc:
         raise CheckpointError(f"{source}: stored config is invalid here: {exc}") from None
 
@@ -236,15 +237,31 @@ def resolve_source(source: str | Path) -> Path:
 
 
 def shipped_tracker_defaults(path: str | Path) -> list[str]:
-    """The test-time tracker settings ``models.json`` records for a shipped weights file
-    (``"tracker": {"calibration": true}`` -> ``["tracker.calibration=true"]``), as overrides;
-    none for any other file. They were chosen after training (docs/real-lidar.md), so they
-    live beside the weights instead of inside them."""
+    """The test-time tracker settings of a shipped weights file, as overrides
+    (``["tracker.dense_points=20", "tracker.calibration.enabled=true", ...]``): the whole
+    tracker section of the shipped config its ``models.json`` entry names (``"config":
+    "synthetic_car"``), the one source of the shipped defaults; none for any other file. They
+    were chosen after training (docs/real-lidar.md), so they live beside the weights instead
+    of inside them."""
+    from mcstn.config import load_experiment
+
     path = Path(path).resolve()
     for name, entry in pretrained_models().items():
-        if entry.get("tracker") and pretrained_path(name).resolve() == path:
-            return [f"tracker.{k}={json.dumps(v)}" for k, v in entry["tracker"].items()]
+        if entry.get("config") and pretrained_path(name).resolve() == path:
+            tracker = to_dict(load_experiment(entry["config"]).tracker)
+            return [f"tracker.{key}={json.dumps(v)}" for key, v in _dotted(tracker)]
     return []
+
+
+def _dotted(tree: dict, prefix: str = "") -> list[tuple[str, Any]]:
+    """(``a.b``, value) for every leaf of a nested mapping."""
+    rows = []
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            rows += _dotted(value, f"{prefix}{key}.")
+        else:
+            rows.append((f"{prefix}{key}", value))
+    return rows
 
 
 def load_network(
@@ -252,7 +269,7 @@ def load_network(
 ):
     """(model in eval mode on ``device``, ExperimentConfig) from a path or a shipped name.
 
-    The config is the stored one with ``overrides`` (``"tracker.on_no_points=keep"``, ...)
+    The config is the stored one with ``overrides`` (``"tracker.network_only=true"``, ...)
     applied by :func:`network_config_for_run`: a field the network fixes is refused."""
     from mcstn.model import MCSTN
 

@@ -71,6 +71,7 @@ def release_clamp(
 
     One-sided: x > w → U(−1, 1); y > min(l, 2) → U(−1, 1); z > min(h, 0.5) → U(−0.5, 0.5) m.
     x is compared with the width and y with the length, as the release's code does.
+    ``generator``: one CPU generator for the batch, or a list of one per row (B,).
     """
     sizes = sizes.to(offsets)
     w, length, h = sizes[:, 0], sizes[:, 1], sizes[:, 2]
@@ -78,7 +79,11 @@ def release_clamp(
         [w, length.clamp(max=LEGACY_Y_LIMIT), h.clamp(max=LEGACY_Z_LIMIT)], dim=1
     )  # (B, 3)
     half = offsets.new_tensor([LEGACY_XY_NOISE, LEGACY_XY_NOISE, LEGACY_Z_NOISE])
-    unit = torch.rand(offsets[:, :3].shape, generator=generator, device="cpu", dtype=torch.float64)
+    if isinstance(generator, list | tuple):  # one generator per row: each row draws its own
+        unit = torch.cat([torch.rand((1, 3), generator=g, dtype=torch.float64) for g in generator])
+    else:
+        shape = offsets[:, :3].shape
+        unit = torch.rand(shape, generator=generator, device="cpu", dtype=torch.float64)
     noise = (2.0 * unit.to(offsets) - 1.0) * half
     out = offsets.clone()
     out[:, :3] = torch.where(offsets[:, :3] > limits, noise, offsets[:, :3])

@@ -5,11 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcstn.geometry import (
-    crop_in_box_frame,
-    normalize_angle,
-    points_from_box_frame,
-)
+from mcstn.geometry import crop_box, normalize_angle, points_from_box_frame
 from mcstn.tracking.registration_tracker import RegistrationTracker
 from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import check_box, check_points
@@ -79,10 +75,8 @@ class KalmanTracker:
         self.x = np.concatenate([self.box[:3], np.zeros(3)])
 
     def _measure(self, points: np.ndarray, box: np.ndarray) -> tuple[np.ndarray | None, int]:
-        half = np.array([box[4], box[3], box[5]]) * self.scale / 2
-        half[:2] += self.margin
-        local = crop_in_box_frame(points, box, half)
-        local = local[local[:, 2] > -box[5] / 2 + self.ground_clearance]
+        margin = (self.margin, self.margin, 0.0)
+        local = crop_box(points, box, self.scale, margin, self.ground_clearance)
         if len(local) < self.min_points:
             return None, len(local)
         return points_from_box_frame(local.mean(0, keepdims=True), box)[0], len(local)

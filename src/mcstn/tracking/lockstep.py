@@ -1,7 +1,7 @@
 """Many tracklets tracked in lockstep: one batched forward pass per step for all active
-tracklets, refilling free slots as tracklets end. Results equal one-at-a-time tracking
-because each tracklet has its own random generator and the network treats samples
-independently in eval mode."""
+tracklets, refilling free slots as tracklets end. Results equal one-at-a-time tracking:
+both run the same pipeline (:mod:`mcstn.tracking.pipeline`), each tracklet has its own random
+streams, and the network treats samples independently in eval mode."""
 
 from __future__ import annotations
 
@@ -16,9 +16,8 @@ import torch
 from mcstn.config import ExperimentConfig
 from mcstn.model.compiled import compile_network
 from mcstn.progress import Progress
-from mcstn.tracking.registration_beside import registration_step
-from mcstn.tracking.state import TrackState, check_points, crop_settings, start_state, step_inputs
-from mcstn.tracking.tracker import finish_step, predict_boxes, start_methods
+from mcstn.tracking.pipeline import Pipeline
+from mcstn.tracking.state import TrackState, check_points
 
 
 def tracklet_seed(seed: int, tracklet_id: str) -> np.random.Generator:
@@ -62,6 +61,13 @@ class LockstepOutcome:
         return self.frames / self.seconds if self.seconds > 0 else 0.0
 
 
+def scan_time(dataset, tracklet, index: int) -> float | None:
+    """The time (seconds) of ``tracklet``'s ``index``-th scan where the dataset records it
+    (an optional ``scan_time(tracklet, index)`` method), else None: the nominal rate."""
+    timer = getattr(dataset, "scan_time", None)
+    return None if timer is None else timer(tracklet, index)
+
+
 def _load(dataset, tracklet, index: int) -> tuple[np.ndarray, bool]:
     points = dataset.load_points(tracklet, index)
     points = check_points(points) if len(points) else np.zeros((0, 3), np.float32)
@@ -70,15 +76,17 @@ def _load(dataset, tracklet, index: int) -> tuple[np.ndarray, bool]:
 
 class _LockstepSteps:
     """The per-step work of :func:`track_lockstep`: starting a tracklet, and one batched step
-    of all active tracklets (crops in threads, one forward pass, results recorded)."""
+    of all active tracklets through the pipeline (crops in threads, one forward pass)."""
 
     def __init__(self, model, cfg: ExperimentConfig, dataset, device, workers, crop_threads):
-        self.model, self.cfg, self.dataset, self.device = model, cfg, dataset, device
-        self.settings = crop_settings(cfg.tracker, cfg.model)
-        self.clamp_generator = torch.Generator().manual_seed(int(cfg.tracker.seed))
+        self.cfg, self.dataset = cfg, dataset
+        self.pipeline = Pipeline(model, cfg, device)
         self.pool = ThreadPoolExecutor(workers) if workers and workers > 0 else None
         self.crop_pool = ThreadPoolExecutor(crop_threads) if crop_threads > 1 else None
-        self.network_seconds = 0.0
+
+    @property
+    def network_seconds(self) -> float:
+        return self.pipeline.network.seconds
 
     def close(self) -> None:
         for executor in (self.pool, self.crop_pool):
@@ -86,12 +94,12 @@ class _LockstepSteps:
                 executor.shutdown(wait=False, cancel_futures=True)
 
     def start(self, tracklet) -> tuple[TrackletRun, TrackState]:
-        """Frame 0: the given box (calibrated on the first scan when configured)."""
+        """Frame 0: the given box (the stages start on the first scan)."""
         cfg, run = self.cfg, TrackletRun(tracklet)
         points, missing = _load(self.dataset, tracklet, 0)
-        rng = tracklet_seed(cfg.tracker.seed, tracklet.id)
-        state = start_state(points, tracklet.boxes[0], self.settings, rng)
-        start_methods(state, points, self.model, cfg, cfg.tracker, self.settings, self.device)
+        seed = tracklet_seed(cfg.tracker.seed, tracklet.id)
+        when = scan_time(self.dataset, tracklet, 0)
+        state = self.pipeline.start([points], [tracklet.boxes[0]], [seed], [when])[0]
         run.add(tracklet.boxes[0], 1.0, 0, False, missing)
         return run, state
 
@@ -107,53 +115,15 @@ class _LockstepSteps:
             return list(map(fn, *columns))
         return list(self.crop_pool.map(fn, *columns))
 
-    def _crop(self, state, scan):
-        cfg = self.cfg
-        return step_inputs(state, scan, self.settings, cfg.model, cfg.tracker.min_points)
-
-    def _finish(self, state, scan, step, box, score):
-        return finish_step(state, scan, step, box, float(score), self.cfg.tracker, self.settings)
-
     def step(self, active: list[tuple[TrackletRun, TrackState]]) -> None:
-        """One frame further for every active tracklet: one batched forward pass for those
-        the network follows, a registration step for the others."""
-        cfg = self.cfg
+        """One frame further for every active tracklet (one pipeline step of all of them)."""
         loaded = self._load_many((run.tracklet, len(run.boxes)) for run, _ in active)
-        by_network = [k for k, (_, state) in enumerate(active) if state.network_follows]
-        results = [None] * len(active)
-        for k, ((_, state), (scan, _)) in enumerate(zip(active, loaded)):
-            if not state.network_follows:  # registration alone (design §3.6)
-                results[k] = registration_step(state, scan, cfg.tracker, self.settings)
-        if by_network:
-            network_results = self._network_step(
-                [active[k] for k in by_network], [loaded[k] for k in by_network]
-            )
-            for k, result in zip(by_network, network_results):
-                results[k] = result
-        for (run, _), (_, missing), result in zip(active, loaded, results):
-            run.add(result.box, result.score, result.search_points, result.no_points, missing)
-
-    def _network_step(self, active, loaded) -> list:
-        """The batched network step of the tracklets the network follows."""
-        import time
-
-        cfg = self.cfg
         states = [state for _, state in active]
         scans = [scan for scan, _ in loaded]
-        inputs = self._per_tracklet(self._crop, states, scans)
-        network_start = time.perf_counter()
-        heads = [state.head for state in states]  # first-frame adapted heads, or None
-        boxes, scores = predict_boxes(
-            self.model,
-            cfg.model,
-            inputs,
-            self.device,
-            cfg.tracker.precision,
-            self.clamp_generator,
-            heads,
-        )
-        self.network_seconds += time.perf_counter() - network_start
-        return self._per_tracklet(self._finish, states, scans, inputs, list(boxes), list(scores))
+        times = [scan_time(self.dataset, run.tracklet, len(run.boxes)) for run, _ in active]
+        results = self.pipeline.step(states, scans, times, map_objects=self._per_tracklet)
+        for (run, _), (_, missing), result in zip(active, loaded, results):
+            run.add(result.box, result.score, result.search_points, result.no_points, missing)
 
 
 def track_lockstep(
@@ -224,7 +194,8 @@ def track_sequential(
 ) -> LockstepOutcome:
     """Track each tracklet with its own tracker made by ``make_tracker`` (any object with
     ``init(points, box, seed)`` and ``track(points) -> TrackResult``: the MCSTN
-    :class:`Tracker` or a baseline). ``group_size`` tracklets (default
+    :class:`Tracker` or a baseline; on a dataset with scan times (:func:`scan_time`) its
+    ``init`` and ``track`` also take the ``timestamp``). ``group_size`` tracklets (default
     ``cfg.eval.batch_size``) advance frame by frame together, so tracklets of one scene read
     each scan once through the reader's scan cache; trackers are independent, so results do
     not depend on it. Runs come back in the given order."""
@@ -245,14 +216,17 @@ def track_sequential(
                 tracker, run = make_tracker(), TrackletRun(tracklet)
                 points, missing = _load(dataset, tracklet, 0)
                 seed = tracklet_seed(cfg.tracker.seed, tracklet.id)
-                tracker.init(points, tracklet.boxes[0], seed=seed)
+                when = scan_time(dataset, tracklet, 0)
+                timed = {} if when is None else {"timestamp": when}  # MCSTN: the motion prior
+                tracker.init(points, tracklet.boxes[0], seed=seed, **timed)
                 run.add(tracklet.boxes[0], 1.0, 0, False, missing)
                 bar.update(1)
                 (done.append(run) if run.complete else active.append((run, tracker)))
             still_active = []
             for run, tracker in active:
                 points, missing = _load(dataset, run.tracklet, len(run.boxes))
-                result = tracker.track(points)
+                when = scan_time(dataset, run.tracklet, len(run.boxes))
+                result = tracker.track(points, *(() if when is None else (when,)))
                 run.add(result.box, result.score, result.search_points, result.no_points, missing)
                 (done.append(run) if run.complete else still_active.append((run, tracker)))
             bar.update(len(active))

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcstn.geometry import crop_in_box_frame, normalize_angle, rotation_z
+from mcstn.geometry import normalize_angle, rotation_z
 
 
 @dataclass
@@ -46,18 +46,6 @@ class RegistrationResult:
     residual: float  # m, mean distance of the kept correspondences
     iterations: int
     converged: bool
-
-
-def object_region(
-    points, box: np.ndarray, margin_xy: float, margin_z: float, clearance: float, window=None
-) -> np.ndarray:
-    """Points (M, 3) near ``box`` (7,), in its canonical frame: inside the box grown by
-    ``margin_xy`` metres per side in x/y and ``margin_z`` in z, higher than ``clearance``
-    metres above its bottom (the road cut off). ``window``: a
-    :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same points, read faster)."""
-    half = np.array([box[4] / 2 + margin_xy, box[3] / 2 + margin_xy, box[5] / 2 + margin_z])
-    local = crop_in_box_frame(points, box, half, window)
-    return local[local[:, 2] > -box[5] / 2 + clearance]
 
 
 def voxel_thin(points: np.ndarray, voxel: float, rng: np.random.Generator | None = None):

@@ -8,14 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcstn.geometry import boxes_from_box_frame, boxes_to_box_frame, normalize_angle
-from mcstn.tracking.registration import (
-    IcpSettings,
-    fits_of_poses,
-    object_region,
-    register_points,
-    voxel_thin,
-)
+from mcstn.geometry import boxes_from_box_frame, boxes_to_box_frame, crop_box, normalize_angle
+from mcstn.tracking.registration import IcpSettings, fits_of_poses, register_points, voxel_thin
 from mcstn.tracking.result import TrackResult
 from mcstn.tracking.state import check_box, check_points
 
@@ -37,6 +31,7 @@ class RegistrationSnapshot:
     velocity: np.ndarray  # (4,) x, y, z (m), yaw (rad) per frame
     template: np.ndarray  # (M, 3) the object's points, box frame
     steps: int
+    rng_state: dict  # the point-thinning generator's state
 
 
 class RegistrationTracker:
@@ -102,8 +97,8 @@ class RegistrationTracker:
 
     def _crop(self, points, box: np.ndarray, margin_xy: float, window=None) -> np.ndarray:
         """Points near ``box`` in its canonical frame, ground cut off (M, 3)."""
-        margin_z, clearance = self.template_margin, self.ground_clearance
-        return object_region(points, box, margin_xy, margin_z, clearance, window)
+        margin = (margin_xy, margin_xy, self.template_margin)
+        return crop_box(points, box, margin=margin, clearance=self.ground_clearance, window=window)
 
     def _object_points(self, points: np.ndarray, box: np.ndarray, window=None) -> np.ndarray:
         local = self._crop(points, box, self.template_margin, window)
@@ -175,25 +170,24 @@ class RegistrationTracker:
     def snapshot(self) -> RegistrationSnapshot:
         """What a step changes, to undo it with :meth:`restore`."""
         return RegistrationSnapshot(
-            self.box.copy(), self.velocity.copy(), self.template, self.steps
+            self.box.copy(),
+            self.velocity.copy(),
+            self.template,
+            self.steps,
+            self.rng.bit_generator.state,
         )
 
     def restore(self, snapshot: RegistrationSnapshot) -> None:
-        """Undo the steps since ``snapshot`` (the generator's draws stay drawn)."""
+        """Undo the steps since ``snapshot``, the generator's draws included."""
         self.box, self.velocity = snapshot.box.copy(), snapshot.velocity.copy()
         self.template, self.steps = snapshot.template, snapshot.steps
+        self.rng.bit_generator.state = snapshot.rng_state
 
     def follow(self, box: np.ndarray, points: np.ndarray, window=None) -> None:
         """Take ``box`` (7,), found in ``points`` by another tracker, as this step's result:
         the next guess moves on from it and the object's points are cut around it."""
         self.steps += 1
         self._carry(box, points, 0, lost=False, window=window)
-
-    def move_height(self, dz: float) -> None:
-        """The chosen box of this step was moved up by ``dz`` metres after this tracker took
-        it (the height prior, design §3.9): move the last box and its motion along."""
-        self.box[2] += dz
-        self.velocity[2] += dz
 
     def _carry(self, new_box, points: np.ndarray, count: int, lost: bool, window=None):
         """Make ``new_box`` the last box: velocity, object points and the result."""

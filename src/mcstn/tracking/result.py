@@ -16,6 +16,9 @@ class TrackResult:
     search_points: int  # points in the search region before sampling
     lost: bool  # the evidence says the object is lost (design §3.4); the box is still given
     no_points: bool | None = None  # the search region had too few points (default: ``lost``)
+    # who answered in the MCSTN pipeline: network, fallback or registration (design §3.2);
+    # None: a tracker of its own (the baselines)
+    source: str | None = None
 
     def __post_init__(self) -> None:
         if self.no_points is None:

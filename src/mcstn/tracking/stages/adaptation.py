@@ -14,8 +14,8 @@ re-sampled to the network's point counts. The targets and the loss are training'
 The shared network computes the pairs' BEV canvases once, without gradients; then a copy of
 its head takes ``steps`` full-batch Adam steps on them. The copy belongs to one tracklet
 (``TrackState.head``); the shared network is never changed. Every random draw comes from the
-tracklet's generator, so a seed fixes the result. BatchNorm layers keep their running
-statistics (32 pairs of one object are no population to re-estimate them on).
+stage's own stream of the object's seed, so a seed fixes the result. BatchNorm layers keep
+their running statistics (32 pairs of one object are no population to re-estimate them on).
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from mcstn.config import ExperimentConfig, TrackerConfig
-from mcstn.config.schema import AugmentConfig, ModelConfig
+from mcstn.config import ExperimentConfig
+from mcstn.config.schema import AdaptationConfig, AugmentConfig, ModelConfig
 from mcstn.errors import ConfigError
 from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.geometry.boxes import boxes_to_box_frame
@@ -41,6 +41,8 @@ from mcstn.samples.cache import cache_region, crop_cylinder
 from mcstn.samples.offsets import draw_search_offset
 from mcstn.samples.settings import SampleSettings
 from mcstn.tracking.heads import OutputHeads
+from mcstn.tracking.network import eager_network
+from mcstn.tracking.stages.base import FirstScan, Stage
 from mcstn.tracking.state import TrackState
 
 
@@ -80,10 +82,11 @@ def first_scan_pairs(
     settings: CropSettings,
     cfg: ExperimentConfig,
     count: int,
+    rng: np.random.Generator,
 ) -> FirstScanPairs | None:
     """``count`` training pairs of ``state``'s object on its first scan ``points`` (N, 3),
-    drawn from ``state.rng``; a pair whose every redraw left ``samples.min_points`` or fewer
-    search points is left out. None when no pair could be cut."""
+    drawn from ``rng`` (the stage's stream); a pair whose every redraw left
+    ``samples.min_points`` or fewer search points is left out. None when no pair could be cut."""
     box, samples, model_cfg = state.first_box, cfg.samples, cfg.model
     sample_settings = SampleSettings(samples, settings, model_cfg.search_points)
     near = crop_cylinder(points, box, *cache_region(box, sample_settings))  # every crop's points
@@ -96,7 +99,7 @@ def first_scan_pairs(
         first = k % samples.candidates_per_frame == 0  # training's candidate 0
         sigma = samples.first_sigma if first else samples.other_sigma
         for _ in range(samples.max_redraws + 1):
-            reference = apply_offset(box, draw_search_offset(state.rng, box, sigma))
+            reference = apply_offset(box, draw_search_offset(rng, box, sigma))
             search = crop_search_region(near, reference, settings)
             if len(search) > samples.min_points:
                 break
@@ -104,24 +107,19 @@ def first_scan_pairs(
             continue
         local = boxes_to_box_frame(box, reference)
         target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
-        aug = draw_augmentation(state.rng, augment)
+        aug = draw_augmentation(rng, augment)
         search = shift_ground(search, float(target[2] - size[2] / 2), aug.ground_dz)
         template = shift_ground(template_points, float(-size[2] / 2), aug.ground_dz)
-        search = augment_points(search, aug.keep_search, aug, state.rng)
-        template = augment_points(template, aug.keep_template, aug, state.rng)
+        search = augment_points(search, aug.keep_search, aug, rng)
+        template = augment_points(template, aug.keep_template, aug, rng)
         target[:3] *= aug.scale
-        search, _ = sample_points(search, model_cfg.search_points, state.rng)
-        template, _ = sample_points(template, model_cfg.template_points, state.rng)
+        search, _ = sample_points(search, model_cfg.search_points, rng)
+        template, _ = sample_points(template, model_cfg.template_points, rng)
         rows.append((template, search, target, size * aug.scale))
     if not rows:
         return None
     template, search, gt, box_size = (np.stack(column) for column in zip(*rows))
     return FirstScanPairs(template, search, gt, box_size.astype(np.float32))
-
-
-def eager_network(model: nn.Module) -> nn.Module:
-    """The eager MCSTN behind a compiled wrapper (``bev_features`` and ``head`` live there)."""
-    return getattr(model, "network", model)
 
 
 def trainable_copy(head: nn.Module, layers: str) -> nn.Module:
@@ -221,17 +219,17 @@ def fit_head(
     model: nn.Module,
     cfg: ExperimentConfig,
     pairs: FirstScanPairs,
-    tracker: TrackerConfig,
+    adaptation: AdaptationConfig,
     device: torch.device,
 ) -> tuple[nn.Module, list[float]]:
-    """A copy of ``model.head`` after ``tracker.adaptation_steps`` full-batch Adam steps
-    (learning rate ``tracker.adaptation_lr``) on ``tracker.adaptation_layers`` for ``pairs``,
+    """A copy of ``model.head`` after ``adaptation.steps`` full-batch Adam steps (learning
+    rate ``adaptation.lr``) on ``adaptation.layers`` for ``pairs``,
     whose canvases the frozen shared network computes once → (head in eval mode without
     gradients, the training loss before each step). With the neck frozen (``outputs``,
     ``projections``) the head kept is the object's :class:`OutputHeads` only."""
     from mcstn.model import MCSTNLoss, encode_targets
 
-    network, layers = eager_network(model), tracker.adaptation_layers
+    network, layers = eager_network(model), adaptation.layers
     template = torch.from_numpy(pairs.template).to(device)
     search = torch.from_numpy(pairs.search).to(device)
     with torch.no_grad():
@@ -244,9 +242,9 @@ def fit_head(
     head = trainable_copy(network.head, layers)
     features = frozen_features(head, canvas, layers)
     criterion = MCSTNLoss(cfg.model)
-    optimizer = torch.optim.Adam(adapted_parameters(head, layers), lr=tracker.adaptation_lr)
+    optimizer = torch.optim.Adam(adapted_parameters(head, layers), lr=adaptation.lr)
     losses = []
-    for _ in range(tracker.adaptation_steps):
+    for _ in range(adaptation.steps):
         optimizer.zero_grad(set_to_none=True)
         maps = adapted_maps(head, features, layers, targets, cfg.model)
         loss, _ = criterion([{k: v.float() for k, v in maps.items()}], targets)
@@ -264,18 +262,45 @@ def adapt_head(
     points: np.ndarray,
     model: nn.Module,
     cfg: ExperimentConfig,
-    tracker: TrackerConfig,
+    adaptation: AdaptationConfig,
     settings: CropSettings,
     device: torch.device,
+    rng: np.random.Generator,
 ) -> Adaptation | None:
-    """First-frame adaptation of ``state`` on its first scan ``points`` (N, 3): sets
-    ``state.head`` to the object's own head (``tracker.adaptation_*``). None (and no head)
-    when the scan gave no training pair."""
+    """First-frame adaptation of ``state`` on its first scan ``points`` (N, 3) as
+    ``adaptation`` says, drawing from ``rng``: sets ``state.head`` to the object's own head.
+    None (and no head) when the scan gave no training pair."""
     start = time.perf_counter()
     if not hasattr(eager_network(model), "bev_features"):
         raise ConfigError("first-frame adaptation needs the PyTorch MCSTN network (bev_features)")
-    pairs = first_scan_pairs(state, points, settings, cfg, tracker.adaptation_pairs)
+    pairs = first_scan_pairs(state, points, settings, cfg, adaptation.pairs, rng)
     if pairs is None:
         return None
-    state.head, losses = fit_head(model, cfg, pairs, tracker, device)
+    state.head, losses = fit_head(model, cfg, pairs, adaptation, device)
     return Adaptation(len(pairs), losses, time.perf_counter() - start)
+
+
+class AdaptationStage(Stage):
+    """First-frame adaptation (design §3.5): at start the object gets its own head, which the
+    network's steps (and calibration's) then use; it adjusts no box."""
+
+    name = "adaptation"
+
+    def __init__(self, adaptation: Adaptation) -> None:
+        self.adaptation = adaptation
+
+    @classmethod
+    def start(cls, first: FirstScan) -> AdaptationStage | None:
+        runner = first.network
+        rng = first.state.streams.stage(cls.name)
+        adaptation = adapt_head(
+            first.state,
+            first.points,
+            runner.model,
+            first.cfg,
+            first.tracker.adaptation,
+            first.settings,
+            runner.device,
+            rng,
+        )
+        return None if adaptation is None else cls(adaptation)

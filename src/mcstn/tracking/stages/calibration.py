@@ -22,6 +22,7 @@ from mcstn.config import ModelConfig
 from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.geometry.boxes import box_offset
 from mcstn.samples.offsets import draw_search_offset
+from mcstn.tracking.stages.base import NETWORK, Candidate, FirstScan, Stage, StepContext
 from mcstn.tracking.state import StepInputs, TrackState
 
 
@@ -55,19 +56,21 @@ def calibration_inputs(
     settings: CropSettings,
     model_cfg: ModelConfig,
     offsets: np.ndarray,
+    rng: np.random.Generator,
     min_points: int = 3,
 ) -> list[StepInputs]:
-    """Network inputs on the first scan ``points`` from each start ``box + offset``; starts
-    whose search region holds fewer than ``min_points`` points are left out."""
+    """Network inputs on the first scan ``points`` from each start ``box + offset``, sampled
+    from ``rng``; starts whose search region holds fewer than ``min_points`` points are left
+    out."""
     box = state.first_box
     template_points = np.concatenate([state.first_template, state.previous_template], 0)
     inputs = []
     for reference in apply_offset(box, offsets):
         region = crop_search_region(points, reference, settings)
-        search, empty = sample_points(region, model_cfg.search_points, state.rng, min_points)
+        search, empty = sample_points(region, model_cfg.search_points, rng, min_points)
         if empty:
             continue
-        template, _ = sample_points(template_points, model_cfg.template_points, state.rng, 3)
+        template, _ = sample_points(template_points, model_cfg.template_points, rng, 3)
         inputs.append(
             StepInputs(template, search, reference, len(region), len(template_points), False)
         )
@@ -82,3 +85,38 @@ def fit_calibration(predicted: np.ndarray, truth: np.ndarray) -> Calibration | N
         return None
     errors = box_offset(predicted, np.broadcast_to(truth, predicted.shape))  # (K, 4)
     return Calibration(bias=errors.mean(axis=0), starts=len(predicted))
+
+
+class CalibrationStage(Stage):
+    """First-frame calibration (design §3.3): the network's mean error on the first scan,
+    removed from each frame's network box. Objects with fewer than
+    ``tracker.calibration.min_points`` first-box points are not calibrated."""
+
+    name = "calibration"
+
+    def __init__(self, calibration: Calibration) -> None:
+        self.calibration = calibration
+
+    @classmethod
+    def start(cls, first: FirstScan) -> CalibrationStage | None:
+        settings, state = first.tracker.calibration, first.state
+        if settings.min_points > 0 and state.box_points < settings.min_points:
+            return None
+        rng = state.streams.stage(cls.name)
+        sigma = np.asarray(first.cfg.samples.first_sigma, dtype=np.float64) * settings.spread
+        offsets = start_offsets(first.box, settings.starts, sigma, rng)
+        model_cfg, min_points = first.cfg.model, first.tracker.min_points
+        inputs = calibration_inputs(
+            state, first.points, first.settings, model_cfg, offsets, rng, min_points
+        )
+        if not inputs:
+            return None
+        clamp = state.streams.torch_generator(cls.name)  # legacy_clamp's noise
+        boxes, _ = first.network.predict(inputs, [state.head] * len(inputs), clamp)
+        calibration = fit_calibration(boxes, first.box)
+        return None if calibration is None else cls(calibration)
+
+    def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
+        if candidate.source != NETWORK:
+            return candidate
+        return candidate.replaced(box=self.calibration.correct(candidate.box))

@@ -14,14 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcstn.geometry import boxes_from_box_frame
-from mcstn.tracking.registration import (
-    IcpSettings,
-    fits_of_poses,
-    object_region,
-    register_points,
-    voxel_thin,
-)
+from mcstn.geometry import boxes_from_box_frame, crop_box
+from mcstn.tracking.registration import IcpSettings, fits_of_poses, register_points, voxel_thin
+from mcstn.tracking.stages.base import NETWORK, Candidate, FirstScan, Stage, StepContext
 
 
 @dataclass(frozen=True)
@@ -54,7 +49,8 @@ class FirstScanRefiner:
 
     def _crop(self, points, box: np.ndarray, margin_xy: float, window=None) -> np.ndarray:
         s = self.settings
-        return object_region(points, box, margin_xy, s.object_margin, s.ground_clearance, window)
+        margin = (margin_xy, margin_xy, s.object_margin)
+        return crop_box(points, box, margin=margin, clearance=s.ground_clearance, window=window)
 
     def _object_points(self, points: np.ndarray, box: np.ndarray) -> np.ndarray:
         s = self.settings
@@ -92,12 +88,32 @@ class FirstScanRefiner:
         return boxes_from_box_frame(local, box)
 
 
-def start_refinement(state, points: np.ndarray, tracker_cfg) -> None:
-    """Keep the first scan's object points of ``state`` for refining its later boxes."""
-    settings = RefinementSettings(
-        fit_margin=tracker_cfg.refinement_fit_margin,
-        max_shift=tracker_cfg.refinement_max_shift_m,
-        ground_clearance=tracker_cfg.refinement_clearance_m,
-    )
-    refiner = FirstScanRefiner(points, state.first_box, settings)
-    state.refiner = refiner if refiner.usable else None
+class RefinementStage(Stage):
+    """Refinement by the first scan's points (design §3.7) of dense objects (at least
+    ``tracker.dense_points`` first-box points): each frame's network box, moved where the
+    first-scan points fit the scan better."""
+
+    name = "refinement"
+
+    def __init__(self, refiner: FirstScanRefiner) -> None:
+        self.refiner = refiner
+
+    @classmethod
+    def start(cls, first: FirstScan) -> RefinementStage | None:
+        if not first.dense:
+            return None
+        config = first.tracker.refinement
+        settings = RefinementSettings(
+            fit_margin=config.fit_margin,
+            max_shift=config.max_shift_m,
+            ground_clearance=config.clearance_m,
+        )
+        refiner = FirstScanRefiner(first.points, first.box, settings)
+        return cls(refiner) if refiner.usable else None
+
+    def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
+        if candidate.source != NETWORK:
+            return candidate
+        return candidate.replaced(
+            box=self.refiner.refine(context.points, candidate.box, context.window)
+        )

@@ -1,0 +1,67 @@
+"""Time between scans and the constant-velocity motion of one object (design §3.4).
+
+Every reader of the gap between scans goes through :func:`elapsed_frames`: the nominal frames
+(``tracker.frame_interval_s``) since the object's last box, from the scan's timestamp and the
+last box's, or 1 where either is unknown. The pipeline computes it once per step
+(:class:`mcstn.tracking.stages.base.StepContext`); the motion prior, the lost check and the
+height prior all read that one value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcstn.tracking.state import TrackState
+
+
+def elapsed_frames(state: TrackState, timestamp: float | None, frame_interval_s: float) -> float:
+    """Nominal frames since the object's last box: (scan time − last box's time) /
+    ``frame_interval_s`` when both are known, else 1."""
+    last = state.timestamps[-1] if state.timestamps else None
+    if timestamp is None or last is None:
+        return 1.0
+    return (float(timestamp) - last) / frame_interval_s
+
+
+def frames_between_last_boxes(state: TrackState, frame_interval_s: float) -> float:
+    """Nominal frames between the object's last two boxes (1 where a time is unknown)."""
+    times = state.timestamps[-2:]
+    if len(times) < 2 or times[0] is None or times[1] is None:
+        return 1.0
+    return (times[1] - times[0]) / frame_interval_s
+
+
+def velocity_per_frame(state: TrackState, frame_interval_s: float) -> np.ndarray:
+    """(4,) x, y, z (m), yaw (rad) per nominal frame of the last two boxes; zeros with one box
+    or two boxes of the same time."""
+    if len(state.history) < 2:
+        return np.zeros(4)
+    a, b = state.history[-2], state.history[-1]
+    motion = np.array([b[0] - a[0], b[1] - a[1], b[2] - a[2], b[6] - a[6]])
+    frames = frames_between_last_boxes(state, frame_interval_s)
+    return motion / frames if frames > 0 else np.zeros(4)
+
+
+def search_reference(
+    state: TrackState, elapsed: float, velocity: np.ndarray, min_gap: float = 1.5
+) -> np.ndarray:
+    """The box the search region is centred on: the previous box, moved on (x, y) by
+    ``velocity`` (per frame) for the ``elapsed`` frames beyond the first when more than
+    ``min_gap`` frames passed (the network follows one frame's motion itself)."""
+    previous = state.previous_box
+    if elapsed <= min_gap or len(state.history) < 2:
+        return previous
+    reference = previous.copy()
+    reference[:2] += velocity[:2] * (elapsed - 1.0)
+    return reference
+
+
+def motion_deviation(
+    state: TrackState, box: np.ndarray, elapsed: float, velocity: np.ndarray
+) -> float:
+    """How far (metres, BEV, per nominal frame) ``box`` lies from the constant-velocity
+    prediction ``elapsed`` frames on from the last box; 0 with fewer than two boxes."""
+    if len(state.history) < 2:
+        return 0.0
+    predicted = state.history[-1][:2] + velocity[:2] * elapsed
+    return float(np.hypot(*(np.asarray(box[:2]) - predicted))) / max(elapsed, 1.0)

@@ -1,0 +1,110 @@
+"""The registration tracker beside the network (design §3.6).
+
+Registration is precise where an object shows enough rigid points, and keeps an object where
+it is when it shows none; the network finds an object again after a poor frame and follows
+sparse, moving ones. With ``tracker.registration`` enabled a registration tracker follows an
+object beside the network, fed with the frame's final box, and answers instead of it:
+
+- on a frame whose network box scores below ``below_score`` (heatmap peak);
+- for sparse objects (fewer first-box points than ``tracker.dense_points``, with
+  ``compare_sparse``) on every frame where registration's box leaves the object (almost)
+  still and clearly more of the object's points fit the scan there than at the network's.
+
+Each frame the stage works out registration's answer on a copy of its state (``adjust``) and
+keeps that state only when its box is the frame's final box (``commit``); any other final box
+(the network's, or registration's moved by a later stage) is what it follows next.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcstn.tracking.registration_tracker import RegistrationSnapshot, RegistrationTracker
+from mcstn.tracking.stages.base import (
+    NETWORK,
+    REGISTRATION,
+    Candidate,
+    FirstScan,
+    Stage,
+    StepContext,
+)
+
+
+class FollowingRegistration(Stage):
+    """A registration tracker of one object whose steps are kept only when chosen."""
+
+    def __init__(self, registration: RegistrationTracker) -> None:
+        self.registration = registration
+        self._proposal: tuple[np.ndarray, RegistrationSnapshot] | None = None
+
+    @classmethod
+    def following(cls, first: FirstScan, **kwargs):
+        """The stage with a registration tracker started on the first scan, its point
+        thinning drawing from the stage's own stream."""
+        registration = RegistrationTracker()
+        registration.init(first.points, first.box, seed=first.state.streams.stage(cls.name))
+        return cls(registration, **kwargs)
+
+    def _propose(self, result_box: np.ndarray, after: RegistrationSnapshot) -> None:
+        self._proposal = (np.asarray(result_box, dtype=np.float64), after)
+
+    def commit(self, box: np.ndarray, context: StepContext) -> None:
+        """Keep registration's own step when its box is the final box, else follow ``box``."""
+        proposal, self._proposal = self._proposal, None
+        if proposal is not None and np.array_equal(proposal[0], box):
+            self.registration.restore(proposal[1])
+        else:
+            self.registration.follow(box, context.points, context.window)
+
+    def restart_from(self, box: np.ndarray) -> None:
+        self.registration.restart_from(box)
+
+
+class RegistrationBesideStage(FollowingRegistration):
+    """Registration beside the network: its box on low network scores, and for sparse objects
+    when it fits the scan clearly better (``tracker.registration``)."""
+
+    name = "registration"
+
+    def __init__(self, registration: RegistrationTracker, settings, compares: bool) -> None:
+        super().__init__(registration)
+        self.settings, self.compares = settings, compares
+
+    @classmethod
+    def start(cls, first: FirstScan) -> RegistrationBesideStage | None:
+        settings = first.tracker.registration
+        compares = settings.compare_sparse and not first.dense
+        if settings.below_score <= 0 and not compares:
+            return None  # it would never answer
+        return cls.following(first, settings=settings, compares=compares)
+
+    def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
+        if candidate.source != NETWORK:
+            return candidate
+        registration, settings = self.registration, self.settings
+        if candidate.score >= settings.below_score and not self.compares:
+            return candidate
+        before = registration.snapshot()
+        try:
+            if candidate.score < settings.below_score:
+                result = registration.track(context.points, context.window)
+                answer = candidate.replaced(box=result.box, source=REGISTRATION)
+                answer = answer.replaced(source_lost=bool(result.lost))
+            else:
+                compared = registration.track_compared(
+                    context.points, candidate.box, context.window
+                )
+                if not self._accepts(compared, before):
+                    return candidate
+                result = compared.result
+                answer = candidate.replaced(box=result.box, source=REGISTRATION, source_lost=False)
+            self._propose(result.box, registration.snapshot())
+            return answer
+        finally:
+            registration.restore(before)
+
+    def _accepts(self, compared, before: RegistrationSnapshot) -> bool:
+        """Registration's box leaves the object still and fits clearly better."""
+        moved = float(np.hypot(*(compared.result.box[:2] - before.box[:2])))
+        better = compared.own_fit > compared.other_fit + self.settings.fit_margin
+        return not compared.result.lost and better and moved < self.settings.still_m
