@@ -1,4 +1,4 @@
-"""Choose ``tracker.calibration_min_points`` (design §3.3) from two evaluations of the same
+"""Choose ``tracker.calibration.min_points`` (design §3.3) from two evaluations of the same
 tracklets, one without and one with first-frame calibration: tracklets are independent, so
 the run gated at N points equals, tracklet by tracklet, the calibrated run where the first box
 holds >= N first-scan points and the plain run elsewhere.

@@ -1,4 +1,4 @@
-"""Choose ``tracker.lost_score`` (design §3.4) from evaluations on the simulator's
+"""Choose ``tracker.lost.min_score`` (design §3.4) from evaluations on the simulator's
 validation world: the heatmap score below which a frame counts as lost, chosen for the best
 balanced accuracy (mean of the rates of lost and of followed frames flagged right) against
 "the box is off the object" (BEV centre error above ``--lost-m`` metres), among the thresholds
@@ -56,7 +56,7 @@ def main() -> None:
     threshold, accuracy = best_threshold(scores, lost, args.max_false)
     flagged = scores < threshold
     print(f"frames: {len(scores)}, off the object (> {args.lost_m} m): {int(lost.sum())}")
-    print(f"lost_score = {threshold:.2f}: balanced accuracy {accuracy:.3f}")
+    print(f"lost.min_score = {threshold:.2f}: balanced accuracy {accuracy:.3f}")
     print(f"  off-object frames flagged: {flagged[lost].mean() if lost.any() else 0:.3f}")
     print(f"  followed frames flagged:   {flagged[~lost].mean() if (~lost).any() else 0:.3f}")
 

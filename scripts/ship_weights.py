@@ -35,7 +35,8 @@ def main(argv=None) -> int:
     metrics = ckpt.get("metrics", {}) or {}
     config = args.config or registry.get(args.name, {}).get("config")
     if config is not None and config not in shipped_configs():
-        raise SystemExit(f"--config {config}: not a shipped config ({', '.join(shipped_configs())})")
+        names = ", ".join(shipped_configs())
+        raise SystemExit(f"--config {config}: not a shipped config ({names})")
     registry[args.name] = {
         "file": out.name,
         "category": ckpt["config"]["data"]["category"],
