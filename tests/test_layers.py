@@ -21,6 +21,7 @@ ALLOWED = {
     "model": {"config", "geometry"},
     "samples": {"config", "geometry", "data"},
     "simulator": {"config", "geometry", "data"},
+    "mining": {"config", "geometry", "data"},
     "tracking": {"config", "geometry", "data", "model", "samples"},
     "export": {"config", "geometry", "model", "tracking"},
     "evaluation": {"config", "geometry", "data", "model", "tracking"},

@@ -15,6 +15,7 @@ from mcstn.runtime import retain_freed_memory
 COMMANDS = (
     "data",
     "synth",
+    "mine",
     "model",
     "train",
     "eval",

@@ -1,5 +1,7 @@
 """Write scenes as a KITTI tracking tree: ``velodyne/SSSS/FFFFFF.bin``, ``label_02/SSSS.txt``
-(17 columns, rect camera frame, bottom-centre locations) and ``calib/SSSS.txt``.
+(17 columns, rect camera frame, bottom-centre locations), ``calib/SSSS.txt`` and the ego's
+``poses/SSSS.txt`` (KITTI odometry format, :mod:`mcstn.data.poses`: scan i's sensor frame
+into scan 0's).
 
 Like KITTI, only objects in the camera's view are labelled: centre in front of camera 2,
 projected inside the 1242 x 375 image, within ``max_label_range`` m. The 2D box is the
@@ -19,6 +21,7 @@ import numpy as np
 
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.labels import IMAGE_SIZE, KittiLabel, write_labels
+from mcstn.data.poses import planar_poses, relative_to_first, write_poses
 from mcstn.data.scans import write_bin
 from mcstn.geometry.boxes import box_corners, normalize_angle
 from mcstn.simulator.sensor import LidarSensor, Scan
@@ -194,6 +197,11 @@ def assign_track_ids(
     return out
 
 
+def scene_poses(scene: Scene) -> np.ndarray:
+    """(T, 4, 4) poses of the ego's sensor, scan t's sensor frame into scan 0's (metres)."""
+    return relative_to_first(planar_poses(scene.ego))
+
+
 def write_scene(
     scene: Scene,
     root: str | Path,
@@ -210,7 +218,8 @@ def write_scene(
 ) -> SceneStats:
     """Ray-cast every frame of ``scene`` and write it under ``root`` as scene ``scene_id``.
     Scans go to disk one by one (memory does not grow with the sequence length). With
-    ``replay_labels`` those labels are written as they are (and ``calib_source`` copied)."""
+    ``replay_labels`` those labels are written as they are (and ``calib_source`` copied).
+    The ego's poses go to ``poses/SSSS.txt`` (:func:`scene_poses`)."""
     root = Path(root)
     calib = calib or KittiCalibration.default()
     calib_path = root / "calib" / f"{scene_id:04d}.txt"
@@ -240,6 +249,7 @@ def write_scene(
     else:
         labels = [lb for lb in replay_labels if lb.frame < scene.n_frames]
     write_labels(root / "label_02" / f"{scene_id:04d}.txt", labels)
+    write_poses(root / "poses" / f"{scene_id:04d}.txt", scene_poses(scene))
     tracks: dict[str, set] = {}
     lengths: dict[tuple[str, int], int] = {}
     for lb in labels:

@@ -1,0 +1,202 @@
+"""One box per cluster, fitted on the points of all its scans together, and the tests that
+tell a parked car or van from a wall, a hedge, a bush or a pole.
+
+Frame: scan 0's sensor frame (metres, radians). Boxes are the project's one box type
+(x, y, z, w, l, h, yaw; geometric centre, l along the heading), from :mod:`mcstn.geometry`.
+The heading of a still object is unknown up to 180 degrees: the fitted yaw lies in
+[-pi/2, pi/2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mcstn.geometry.boxes import points_to_box_frame
+
+YAW_STEPS_DEG = (1.0, 0.1)  # coarse search over 90 degrees, then a fine one around the best
+QUANTILE = 0.005  # robust extent: the share of points left out on each side
+FIT_POINTS = 4000  # points used by the yaw search (evenly drawn)
+
+
+@dataclass(frozen=True)
+class ShapeLimits:
+    """What a parked car or van looks like (metres): final box sizes, the observed length,
+    the share ``min_fill`` of the box's bird's-eye cells (0.2 m) holding points, and the
+    fewest points ``min_points`` of all scans together."""
+
+    length: tuple[float, float] = (3.0, 6.5)
+    width: tuple[float, float] = (1.35, 2.4)
+    height: tuple[float, float] = (1.1, 2.8)
+    min_observed_length: float = 2.5
+    min_fill: float = 0.25
+    min_observed_width: float = 0.9
+    face_margin: float = 0.05  # m, a label box's faces lie this far out of the points
+    bottom_gap: float = 0.05  # m, a label box starts this far above the road
+    body: tuple[float, float] = (0.8, 1.6)  # m above the ground: a vehicle's body ...
+    min_body: float = 0.2  # ... fills at least this share of its bird's-eye cells
+    min_points: int = 200
+    prior_width: float = 1.65  # a box seen from one side only is widened to this, away from it
+    prior_length: float = 3.8  # a box whose ends are hidden is lengthened to this
+
+
+@dataclass
+class Fit:
+    """A fitted box (7,) in scan 0's frame and what the tests measured; ``reason`` is None
+    for a kept box, otherwise the first test it failed."""
+
+    box: np.ndarray
+    observed: tuple[float, float]  # observed (length, width) m before completion
+    fill: float
+    points: int
+    reason: str | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def _extent_area(xy: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Area (K,) m^2 of the robust rectangle of points (M, 2) aligned with each angle (K,)."""
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    u = c * xy[None, :, 0] + s * xy[None, :, 1]
+    v = -s * xy[None, :, 0] + c * xy[None, :, 1]
+    qu = np.quantile(u, [QUANTILE, 1 - QUANTILE], axis=1)
+    qv = np.quantile(v, [QUANTILE, 1 - QUANTILE], axis=1)
+    return (qu[1] - qu[0]) * (qv[1] - qv[0])
+
+
+def fit_yaw(xy: np.ndarray) -> float:
+    """The direction (rad, in [0, pi/2)) of the smallest robust rectangle around points
+    (M, 2): a search by ``YAW_STEPS_DEG``."""
+    pts = np.asarray(xy, dtype=np.float64)
+    if len(pts) > FIT_POINTS:
+        pts = pts[np.linspace(0, len(pts) - 1, FIT_POINTS).astype(np.int64)]
+    pts = pts - pts.mean(0)
+    coarse = np.deg2rad(np.arange(0.0, 90.0, YAW_STEPS_DEG[0]))
+    best = float(coarse[np.argmin(_extent_area(pts, coarse))])
+    fine = best + np.deg2rad(
+        np.arange(-YAW_STEPS_DEG[0], YAW_STEPS_DEG[0] + 1e-9, YAW_STEPS_DEG[1])
+    )
+    return float(fine[np.argmin(_extent_area(pts, fine))] % (np.pi / 2))
+
+
+def _complete(lo: np.ndarray, hi: np.ndarray, seen: np.ndarray, limits: ShapeLimits):
+    """Extents (lo, hi) along (length, width) in the box frame grown to the priors: the width
+    away from the side the sensor saw (``seen`` (2,): the mean sensor position in the box
+    frame), the length about its middle."""
+    lo, hi = lo - limits.face_margin, hi + limits.face_margin
+    if hi[1] - lo[1] < limits.prior_width:
+        if seen[1] >= 0:  # the +y side was seen: keep it, grow towards -y
+            lo[1] = hi[1] - limits.prior_width
+        else:
+            hi[1] = lo[1] + limits.prior_width
+    if hi[0] - lo[0] < limits.prior_length:
+        grow = (limits.prior_length - (hi[0] - lo[0])) / 2
+        lo[0], hi[0] = lo[0] - grow, hi[0] + grow
+    return lo, hi
+
+
+def fit_footprint(xy: np.ndarray, seen_from: np.ndarray, limits: ShapeLimits) -> Fit:
+    """Fit the bird's-eye rectangle of an object's points ``xy`` (M, 2) of all scans (scan
+    0's frame, m): yaw by :func:`fit_yaw`, extents by robust quantiles, completed by
+    :func:`_complete` (``seen_from`` (2,): the mean sensor position, m). The length axis is
+    the longer one. The box's z and h are left 0 (:func:`set_height` fills them)."""
+    xy = np.asarray(xy, dtype=np.float64)[:, :2]
+    yaw = fit_yaw(xy)
+    centre = np.median(xy, axis=0)
+    ref = np.array([centre[0], centre[1], 0.0, 1.0, 1.0, 1.0, yaw])
+    local = points_to_box_frame(np.column_stack([xy, np.zeros(len(xy))]), ref)[:, :2]
+    lo = np.quantile(local, QUANTILE, axis=0)
+    hi = np.quantile(local, 1 - QUANTILE, axis=0)
+    if hi[1] - lo[1] > hi[0] - lo[0]:  # the length lies along the other axis
+        yaw += np.pi / 2
+        local = np.column_stack([local[:, 1], -local[:, 0]])
+        lo, hi = np.quantile(local, QUANTILE, axis=0), np.quantile(local, 1 - QUANTILE, axis=0)
+        ref[6] = yaw
+    observed = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
+    seen = points_to_box_frame(np.append(np.asarray(seen_from)[:2], 0.0)[None], ref)[0, :2]
+    lo, hi = _complete(lo, hi, seen, limits)
+    mid = (lo + hi) / 2
+    c, s = np.cos(yaw), np.sin(yaw)
+    x = centre[0] + c * mid[0] - s * mid[1]
+    y = centre[1] + s * mid[0] + c * mid[1]
+    yaw = float((yaw + np.pi / 2) % np.pi - np.pi / 2)  # the heading is known up to 180 deg
+    box = np.array([x, y, 0.0, hi[1] - lo[1], hi[0] - lo[0], 0.0, yaw])
+    inside = np.all(np.abs(local - mid) <= (hi - lo) / 2, axis=1)
+    fill = _fill(local[inside] - mid, hi - lo)
+    return Fit(box, observed, fill, len(xy))
+
+
+def set_height(
+    fit: Fit, xyz: np.ndarray, height: np.ndarray, limits: ShapeLimits | None = None
+) -> Fit:
+    """Give ``fit.box`` its bottom at the ground under the points ``xyz`` (M, 3) that lie in
+    its footprint (median of ``z - height``, m) and its top at their highest (robust) height
+    above that ground (``limits``: the box spans ``bottom_gap`` above the ground to
+    ``face_margin`` above the top); ``fit.points`` becomes their number and
+    ``fit.extra["body"]`` the share of the box's bird's-eye cells holding points between the
+    ``limits.body`` heights (m): a car's bonnet, roof and sides, not a hedge's low top or a
+    tree's trunk."""
+    limits = limits or ShapeLimits()
+    box = fit.box
+    local = points_to_box_frame(xyz, np.array([*box[:2], 0.0, *box[3:]]))
+    inside = (np.abs(local[:, 0]) < box[4] / 2) & (np.abs(local[:, 1]) < box[3] / 2)
+    if not inside.any():
+        fit.points = 0
+        return fit
+    h = np.asarray(height)[inside]
+    ground = float(np.median(np.asarray(xyz)[inside, 2] - h))
+    top = top_height(local[inside], h) + limits.face_margin
+    box[5] = top - limits.bottom_gap
+    box[2] = ground + limits.bottom_gap + box[5] / 2
+    fit.points = int(inside.sum())
+    upper = (h >= limits.body[0]) & (h <= limits.body[1])
+    fit.extra["body"] = _fill(local[inside][upper, :2], box[[4, 3]])
+    return fit
+
+
+def top_height(
+    local: np.ndarray, height: np.ndarray, bin_size: float = 0.05, share: float = 0.25
+) -> float:
+    """The object's top (m above the ground): the highest ``bin_size`` height bin whose
+    points cover at least ``share`` of the bird's-eye cells (0.2 m) of the fullest bin, so
+    that a trunk, a pole or a sign above a car is not the car. ``local`` (M, 2) the points'
+    bird's-eye positions (m), ``height`` (M,) their heights above the ground (m)."""
+    h = np.asarray(height, dtype=np.float64)
+    cells = np.floor(np.asarray(local)[:, :2] / 0.2).astype(np.int64)
+    key = (cells[:, 0] - cells[:, 0].min()) * (cells[:, 1].max() - cells[:, 1].min() + 1)
+    key += cells[:, 1] - cells[:, 1].min()
+    level = np.floor(h / bin_size).astype(np.int64)
+    pairs = np.unique(level * (int(key.max()) + 1) + key)
+    area = np.bincount(pairs // (int(key.max()) + 1))
+    top_bin = int(np.flatnonzero(area >= share * area.max()).max())
+    return float(min((top_bin + 1) * bin_size, h.max()))
+
+
+def _fill(local: np.ndarray, size: np.ndarray, cell: float = 0.2) -> float:
+    """Share of the box's bird's-eye cells (``cell`` m) that hold points (``local`` (M, 2),
+    box frame, centred; ``size`` (length, width) m)."""
+    n = np.maximum(np.ceil(size / cell).astype(np.int64), 1)
+    ij = np.clip(np.floor((local + size / 2) / cell).astype(np.int64), 0, n - 1)
+    return float(len(np.unique(ij[:, 0] * n[1] + ij[:, 1])) / (n[0] * n[1]))
+
+
+def judge(fit: Fit, limits: ShapeLimits) -> Fit:
+    """Set ``fit.reason`` to the first test the box fails (None: a parked car or van)."""
+    w, length, h = fit.box[3], fit.box[4], fit.box[5]
+    tests = (
+        ("few points", fit.points >= limits.min_points),
+        ("too short", fit.observed[0] >= limits.min_observed_length),
+        ("too thin", fit.observed[1] >= limits.min_observed_width),
+        ("length", limits.length[0] <= length <= limits.length[1]),
+        ("width", limits.width[0] <= w <= limits.width[1]),
+        ("height", limits.height[0] <= h <= limits.height[1]),
+        ("fill", fit.fill >= limits.min_fill),
+        ("no body", fit.extra.get("body", 1.0) >= limits.min_body),
+    )
+    fit.reason = next((name for name, ok in tests if not ok), None)
+    return fit
+
+
+def vehicle_class(box: np.ndarray) -> str:
+    """``"Van"`` for a box taller than 1.95 m or longer than 5.3 m, else ``"Car"``."""
+    return "Van" if box[5] > 1.95 or box[4] > 5.3 else "Car"

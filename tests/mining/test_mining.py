@@ -1,0 +1,170 @@
+"""Static-object mining on a hand-built posed sequence with known answers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mcstn.cli.main import main
+from mcstn.data.kitti import KittiTracking
+from mcstn.data.poses import write_poses
+from mcstn.data.scans import write_bin
+from mcstn.geometry.boxes import boxes_to_box_frame
+from mcstn.mining import (
+    MiningError,
+    MiningSettings,
+    accumulate,
+    fit_yaw,
+    height_above_ground,
+    match_objects,
+    mine,
+    tracklets,
+)
+from mcstn.mining.clusters import connected_components, split_cluster
+from mcstn.mining.figure import mining_figure
+from mcstn.mining.score import yaw_error_deg
+from mcstn.mining.tree import write_tree
+
+
+def test_ground_heights_on_a_tilted_road():
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-20, 20, (20000, 2))
+    road = np.column_stack([xy, -1.7 + 0.02 * xy[:, 0]])
+    box = np.column_stack(
+        [rng.uniform(4, 8, 500), rng.uniform(2, 4, 500), rng.uniform(-1.2, 0.0, 500)]
+    )
+    h = height_above_ground(np.concatenate([road, box]))
+    assert np.abs(h[: len(road)]).max() < 0.12
+    np.testing.assert_allclose(h[len(road) :], box[:, 2] + 1.7 - 0.02 * box[:, 0], atol=0.12)
+
+
+def test_connected_components_known_answer():
+    mask = np.zeros((5, 6), bool)
+    mask[0, :2] = mask[1, 1] = True  # one L
+    mask[3:, 3:] = True  # one square
+    mask[0, 5] = True  # a single cell
+    labels = connected_components(mask)
+    assert labels[~mask].tolist() == [-1] * int((~mask).sum())
+    assert len(np.unique(labels[mask])) == 3
+    assert labels[0, 0] == labels[1, 1] and labels[3, 3] == labels[4, 5] != labels[0, 5]
+
+
+def test_split_at_the_gap_between_bumpers_and_yaw_of_a_rectangle():
+    rng = np.random.default_rng(2)
+    a = np.column_stack([rng.uniform(0, 4.2, 2000), rng.uniform(0, 1.7, 2000)])
+    b = a + [4.6, 0.0]  # 0.4 m gap
+    yaw = np.deg2rad(20.0)
+    rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    xy = np.concatenate([a, b]) @ rot.T
+    assert abs(np.rad2deg(fit_yaw(a @ rot.T)) - 20.0) < 0.5
+    parts = split_cluster(xy, fit_yaw)
+    assert sorted(len(p) for p in parts) == [2000, 2000]
+    assert yaw_error_deg(np.pi + 0.1, 0.1) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_mines_the_parked_cars_and_nothing_else(sequence):
+    acc = accumulate(sequence.scans, sequence.poses)
+    result = mine(acc, MiningSettings(min_scans=5))
+    mined = np.array([o.box for o in result.objects])
+    score = match_objects(mined, sequence.cars)
+    assert score["precision"] == 1.0 and score["recall"] == 1.0, result.rejected
+    assert score["centre_error_max"] < 0.15 and score["yaw_error_max"] < 3.0
+    for i, j in score["pairs"]:
+        local = boxes_to_box_frame(mined[i], sequence.cars[j])
+        assert abs(local[2]) < 0.12  # bottom at the road, top at the roof
+    assert result.alignment > 0.9
+    assert {o.cls for o in result.objects} == {"Car"}
+
+
+def test_tracklets_follow_the_box_into_each_scan(sequence):
+    acc = accumulate(sequence.scans, sequence.poses)
+    settings = MiningSettings(min_scans=5)
+    result = mine(acc, settings)
+    rows = tracklets(result, sequence.poses, settings)
+    assert {r[1] for r in rows} == set(range(len(result.objects)))
+    for frame, track, _, box in rows[:40]:
+        obj = result.objects[track]
+        assert obj.counts[frame] >= settings.min_points
+        back = sequence.poses[frame][:3, :3] @ box[:3] + sequence.poses[frame][:3, 3]
+        np.testing.assert_allclose(back, obj.box[:3], atol=1e-9)
+
+
+def test_refuses_unaligned_poses_and_too_few_objects(sequence):
+    still = np.tile(np.eye(4), (len(sequence.scans), 1, 1))
+    with pytest.raises(MiningError, match="do not align"):
+        mine(accumulate(sequence.scans, still), MiningSettings(min_scans=5))
+    acc = accumulate(sequence.scans, sequence.poses)
+    with pytest.raises(MiningError, match=r"found 3 still cars or vans \(at least 5 wanted\)"):
+        mine(acc, MiningSettings(min_scans=5, min_objects=5))
+
+
+def test_tree_reads_back_and_figure(tmp_path, sequence):
+    acc = accumulate(sequence.scans, sequence.poses)
+    settings = MiningSettings(min_scans=5)
+    result = mine(acc, settings)
+    scan_dir = tmp_path / "scans"
+    paths = []
+    for i, scan in enumerate(sequence.scans):
+        paths.append(scan_dir / f"{i:06d}.bin")
+        write_bin(paths[-1], scan)
+    summary = write_tree(
+        tmp_path / "tree", paths, sequence.poses, result, settings, scan_files="link"
+    )
+    ds = KittiTracking(tmp_path / "tree", split="all", category="all")
+    assert len(ds.tracklets) == len(result.objects) == len(summary["objects"])
+    rows = tracklets(result, sequence.poses, settings)
+    by_key = {(t, f): b for f, t, _, b in rows}
+    for tracklet in ds.tracklets:
+        for frame, box in zip(tracklet.frames, tracklet.boxes):
+            np.testing.assert_allclose(box[:6], by_key[(tracklet.track_id, frame)][:6], atol=1e-4)
+    assert ds.load_scan(0, 3).shape == (len(sequence.scans[3]), 4)
+    assert (
+        json.loads((tmp_path / "tree" / "mined.json").read_text())["objects"][0]["class"] == "Car"
+    )
+    png = mining_figure(acc, result, tmp_path / "m.png", show_rejected=True)
+    assert png.stat().st_size > 10_000
+
+
+def test_cli_mine_then_data_stats(tmp_path, sequence, capsys):
+    scan_dir = tmp_path / "scans"
+    for i, scan in enumerate(sequence.scans):
+        write_bin(scan_dir / f"{i:06d}.bin", scan)
+    write_poses(tmp_path / "poses.txt", sequence.poses)
+    out = tmp_path / "tree"
+    rc = main(
+        [
+            "mine",
+            "--scans",
+            str(scan_dir),
+            "--poses",
+            str(tmp_path / "poses.txt"),
+            "--out",
+            str(out),
+            "--min-scans",
+            "5",
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    assert "mined 3 still vehicles" in capsys.readouterr().out
+    assert (out / "mining.png").is_file() and (out / "poses" / "0000.txt").is_file()
+    assert main(["data", "stats", "--root", str(out), "--split", "all", "--json"]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["classes"]["Car"]["tracklets"] == 3
+    write_poses(tmp_path / "short.txt", sequence.poses[:4])
+    rc = main(
+        [
+            "mine",
+            "--scans",
+            str(scan_dir),
+            "--poses",
+            str(tmp_path / "short.txt"),
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert rc == 1
+    assert "4 poses for 15 scans" in capsys.readouterr().err
