@@ -57,14 +57,22 @@ def renamed_package(revision: str, name: str, folder: Path) -> str:
         commit = subprocess.run(
             [*git, "rev-parse", "--short", revision], check=True, capture_output=True, text=True
         ).stdout.strip()
-        shutil.copytree(checkout / "src" / "mcstn", folder / name)
+        renamed_copy(checkout / "src" / "mcstn", name, folder)
     finally:
         subprocess.run(
             [*git, "worktree", "remove", "--force", str(checkout)], check=True, capture_output=True
         )
-    for module in (folder / name).rglob("*.py"):
-        module.write_text(IMPORT.sub(name, module.read_text()))
     return commit
+
+
+def renamed_copy(package: Path, name: str, folder: Path) -> Path:
+    """Copy the package folder ``package`` (an ``mcstn`` tree: a release's, or this checkout's
+    ``src/mcstn``) to ``folder/name`` with ``mcstn`` renamed ``name`` in every module."""
+    target = folder / name
+    shutil.copytree(package, target, ignore=shutil.ignore_patterns("__pycache__"))
+    for module in target.rglob("*.py"):
+        module.write_text(IMPORT.sub(name, module.read_text()))
+    return target
 
 
 def main() -> None:

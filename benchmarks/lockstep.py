@@ -68,7 +68,10 @@ def crop_phase(cfg, scans, boxes, tracklets: int, threads: int, rounds: int) -> 
 
     def crop(k: int):
         points = check_points(scans[frames[k]])
-        inputs = step_inputs(states[k], points, settings, cfg.model, cfg.tracker.min_points)
+        reference = states[k].previous_box  # a step one frame on: the last box
+        inputs = step_inputs(
+            states[k], points, reference, settings, cfg.model, cfg.tracker.min_points
+        )
         advance(states[k], points, boxes[frames[k]], settings, inputs.window)
         states[k].previous_box = boxes[0].copy()  # the same step every call
         states[k].history.pop()

@@ -30,8 +30,9 @@ from timing import tracklet_seconds  # noqa: E402
 from workload import PANDASET, real_car_tracklets  # noqa: E402
 
 from mcstn.hardware import cpu_info  # noqa: E402
-from mcstn.tracking import Tracker, refinement  # noqa: E402
+from mcstn.tracking import Tracker  # noqa: E402
 from mcstn.tracking.registration import register_points  # noqa: E402
+from mcstn.tracking.stages import refinement  # noqa: E402
 
 
 def recorded_calls(tracker: Tracker, tracklets, scans) -> list[tuple]:

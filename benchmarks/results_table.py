@@ -4,6 +4,8 @@ machine they were measured on, as ``make bench`` prints them).
 
 from __future__ import annotations
 
+from pipeline_speed import pipeline_rows
+
 
 def _spread(r: dict, key: str) -> str:
     """ "median of N runs: lo–hi; " for a key measured over several runs, else ""."""
@@ -21,10 +23,29 @@ def _cpu_flags(m: dict) -> str:
     return f"{' '.join(m['cpu_flags']) or '-'} | torch {m['torch_cpu_capability']} | {bf16}"
 
 
+BF16_SKIPPED = "skipped, no native bf16; --bf16 measures them emulated"
+
+
+def _bf16(r: dict) -> str:
+    """bf16 end to end and batched, or why not measured."""
+    if "end_to_end_bf16_fps" not in r:
+        return f"bf16 rows: {BF16_SKIPPED}" if not r.get("bf16_native") else "not measured"
+    return (
+        f"{r['end_to_end_bf16_fps']:.1f} FPS end to end, "
+        f"{r['batched_eval_bf16_fps']:.1f} frames/s batched "
+        f"({_spread(r, 'batched_eval_bf16_fps')}"
+        + (
+            "native bf16: tracker.precision=bf16)"
+            if r.get("bf16_native")
+            else "emulated, no native bf16: tracker.precision=bf16 runs float32 here)"
+        )
+    )
+
+
 def _training_bf16(r: dict) -> str:
     """fp32 against bf16 training steps (older results lack the keys)."""
     if "train_bf16_step_s" not in r:
-        return "not measured"
+        return BF16_SKIPPED if "bf16_native" in r and not r["bf16_native"] else "not measured"
     where = (
         "native bf16: train.precision=bf16 trains bf16 here"
         if r["train_bf16_native"]
@@ -85,17 +106,7 @@ def format_table(r: dict) -> str:
             f"batch {r['batched_eval_batch_size']}; {_spread(r, 'batched_eval_fps')}floor "
             f"{r['batched_floor_fps']:.0f})",
         ),
-        (
-            "bf16 (opt-in)",
-            f"{r['end_to_end_bf16_fps']:.1f} FPS end to end, "
-            f"{r['batched_eval_bf16_fps']:.1f} frames/s batched "
-            f"({_spread(r, 'batched_eval_bf16_fps')}"
-            + (
-                "native bf16: tracker.precision=bf16)"
-                if r.get("bf16_native")
-                else "emulated, no native bf16: tracker.precision=bf16 runs float32 here)"
-            ),
-        ),
+        ("bf16 (opt-in)", _bf16(r)),
         (
             "compiled (opt-in)",
             f"{r['end_to_end_compiled_fps']:.1f} FPS end to end, dense forward "
@@ -111,7 +122,11 @@ def format_table(r: dict) -> str:
             f"{100 * r['train_vs_floor']:.0f}%)",
         ),
         ("training bf16", _training_bf16(r)),
+        *(pipeline_rows(r["pipeline"]) if "pipeline" in r else []),
         ("peak RSS", f"{r['peak_rss_mb']:.0f} MB"),
     ]
+    if "bench_seconds" in r:
+        parts = ", ".join(f"{k} {v:.0f}" for k, v in r["bench_seconds"].items() if k != "total")
+        rows.append(("bench time", f"{r['bench_seconds'].get('total', 0):.0f} s ({parts})"))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)

@@ -1,10 +1,11 @@
 """What the test-time methods beside the network cost a tracking step after init.
 
 One process, interleaved: the shipped ``synthetic-car`` tracker with its test-time defaults
-against the same tracker without the height prior (design §3.9, ``climb_step_m=-1``), then
-also without refinement by the first scan's points (design §3.7, ``refinement_min_points=0``),
-then also without registration beside the network (design §3.6,
-``registration_below_score=0``, ``registration_compare_points=0``), single-object ``Tracker``
+against the same tracker without the height prior (design §3.9,
+``tracker.height_prior.enabled=false``), then also without refinement by the first scan's
+points (design §3.7, ``tracker.refinement.enabled=false``), then also without registration
+beside the network (design §3.6, ``tracker.registration.enabled=false``), then the network
+alone (``tracker.network_only=true``: calibration off too), single-object ``Tracker``
 steps on real scans (PandaSet Car tracklets of ``../shared/data/pandaset_kitti``, held in
 memory). The variants take turns tracklet by tracklet (the order reversed every other
 tracklet and round), so a slow spell of a shared machine falls on all of them alike. Prints,
@@ -35,17 +36,23 @@ from mcstn.hardware import cpu_info  # noqa: E402
 from mcstn.tracking import Tracker  # noqa: E402
 
 
+def switched_off(tracker, *stages: str):
+    """``tracker`` (a TrackerConfig) with the sections ``stages`` disabled."""
+    return replace(
+        tracker, **{name: replace(getattr(tracker, name), enabled=False) for name in stages}
+    )
+
+
 def tracker_variants(defaults) -> dict:
     """The tracker settings timed, by name: the shipped defaults first."""
-    without_prior = replace(defaults, climb_step_m=-1.0)
-    without_refinement = replace(without_prior, refinement_min_points=0)
     return {
         "shipped defaults": defaults,
-        "without height prior": without_prior,
-        "without prior, refinement": without_refinement,
-        "without prior, refinement, registration": replace(
-            without_refinement, registration_below_score=0.0, registration_compare_points=0
+        "without height prior": switched_off(defaults, "height_prior"),
+        "without prior, refinement": switched_off(defaults, "height_prior", "refinement"),
+        "without prior, refinement, registration": switched_off(
+            defaults, "height_prior", "refinement", "registration"
         ),
+        "network alone": replace(defaults, network_only=True),
     }
 
 

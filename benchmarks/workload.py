@@ -60,13 +60,13 @@ class InMemoryDataset:
 PANDASET = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pandaset_kitti"
 
 
-def real_car_tracklets(root=PANDASET, count: int = 10) -> tuple[list, dict]:
-    """``count`` Car tracklets of split ``0`` of a KITTI-layout folder (default the shared
-    PandaSet sequence), evenly spread over its tracklets, and their scans in memory:
+def real_car_tracklets(root=PANDASET, count: int = 10, split: str = "0") -> tuple[list, dict]:
+    """``count`` Car tracklets of ``split`` (scene ids) of a KITTI-layout folder (default the
+    shared PandaSet sequence), evenly spread over its tracklets, and their scans in memory:
     (tracklets, {tracklet id: [scan (N, >=3) per frame]})."""
     from mcstn.data.kitti import KittiTracking
 
-    dataset = KittiTracking(str(root), split="0", category="Car")
+    dataset = KittiTracking(str(root), split=split, category="Car")
     every = max(len(dataset.tracklets) // count, 1)
     tracklets = dataset.tracklets[::every][:count]
     scans = {t.id: [dataset.load_points(t, i) for i in range(len(t.frames))] for t in tracklets}
@@ -79,7 +79,9 @@ def tracking_inputs(cfg, scans, boxes, device) -> tuple[torch.Tensor, torch.Tens
 
     settings = crop_settings(cfg.tracker, cfg.model)
     state = start_state(scans[0], boxes[0], settings, np.random.default_rng(0))
-    step = step_inputs(state, check_points(scans[1]), settings, cfg.model, cfg.tracker.min_points)
+    points = check_points(scans[1])
+    reference = state.previous_box  # the search reference of a step one frame on
+    step = step_inputs(state, points, reference, settings, cfg.model, cfg.tracker.min_points)
     template = torch.from_numpy(step.template[None]).to(device)
     search = torch.from_numpy(step.search[None]).to(device)
     return template, search

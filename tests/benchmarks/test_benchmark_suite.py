@@ -28,12 +28,14 @@ def bench():
         sys.path.remove(str(BENCH))
 
 
-def test_suite_fills_the_report(bench):
+def test_suite_fills_the_report(bench, small_world):
     cfg = ExperimentConfig()
     cfg.model = model_config("mcstn_tiny")
     cfg.eval.batch_size = 4
     device = torch.device("cpu")
     results: dict = {"machine": bench.machine_info(device)}
+    section = bench.Sections(results)
+    section("pipeline", bench.bench_pipeline, device, 1, results, source=small_world)
     rate = bench.measure_rates(cfg, device, results, quick=True)
     results["_rate"] = rate
     probe = results["_probe"] = bench.rate_probe(cfg, device, results, calls=1)
@@ -51,6 +53,8 @@ def test_suite_fills_the_report(bench):
     bench.bench_training(cfg, device, 1, results, rate, probe)
     bench.bench_training_bf16(cfg, device, 1, results)
     results["peak_rss_mb"] = 1.0
+    section.close()
+    assert 0 < results["bench_seconds"]["pipeline"] <= results["bench_seconds"]["total"]
     for key in (
         "end_to_end_fps",
         "model_latency_ms",
@@ -76,9 +80,22 @@ def test_suite_fills_the_report(bench):
     # batches carry padding), and the bf16 run does not overwrite it
     assert results["batched_eval_flops_per_frame"] >= 0.9 * results["tracking_forward_flops"]
     assert min(results["batched_eval_fps_runs"]) <= results["batched_eval_fps"]
+    # the bf16 rows run where bf16 is native or when asked (--bf16), else say why not
+    native = cpu_info().native_bf16
+    assert bench.bf16_rows(device, asked=False) == (native, native)
+    assert bench.bf16_rows(device, asked=True) == (native, True)
+    skipped = {k: v for k, v in results.items() if "bf16" not in k or k == "bf16_native"}
+    skipped["bf16_native"] = False
+    text = bench.format_table(skipped)
+    assert "bf16 rows: skipped, no native bf16; --bf16 measures them emulated" in text
+    assert "training bf16" in text and "end_to_end_bf16_fps" not in skipped
     table = bench.format_table(results)
     assert "tracking step" in table and "not measured (--compile)" in table
     assert "median of 2 runs" in table
+    # the pipeline rows: the shipped defaults beside the network alone, a row per stage
+    for row in ("shipped defaults", "network alone", "shipped / network", "  network /frame"):
+        assert f"\n{row}" in table, row
+    assert "synthetic world" in table and "bench time" in table
     # every figure sits beside the CPU it was measured on, with its bf16-relevant flags
     machine = results["machine"]
     assert machine["cpu_flags"] == list(cpu_info().flags)
@@ -194,3 +211,118 @@ def test_compare_releases_loads_a_release_beside_this_one(tmp_path):
         for name in [n for n in sys.modules if n.split(".")[0] == "mcstn_r9"]:
             del sys.modules[name]
     assert not any(tmp_path.glob("*_checkout"))  # the worktree is removed again
+
+
+def _bench_module(name: str):
+    spec = importlib.util.spec_from_file_location(f"mcstn_bench_{name}", BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def small_world(bench):
+    """Car tracklets of a tiny synthetic world (1 scene, 4 frames), the pipeline rows' fallback
+    where the shared PandaSet sequence is missing."""
+    speed = _bench_module("pipeline_speed")
+    return speed.tracklet_source("/nonexistent/pandaset_kitti", count=2, scenes=1, frames=4)
+
+
+def test_pipeline_rows_time_every_stage_beside_the_network_alone(bench, small_world):
+    """``benchmarks/pipeline_speed.py``: the shipped tracker as shipped and with the network
+    alone, interleaved; each variant's rate, init time and ``Pipeline.seconds`` parts."""
+    speed = _bench_module("pipeline_speed")
+    tracklets, scans, workload = small_world
+    assert 1 <= len(tracklets) <= 2 and "synthetic world" in workload
+    assert all(len(scans[t.id]) == len(t.frames) for t in tracklets)
+    results: dict = {}
+    speed.bench_pipeline("cpu", 2, results, source=small_world)
+    p = results["pipeline"]
+    assert p["rounds"] == 2 and p["tracklets"] == len(tracklets)
+    assert p["frames_per_round"] == sum(len(t.frames) - 1 for t in tracklets)
+    shipped, alone = p["variants"][speed.SHIPPED], p["variants"][speed.NETWORK_ONLY]
+    for variant in (shipped, alone):
+        assert len(variant["rounds_ms_per_frame"]) == 2
+        ms = variant["ms_per_frame"]
+        assert 0 < ms["min"] <= ms["median"] <= ms["max"]
+        assert variant["fps"]["median"] > 0 and variant["init_ms"]["median"] > 0
+        assert {"inputs", "network", "record"} <= set(variant["parts_ms"])
+    # the network alone starts no stage; the shipped defaults start every enabled one at init
+    assert not any(part.endswith(".start") for part in alone["parts_ms"]) and not alone["served"]
+    starts = {part for part in shipped["parts_ms"] if part.endswith(".start")}
+    assert {"calibration.start", "refinement.start", "registration.start"} <= starts
+    assert shipped["served"]["height_prior"] == len(tracklets)  # it serves every object
+    assert p["ratio_shipped_to_network"] > 0
+    rows = dict(speed.pipeline_rows(p))
+    assert "synthetic world" in rows["pipeline workload"]
+    assert "frames/s" in rows["shipped defaults"] and "network_only" in rows["network alone"]
+    assert "  network /frame" in rows and "  calibration.start /init" in rows
+    assert all(f"  {part} /frame" in rows for part in shipped["parts_ms"] if "." not in part)
+
+
+def test_test_time_methods_switch_the_stages_off_one_by_one(bench, small_world):
+    """``benchmarks/test_time_methods.py``: its variants enable the shipped stages less one
+    more each, then none (the network alone); one interleaved round of them runs."""
+    from mcstn.tracking import Tracker
+    from mcstn.tracking.stages import enabled_stages
+
+    methods = _bench_module("test_time_methods")
+    shipped = Tracker.from_pretrained("synthetic-car")
+    variants = methods.tracker_variants(shipped.tracker_config)
+    names = {name: [s.name for s in enabled_stages(c)] for name, c in variants.items()}
+    assert {"calibration", "refinement", "registration", "height_prior"} <= set(
+        names["shipped defaults"]
+    )
+    assert "height_prior" not in names["without height prior"]
+    assert not {"height_prior", "refinement"} & set(names["without prior, refinement"])
+    assert not {"height_prior", "refinement", "registration"} & set(
+        names["without prior, refinement, registration"]
+    )
+    assert names["network alone"] == []
+    timing = _bench_module("timing")
+    tracklets, scans, _ = small_world
+    trackers = {
+        name: Tracker(shipped.model, shipped.config, tracker_config=config)
+        for name, config in variants.items()
+    }
+    milliseconds = timing.tracking_round(trackers, tracklets, scans, flip=False)
+    assert set(milliseconds) == set(variants) and all(w > 0 for w, _ in milliseconds.values())
+
+
+def test_refinement_icp_records_the_stages_calls(bench, small_world):
+    """``benchmarks/refinement_icp.py`` patches the refinement stage's ``register_points``
+    while it tracks, and puts it back."""
+    from mcstn.tracking import Tracker
+    from mcstn.tracking.registration import register_points
+    from mcstn.tracking.stages import refinement
+
+    icp = _bench_module("refinement_icp")
+    tracklets, scans, _ = small_world
+    calls = icp.recorded_calls(Tracker.from_pretrained("synthetic-car"), tracklets, scans)
+    assert refinement.register_points is register_points
+    for arguments, _ in calls:  # object points, scan target, start pose, settings
+        assert arguments[0].shape[1] == 3 and arguments[1].shape[1] == 3
+
+
+def test_compare_releases_loads_this_checkout_beside_itself(bench, small_world, tmp_path):
+    """A package with the test-time pipeline (this checkout's ``src/mcstn``), renamed as
+    ``compare_releases.py`` renames a release's, tracks beside this one in turns."""
+    import mcstn.tracking
+
+    compare = _bench_module("compare_releases")
+    compare.renamed_copy(BENCH.parent / "src" / "mcstn", "mcstn_r8", tmp_path)
+    assert not any((tmp_path / "mcstn_r8").rglob("__pycache__"))
+    sys.path.insert(0, str(tmp_path))
+    try:
+        tracking = importlib.import_module("mcstn_r8.tracking")
+        copy = tracking.Tracker.from_pretrained("synthetic-car")
+        assert type(copy.pipeline).__module__ == "mcstn_r8.tracking.pipeline"
+        trackers = {"this release": mcstn.tracking.Tracker.from_pretrained("synthetic-car")}
+        trackers["copy"] = copy
+        tracklets, scans, _ = small_world
+        times = compare.time_trackers(trackers, tracklets, scans, rounds=1)
+        assert set(times) == {"this release", "copy"} and all(v[0] > 0 for v in times.values())
+    finally:
+        sys.path.remove(str(tmp_path))
+        for name in [n for n in sys.modules if n.split(".")[0] == "mcstn_r8"]:
+            del sys.modules[name]
