@@ -121,6 +121,7 @@ def test_prior_follows_an_object_across_one_second_gaps(tiny_config, monkeypatch
         assert max(errors) < 0.5 and not any(r.lost for r in results)
     else:  # 12 m beyond the search region: nothing there
         assert results[1].no_points and results[1].lost and errors[-1] > 20
+        assert results[1].lost_reason == "no_points"
 
 
 def test_lost_reflects_a_low_score(tiny_config, monkeypatch):
@@ -132,3 +133,4 @@ def test_lost_reflects_a_low_score(tiny_config, monkeypatch):
         tracker.init(_object_scan(BOX, rng), BOX)
         result = tracker.track(_object_scan(BOX, rng))
         assert result.lost is expected and result.no_points is False
+        assert result.lost_reason == ("low_score" if expected else "")

@@ -199,6 +199,7 @@ def test_a_frame_registration_answered_but_lost_is_lost_at_any_score_threshold(
     result = tracker.track(road)
     assert not result.no_points and result.search_points > 0
     assert result.source == "registration" and result.lost
+    assert result.lost_reason == "registration_lost"
 
 
 class StillObjects:

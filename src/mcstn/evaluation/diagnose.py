@@ -22,7 +22,7 @@ import torch
 from mcstn.config import ExperimentConfig
 from mcstn.errors import ConfigError
 from mcstn.evaluation.diagnose_errors import SETTINGS, case_rows, step_errors, summarize_errors
-from mcstn.geometry import apply_offset, points_in_box
+from mcstn.geometry import apply_offset, count_in_box
 from mcstn.tracking.lockstep import scan_time, tracklet_seed
 from mcstn.tracking.pipeline import Pipeline, restart_from
 from mcstn.tracking.stages import only_stages
@@ -173,7 +173,7 @@ def collect_objects(
 def _object(dataset, tracklet, index, scans, min_points) -> DiagnosticObject | None:
     scan = _scan(dataset, tracklet, index, scans)
     box = tracklet.boxes[index]
-    count = int(points_in_box(scan, box).sum())
+    count = count_in_box(scan, box)
     if count < min_points:
         return None
     key = (tracklet.scene, tracklet.frames[index])

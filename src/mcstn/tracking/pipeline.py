@@ -168,8 +168,7 @@ class Pipeline:
         final = np.array(candidate.box, dtype=np.float64)
         final[3:6] = state.first_box[3:6]
         deviation = motion_deviation(state, final, context.elapsed, context.velocity)
-        lost = candidate.no_points or candidate.source_lost
-        lost = bool(lost or deviation > self.tracker.lost.max_deviation_m)
+        reason = _lost_reason(candidate, deviation > self.tracker.lost.max_deviation_m)
         self._count("record", began)
         for stage in state.stages:
             began = time.perf_counter()
@@ -182,9 +181,10 @@ class Pipeline:
             state.previous_box.copy(),
             candidate.score,
             candidate.search_points,
-            lost,
+            bool(reason),
             candidate.no_points,
             candidate.source,
+            reason,
         )
 
 
@@ -194,6 +194,15 @@ def restart_from(state: TrackState, box: np.ndarray) -> None:
     state.previous_box = np.asarray(box, dtype=np.float64).copy()
     for stage in state.stages:
         stage.restart_from(box)
+
+
+def _lost_reason(candidate: Candidate, jumped: bool) -> str:
+    """Why the frame is lost (design §3.4): the first cause that holds, "" when none does."""
+    if candidate.no_points:
+        return "no_points"
+    if candidate.source_lost:
+        return "low_score" if candidate.source == NETWORK else f"{candidate.source}_lost"
+    return "jump" if jumped else ""
 
 
 def _previous_candidate(state: TrackState) -> Candidate:

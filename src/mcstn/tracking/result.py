@@ -19,6 +19,10 @@ class TrackResult:
     # who answered in the MCSTN pipeline: network, fallback or registration (design §3.2);
     # None: a tracker of its own (the baselines)
     source: str | None = None
+    # why the frame is lost (design §3.4), the first that holds: no_points, low_score (the
+    # network answered below tracker.lost.min_score), registration_lost (registration answered
+    # and found too few points), jump; "" when not lost or (baselines) not said
+    lost_reason: str = ""
 
     def __post_init__(self) -> None:
         if self.no_points is None:
