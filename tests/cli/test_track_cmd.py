@@ -51,13 +51,15 @@ def test_track_reads_every_scan_format(tmp_path, rng, fmt, capsys):
         ]
     )
     assert code == 0
-    data = json.loads(out.read_text())
-    assert [f["frame"] for f in data["frames"]] == list(range(len(scans)))
-    np.testing.assert_allclose(data["frames"][0]["box"], box)
-    for frame in data["frames"]:
+    (track,) = json.loads(out.read_text())["tracks"]
+    assert track["track_id"] == 0 and track["status"] == "tracked"
+    assert [f["frame"] for f in track["frames"]] == list(range(len(scans)))
+    np.testing.assert_allclose(track["frames"][0]["box"], box)
+    for frame in track["frames"]:
         assert len(frame["box"]) == 7 and np.isfinite(frame["box"]).all()
     csv_lines = out.with_suffix(".csv").read_text().strip().splitlines()
-    assert csv_lines[0].startswith("frame,file,x,y,z,w,l,h,yaw") and len(csv_lines) == 5
+    assert csv_lines[0].startswith("track_id,class,status,first_box_points,frame,file,time")
+    assert len(csv_lines) == 5
 
 
 def test_track_bad_box_is_a_clear_error(tmp_path, capsys):
@@ -120,7 +122,7 @@ def test_track_accepts_a_box_of_negative_coordinates(tmp_path, rng, form):
     ckpt = tiny_checkpoint(tmp_path / "model.pt")
     argv = ["track", "--scans", str(folder), *box_args, "--checkpoint", str(ckpt)]
     assert main([*argv, "--out", str(out)]) == 0
-    frames = json.loads(out.read_text())["frames"]
+    frames = json.loads(out.read_text())["tracks"][0]["frames"]
     np.testing.assert_allclose(frames[0]["box"], box)
     assert len(frames) == 3 and frames[2]["box"][1] < -25  # tracked near y = -30.9
 

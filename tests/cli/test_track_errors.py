@@ -48,8 +48,8 @@ def test_out_never_overwrites_one_output_with_another(tmp_path, folder, capsys):
     ckpt = tiny_checkpoint(tmp_path / "t.pt")
     assert _track(folder, "--checkpoint", ckpt, "--out", tmp_path / "run" / "b.csv") == 0
     assert "-> " + str(tmp_path / "run" / "b.json") in capsys.readouterr().out
-    assert json.loads((tmp_path / "run" / "b.json").read_text())["frames"]
-    assert (tmp_path / "run" / "b.csv").read_text().startswith("frame,file,")
+    assert json.loads((tmp_path / "run" / "b.json").read_text())["tracks"][0]["frames"]
+    assert (tmp_path / "run" / "b.csv").read_text().startswith("track_id,class,")
     argv = ["--checkpoint", ckpt, "--out", tmp_path / "c.json", "--rerun", tmp_path / "c.csv"]
     assert _track(folder, *argv) == 1
     assert "would overwrite the track output" in capsys.readouterr().err
@@ -88,9 +88,20 @@ def test_track_takes_tracker_overrides_as_the_readme_shows(tmp_path, folder, cap
     assert "model.num_heads: the network has" in capsys.readouterr().err
 
 
-def test_box_needs_a_checkpoint_for_mcstn(tmp_path, folder, capsys):
-    assert _track(folder, "--out", tmp_path / "o.json") == 1
-    assert "--checkpoint is needed with --box" in capsys.readouterr().err
+def test_box_without_a_checkpoint_takes_the_class_weights(tmp_path, folder, capsys):
+    assert _track(folder, "--out", tmp_path / "car.json") == 0  # synthetic-car
+    (track,) = json.loads((tmp_path / "car.json").read_text())["tracks"]
+    assert track["class"] == "Car" and len(track["frames"]) == 3
+    config = (tmp_path / "car.config.yaml").read_text()
+    assert "min_score: 0.59" in config  # synthetic-car's lost threshold (own-data.md)
+    assert _track(folder, "--class", "pedestrian", "--out", tmp_path / "ped.json") == 1
+    assert "is 4 m long" in capsys.readouterr().err  # a car-sized box as a pedestrian
+    argv = ["--class", "Pedestrian", "--force", "--out", tmp_path / "ped.json"]
+    assert _track(folder, *argv) == 0
+    assert json.loads((tmp_path / "ped.json").read_text())["tracks"][0]["class"] == "Pedestrian"
+    assert "min_score: 0.45" in (tmp_path / "ped.config.yaml").read_text()
+    assert _track(folder, "--class", "Truck", "--out", tmp_path / "t.json") == 1
+    assert "no shipped weights for class 'Truck'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", [["eval"], ["data", "stats"]])

@@ -163,3 +163,52 @@ def test_npy_that_is_a_zip_is_a_scan_error(tmp_path):
         np.savez(fh, x=np.zeros((3, 4)))
     with pytest.raises(ScanError, match="one N x >=3 array"):
         read_scan(archive)
+
+
+def test_check_scan_file_reads_only_sizes_and_headers(tmp_path):
+    from mcstn.data.scans import check_scan_file
+
+    points = np.arange(40, dtype=np.float32).reshape(10, 4)
+    for name, write in (("a.bin", write_bin), ("a.npy", write_npy), ("a.pcd", write_pcd)):
+        write(tmp_path / name, points)
+        size = check_scan_file(tmp_path / name)
+        assert size == (tmp_path / name).stat().st_size
+        (tmp_path / f"cut_{name}").write_bytes((tmp_path / name).read_bytes()[:-8])
+        with pytest.raises(ScanError, match=f"cut_{name}"):
+            check_scan_file(tmp_path / f"cut_{name}")
+    (tmp_path / "wide.npy").write_bytes(b"")
+    np.save(tmp_path / "wide.npy", np.zeros((4, 2)))
+    with pytest.raises(ScanError, match="N x >=3"):
+        check_scan_file(tmp_path / "wide.npy")
+    (tmp_path / "a.ply").write_bytes(b"not a ply")
+    with pytest.raises(ScanError, match="signature"):
+        check_scan_file(tmp_path / "a.ply")
+    with pytest.raises(ScanError, match="not found"):
+        check_scan_file(tmp_path / "gone.bin")
+
+
+def test_a_folder_check_names_bad_and_small_scans(tmp_path):
+    from mcstn.data.sequence import FolderScans
+
+    for i in range(4):
+        write_bin(tmp_path / f"{i:06d}.bin", np.ones((1000 if i != 2 else 10, 4)))
+    (tmp_path / "000004.bin").write_bytes(b"\0" * 7)
+    bad, warnings = FolderScans(tmp_path).check()
+    assert list(bad) == [4] and "000004.bin: size 7 bytes" in bad[4]
+    assert len(warnings) == 1 and "000002.bin: 160 bytes, 1 % of the folder's median" in warnings[0]
+
+
+def test_read_timestamps_takes_plain_and_named_lines(tmp_path):
+    from mcstn.data.sequence import read_timestamps
+
+    names = ["a.bin", "b.bin"]
+    (tmp_path / "t.txt").write_text("time\n1.5\n1.6  # comment\n")
+    assert read_timestamps(tmp_path / "t.txt", names) == [1.5, 1.6]
+    (tmp_path / "n.txt").write_text("b.bin 2.0\na.bin 1.0\n")
+    assert read_timestamps(tmp_path / "n.txt", names) == [1.0, 2.0]
+    (tmp_path / "m.txt").write_text("a.bin 1.0\nc.bin 2.0\n")
+    with pytest.raises(ScanError, match="no time for b.bin"):
+        read_timestamps(tmp_path / "m.txt", names)
+    (tmp_path / "x.txt").write_text("1.0\nnan\n")
+    with pytest.raises(ScanError, match="x.txt:2"):
+        read_timestamps(tmp_path / "x.txt", names)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mcstn.cli.common import add_overrides_arg
+from mcstn.cli.common import add_overrides_arg, add_threads_arg
 
 
 def register(subparsers) -> None:
@@ -32,6 +32,7 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", type=int, default=1, help="seeds per variant (mean ± std)")
     p.add_argument("--workers", type=int, default=1, help="variants trained in parallel")
     p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, ...")
+    add_threads_arg(p)
     p.add_argument(
         "--max-tracklets", type=int, default=None, help="evaluate at most this many tracklets"
     )

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from mcstn.cli.common import add_threads_arg
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -16,6 +18,7 @@ def register(subparsers) -> None:
     parser.add_argument("--checkpoint", required=True, help="checkpoint, weights file or name")
     parser.add_argument("--onnx", required=True, help="output .onnx path")
     parser.add_argument("--device", default="cpu", help="device to load the weights on")
+    add_threads_arg(parser)
     parser.add_argument("--opset", type=int, default=None, help="ONNX opset (default 18)")
     parser.add_argument(
         "--no-check", action="store_true", help="skip the onnxruntime vs PyTorch comparison"

@@ -101,6 +101,13 @@ class TrackerFactory:
         tracker's point thinning is seeded with 0 so runs repeat."""
         return None if self.method == "mcstn" else 0
 
+    def frame_interval(self, tracker) -> float:
+        """Seconds between two scans at the nominal rate: an MCSTN tracker's
+        ``tracker.frame_interval_s``; 0.1 for the non-learned trackers."""
+        if self.method != "mcstn":
+            return 0.1
+        return float(tracker.tracker_config.frame_interval_s)
+
     def new(self, category: str | None = None):
         """A tracker for one object of ``category`` (``init(points, box)``, ``track(points)``)."""
         if self.method != "mcstn":

@@ -23,12 +23,13 @@ class Target:
     """One object to track: its id and class (None for a ``--box`` run) and first box (7,)."""
 
     box: np.ndarray
-    track_id: str | None = None
+    track_id: int | None = None
     category: str | None = None
 
     @property
     def label(self) -> str:
-        return "the first box" if self.track_id is None else f"track {self.track_id}"
+        name = "the first box" if self.track_id is None else f"track {self.track_id}"
+        return name + (f" ({self.category})" if self.category else "")
 
 
 def parse_box(text: str) -> np.ndarray:
@@ -70,9 +71,16 @@ def read_boxes_csv(path: str | Path) -> list[Target]:
                 box = np.array([float(row[k]) for k in BOX_FIELDS])
             except (TypeError, ValueError):
                 raise ConfigError(f"--boxes {path}:{line_number}: x..yaw must be numbers") from None
-            track_id = str(row["track_id"]).strip()
-            if not track_id or track_id in seen:
-                raise ConfigError(f"--boxes {path}:{line_number}: track_id empty or repeated")
+            text = str(row["track_id"] or "").strip()
+            try:
+                track_id = int(text)
+            except ValueError:
+                raise ConfigError(
+                    f"--boxes {path}:{line_number}: track_id {text!r} is not a whole number "
+                    "(the outputs' track_id is an integer: number the objects 0, 1, 2, ...)"
+                ) from None
+            if track_id in seen:
+                raise ConfigError(f"--boxes {path}:{line_number}: track_id {track_id} repeated")
             seen.add(track_id)
             targets.append(Target(box, track_id, canonical_class(row["class"] or "")))
     if not targets:
@@ -80,14 +88,21 @@ def read_boxes_csv(path: str | Path) -> list[Target]:
     return targets
 
 
+def first_box_counts(points: np.ndarray, targets: list[Target]) -> list[int]:
+    """The first scan's points strictly inside each target's first box."""
+    xyz = np.asarray(points)[:, :3]
+    return [
+        int(points_in_box(xyz, np.asarray(t.box, float)).sum()) if len(xyz) else 0 for t in targets
+    ]
+
+
 def first_box_problems(points: np.ndarray, targets: list[Target], minimum: int) -> list[str]:
     """One line per target whose first box holds fewer than ``minimum`` points of the first
     scan, with the nearest point's distance and hints (w/l swapped, yaw in degrees)."""
     problems = []
     xyz = np.asarray(points)[:, :3]
-    for target in targets:
+    for target, count in zip(targets, first_box_counts(points, targets)):
         box = np.asarray(target.box, dtype=np.float64)
-        count = int(points_in_box(xyz, box).sum()) if len(xyz) else 0
         if count >= minimum:
             continue
         line = f"{target.label} holds {count} scan point{'s' * (count != 1)}"

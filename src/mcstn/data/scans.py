@@ -154,6 +154,104 @@ def write_npy(path: str | Path, points: np.ndarray) -> None:
     np.save(path, _as_xyzi(points))
 
 
+# the first bytes of the formats whose header is not parsed here (it needs an extra)
+_SIGNATURES = {".ply": (b"ply\n", b"ply\r\n"), ".las": (b"LASF",), ".laz": (b"LASF",)}
+_HEADER_BYTES = 1 << 16  # a .pcd header is read from the first 64 KiB (then the whole file)
+
+
+def check_scan_file(path: str | Path, bin_columns: int = 4) -> int:
+    """Check ``path`` as :func:`read_scan` would read it, from its size and header only (fast
+    on a folder of thousands): it exists and is readable, is not empty, a ``.bin`` holds whole
+    points, a ``.npy`` is an N x >=3 numeric array with all its data, a ``.pcd`` has a valid
+    header and (binary, binary_compressed) all its data, a ``.ply`` / ``.las`` / ``.laz``
+    starts with its signature. Returns the size in bytes; raises :class:`ScanError` naming
+    the file and the problem. A file that passes can still hold unparsable values (an ascii
+    ``.pcd``, a ``.ply`` body): :func:`read_scan` finds those."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SCAN_SUFFIXES:
+        raise ScanError(f"{path}: unknown scan format {suffix!r} (use {SUFFIX_LIST})")
+    try:
+        size = path.stat().st_size
+        if not path.is_file():
+            raise ScanError(f"{path}: not a file")
+        with path.open("rb") as f:
+            head = f.read(_HEADER_BYTES)
+    except FileNotFoundError:
+        raise ScanError(f"{path}: scan file not found") from None
+    except OSError as exc:
+        raise ScanError(f"{path}: cannot read scan ({exc})") from None
+    if size == 0:
+        raise ScanError(f"{path}: empty scan file")
+    if suffix == ".bin" and size % (4 * bin_columns):
+        raise ScanError(
+            f"{path}: size {size} bytes is not a multiple of {4 * bin_columns} "
+            f"(float32 x {bin_columns} per point); the file is truncated or of another format"
+        )
+    if suffix == ".npy":
+        _check_npy_header(path, size)
+    elif suffix == ".pcd":
+        _check_pcd_header(path, size, head)
+    elif suffix in _SIGNATURES and not head.startswith(_SIGNATURES[suffix]):
+        raise ScanError(f"{path}: not a {suffix} file (it does not start with its signature)")
+    return size
+
+
+def _check_npy_header(path: Path, size: int) -> None:
+    try:
+        with path.open("rb") as f:
+            version = np.lib.format.read_magic(f)
+            read = getattr(np.lib.format, f"read_array_header_{version[0]}_0", None)
+            if read is None:
+                raise ValueError(f"unknown .npy version {version}")
+            shape, _, dtype = read(f)
+            offset = f.tell()
+    except _READ_ERRORS as exc:
+        raise ScanError(f"{path}: not a .npy array ({type(exc).__name__}: {exc})") from None
+    if len(shape) != 2 or shape[1] < 3:
+        raise ScanError(f"{path}: .npy scan must be an N x >=3 array, got shape {shape}")
+    if dtype.kind not in "fiu":
+        raise ScanError(f"{path}: .npy scan must be numeric, got dtype {dtype}")
+    needed = offset + int(np.prod(shape)) * dtype.itemsize
+    if size < needed:
+        raise ScanError(f"{path}: .npy data cut short ({size} of {needed} bytes); truncated")
+
+
+def _check_pcd_header(path: Path, size: int, head: bytes) -> None:
+    from mcstn.data.pcd import _wanted_fields, parse_header
+
+    if b"DATA" not in head and size > len(head):
+        head = path.read_bytes()
+    header = parse_header(path, head)
+    _wanted_fields(path, header)  # x, y, z present, of types it reads
+    body = size - header.data_offset
+    if header.data == "binary":
+        needed = header.points * header.point_step
+        if body < needed:
+            raise ScanError(
+                f"{path}: .pcd binary data cut short ({body} of {needed} bytes for "
+                f"{header.points} points); truncated"
+            )
+    elif header.data == "binary_compressed":
+        sizes = head[header.data_offset : header.data_offset + 8]
+        if len(sizes) < 8:
+            raise ScanError(f"{path}: .pcd binary_compressed data cut short; truncated")
+        compressed, uncompressed = (int(v) for v in np.frombuffer(sizes, dtype="<u4"))
+        if uncompressed != header.points * header.point_step:
+            raise ScanError(
+                f"{path}: .pcd binary_compressed holds {uncompressed} bytes uncompressed, "
+                f"{header.points} points of {header.point_step} bytes need "
+                f"{header.points * header.point_step}"
+            )
+        if body < 8 + compressed:
+            raise ScanError(
+                f"{path}: .pcd binary_compressed data cut short ({body - 8} of {compressed} "
+                "bytes); truncated"
+            )
+    elif header.points and body <= 0:
+        raise ScanError(f"{path}: .pcd ascii data missing ({header.points} points announced)")
+
+
 def list_scans(directory: str | Path) -> list[Path]:
     """Scan files (.bin, .npy, .pcd, .ply, .las, .laz) in ``directory``, sorted by name."""
     directory = Path(directory)
@@ -168,6 +266,7 @@ def list_scans(directory: str | Path) -> list[Path]:
 __all__ = [
     "SCAN_SUFFIXES",
     "SUFFIX_LIST",
+    "check_scan_file",
     "list_scans",
     "read_scan",
     "write_bin",

@@ -5,14 +5,18 @@ time in seconds where the source records it (``timestamps``, None where unknown)
 
 from __future__ import annotations
 
+import math
+import statistics
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from mcstn.data.pointcloud2 import decode_pointcloud2, is_pointcloud2, stamp_seconds
-from mcstn.data.scans import list_scans, read_scan
+from mcstn.data.scans import check_scan_file, list_scans, read_scan
 from mcstn.errors import ScanError
+
+SMALL_SCAN = 0.25  # a scan file under this share of the folder's median size is reported
 
 
 class ScanSequence:
@@ -45,6 +49,31 @@ class ScanSequence:
         """Whether every frame's time is known."""
         return bool(self.timestamps) and all(t is not None for t in self.timestamps)
 
+    def check(self) -> tuple[dict[int, str], list[str]]:
+        """What can be checked of every frame before any is read in full: ({frame: why it
+        cannot be read}, warnings). The base class checks nothing."""
+        return {}, []
+
+    def frames(
+        self, skip: dict[int, str] | None = None, errors: str = "raise"
+    ) -> Iterator[tuple[int, np.ndarray | None, str | None]]:
+        """``(index, points, None)`` of every frame in order; ``(index, None, why)`` for a
+        frame of ``skip`` ({index: why}, not read) and, with ``errors="skip"``, for one whose
+        read raises :class:`ScanError` (``errors="raise"``: it propagates, naming the frame)."""
+        skip = skip or {}
+        for index in range(len(self)):
+            if index in skip:
+                yield index, None, skip[index]
+                continue
+            try:
+                points = self.read(index)
+            except ScanError as exc:
+                if errors != "skip":
+                    raise
+                yield index, None, str(exc)
+                continue
+            yield index, points, None
+
 
 class FolderScans(ScanSequence):
     """One scan file per frame in a folder, sorted by name (:mod:`mcstn.data.scans`)."""
@@ -59,6 +88,99 @@ class FolderScans(ScanSequence):
 
     def read(self, index: int) -> np.ndarray:
         return read_scan(self.paths[index])
+
+    def check(self) -> tuple[dict[int, str], list[str]]:
+        """Every file's size and header (:func:`~mcstn.data.scans.check_scan_file`): the
+        frames that cannot be read, and a warning for each file much smaller than the
+        folder's median (a copy cut short at a block boundary passes the size checks)."""
+        bad: dict[int, str] = {}
+        sizes: dict[int, int] = {}
+        for index, path in enumerate(self.paths):
+            try:
+                sizes[index] = check_scan_file(path)
+            except ScanError as exc:
+                bad[index] = str(exc)
+        warnings = []
+        if len(sizes) >= 3:
+            median = statistics.median(sizes.values())
+            for index, size in sizes.items():
+                if size < SMALL_SCAN * median:
+                    warnings.append(
+                        f"{self.paths[index]}: {size} bytes, {100 * size / median:.0f} % of the "
+                        f"folder's median scan ({median:.0f} bytes): cut short?"
+                    )
+        return bad, warnings
+
+    def use_timestamps(self, path: str | Path) -> None:
+        """Take the frames' times from ``path`` (:func:`read_timestamps`)."""
+        self.timestamps = read_timestamps(path, self.names)
+
+
+def read_timestamps(path: str | Path, names: list[str]) -> list[float]:
+    """The time of each of ``names`` (seconds) from a text file of one line per scan: ``TIME``
+    (in the order of the scans) or ``NAME TIME`` / ``NAME,TIME`` (any order, every scan once).
+    Blank lines, ``#`` comments and a header line (``file,time``) are skipped. The times must
+    be finite and increase from scan to scan. Raises :class:`ScanError` naming the line."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScanError(f"--timestamps {path}: cannot read ({exc})") from None
+    entries: list[tuple[int, str | None, float]] = []
+    for number, line in enumerate(lines, 1):
+        words = line.split("#", 1)[0].replace(",", " ").split()
+        if not words:
+            continue
+        try:
+            time = float(words[-1])
+        except ValueError:
+            if not entries and not any(_is_number(w) for w in words):
+                continue  # a header line
+            raise ScanError(
+                f"--timestamps {path}:{number}: {line.strip()!r} is not a time"
+            ) from None
+        if len(words) > 2 or not math.isfinite(time):
+            raise ScanError(
+                f"--timestamps {path}:{number}: expected TIME or NAME TIME (seconds), got "
+                f"{line.strip()!r}"
+            )
+        entries.append((number, words[0] if len(words) == 2 else None, time))
+    if len(entries) != len(names):
+        raise ScanError(
+            f"--timestamps {path}: {len(entries)} times for {len(names)} scans (one line per scan)"
+        )
+    named = [e for e in entries if e[1] is not None]
+    if named and len(named) != len(entries):
+        raise ScanError(f"--timestamps {path}: name every scan or none")
+    if named:
+        by_name = {}
+        for number, name, time in entries:
+            if name in by_name:
+                raise ScanError(f"--timestamps {path}:{number}: {name} given twice")
+            by_name[name] = (number, time)
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise ScanError(
+                f"--timestamps {path}: no time for {', '.join(missing[:3])}"
+                + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
+                + f" (its names: {', '.join(list(by_name)[:3])}, ...)"
+            )
+        entries = [(by_name[n][0], n, by_name[n][1]) for n in names]
+    for (_, _, before), (number, _, time) in zip(entries, entries[1:]):
+        if time <= before:
+            raise ScanError(
+                f"--timestamps {path}:{number}: {time:g} s does not come after {before:g} s "
+                "(one time per scan, in the order of the scans' names)"
+            )
+    return [time for _, _, time in entries]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def choose_topic(source: Path, topics: dict[str, str], topic: str | None) -> str:
@@ -124,6 +246,24 @@ class RecordingScans(ScanSequence):
             if index >= len(self):
                 break
             yield self._decode(msg, index)
+
+    def frames(self, skip: dict[int, str] | None = None, errors: str = "raise"):
+        """As :meth:`ScanSequence.frames`, in one pass over the recording."""
+        skip = skip or {}
+        for index, (_, msg) in enumerate(self.messages()):
+            if index >= len(self):
+                break
+            if index in skip:
+                yield index, None, skip[index]
+                continue
+            try:
+                points = self._decode(msg, index)
+            except ScanError as exc:
+                if errors != "skip":
+                    raise
+                yield index, None, str(exc)
+                continue
+            yield index, points, None
 
     def _decode(self, msg, index: int) -> np.ndarray:
         try:
