@@ -24,7 +24,9 @@ from mcstn.mining import (
 )
 from mcstn.mining.clusters import connected_components, split_cluster
 from mcstn.mining.figure import mining_figure
+from mcstn.mining.fit import slice_bounds, top_height
 from mcstn.mining.score import yaw_error_deg
+from mcstn.mining.stillness import probe_points, range_image, seen_through
 from mcstn.mining.tree import write_tree
 
 
@@ -64,6 +66,33 @@ def test_split_at_the_gap_between_bumpers_and_yaw_of_a_rectangle():
     assert yaw_error_deg(np.pi + 0.1, 0.1) == pytest.approx(0.0, abs=1e-9)
 
 
+def test_trunk_beside_a_car_and_crown_above_it_do_not_grow_its_box():
+    rng = np.random.default_rng(3)
+    car = np.column_stack([rng.uniform(0, 4.0, 4000), rng.uniform(0, 1.7, 4000)])
+    trunk = np.column_stack([rng.normal(2.0, 0.1, 800), rng.normal(1.9, 0.1, 800)])
+    xy = np.concatenate([car, trunk])
+    lo, hi = slice_bounds(xy[:, 0], xy[:, 1])
+    assert abs(lo[0]) < 0.1 and abs(hi[0] - 1.7) < 0.1  # the trunk sticks out 0.3 m
+    assert abs(np.rad2deg(fit_yaw(xy, robust=True)) % 90) < 1.0
+    body = rng.uniform(0.3, 1.5, 4000)
+    crown = rng.uniform(2.0, 3.4, 3000)
+    crown_xy = rng.uniform([0, 0], [4.0, 1.7], (3000, 2))
+    top = top_height(np.concatenate([car, crown_xy]), np.concatenate([body, crown]))
+    assert 1.4 < top < 1.6
+
+
+def test_stillness_sees_through_a_box_left_empty(sequence):
+    images = np.stack([range_image(scan) for scan in sequence.scans])
+    for car in sequence.cars:
+        ground = car[2] - car[5] / 2
+        free, blocked = seen_through(probe_points(car, ground), sequence.poses, images)
+        assert np.all(free <= 0.5 * (free + blocked)) and free.sum() < 0.1 * blocked.sum()
+    ground = sequence.stopper[2] - sequence.stopper[5] / 2
+    free, blocked = seen_through(probe_points(sequence.stopper, ground), sequence.poses, images)
+    empty = free > 0.5 * (free + blocked)
+    assert empty[:8].sum() >= 4 and not empty[8:].any(), (free, blocked)
+
+
 def test_mines_the_parked_cars_and_nothing_else(sequence):
     acc = accumulate(sequence.scans, sequence.poses)
     result = mine(acc, MiningSettings(min_scans=5))
@@ -71,6 +100,8 @@ def test_mines_the_parked_cars_and_nothing_else(sequence):
     score = match_objects(mined, sequence.cars)
     assert score["precision"] == 1.0 and score["recall"] == 1.0, result.rejected
     assert score["centre_error_max"] < 0.15 and score["yaw_error_max"] < 3.0
+    # the car that drives in and stops for the second half is not a parked car
+    assert np.hypot(*(mined[:, :2] - sequence.stopper[:2]).T).min() > 2.0
     for i, j in score["pairs"]:
         local = boxes_to_box_frame(mined[i], sequence.cars[j])
         assert abs(local[2]) < 0.12  # bottom at the road, top at the roof

@@ -17,13 +17,14 @@ from mcstn.simulator import LidarSensor, WorldSettings, generate_scene, generate
 
 ODOMETRY = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "kitti_odometry_00"
 CLASSES = ("Car", "Pedestrian", "Van", "Cyclist")
+FRAMES = 25
 
 
 def test_tiny_simulated_world(tmp_path):
     sensor, world = LidarSensor(n_azimuth=600), WorldSettings(parking="rows")
-    generate_world(tmp_path, frames=40, seed=0, sensor=sensor, settings=world)
+    generate_world(tmp_path, frames=FRAMES, seed=0, sensor=sensor, settings=world)
     scene = generate_scene(
-        np.random.default_rng([0, 0]), 40, CLASSES, replace(world, sensor_height=sensor.height)
+        np.random.default_rng([0, 0]), FRAMES, CLASSES, replace(world, sensor_height=sensor.height)
     )
     rot, c = scene.world_to_sensor(0)
     truth = np.array([a.boxes[0] for a in scene.agents if a.kind == "parked"])
@@ -35,9 +36,9 @@ def test_tiny_simulated_world(tmp_path):
     eligible = (visible_counts(truth, poses, scans) >= 50).sum(1) >= 10
     score = match_objects(np.array([o.box for o in result.objects]), truth, eligible)
     assert eligible.sum() >= 3
-    # measured: precision 1.0, recall 0.91, centre error 0.10 m, yaw error 0.23 degrees
-    assert score["precision"] >= 0.8 and score["recall"] >= 0.7, score
-    assert score["centre_error_mean"] < 0.15 and score["yaw_error_mean"] < 5.0, score
+    # measured (25 frames): precision 1.0, recall 0.92, centre error 0.10 m, yaw 0.35 degrees
+    assert score["precision"] >= 0.9 and score["recall"] >= 0.8, score
+    assert score["centre_error_mean"] < 0.15 and score["yaw_error_mean"] < 2.0, score
 
 
 @pytest.mark.skipif(

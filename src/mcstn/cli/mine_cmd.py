@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--min-objects", type=int, default=1, help="refuse a sequence with fewer (default 1)"
     )
-    p.add_argument("--max-range", type=float, default=40.0, help="points used, metres (default 40)")
+    p.add_argument("--max-range", type=float, default=60.0, help="points used, metres (default 60)")
     p.add_argument(
         "--min-alignment",
         type=float,

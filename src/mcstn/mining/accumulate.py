@@ -15,6 +15,7 @@ import numpy as np
 
 from mcstn.data.poses import transform_points
 from mcstn.mining.ground import height_above_ground
+from mcstn.mining.stillness import range_image
 
 ALIGN_VOXEL = 0.2  # m, voxels of the alignment measure
 ALIGN_RANGE = 30.0  # m, points used by the alignment measure (around the sensor)
@@ -34,6 +35,8 @@ class Accumulated:
     sensors: np.ndarray
     alignment: np.ndarray
     points_per_scan: np.ndarray
+    images: np.ndarray | None = None  # (T, N_AZ, N_EL) float16 range images, see stillness
+    poses: np.ndarray | None = None  # (T, 4, 4) scan i's frame into scan 0's
 
     @property
     def n_scans(self) -> int:
@@ -69,11 +72,13 @@ def accumulate(
     """Gather the points of ``scans`` (arrays (N, >=3) or callables returning them, each in
     its sensor frame) with heights above the ground in [``ground_band``, ``max_height``] m and
     horizontal range in [``min_range``, ``max_range``] m, moved by ``poses`` (T, 4, 4) into
-    scan 0's frame. ``progress(i)`` after each scan."""
-    xyz_parts, h_parts, scan_parts, shares, counts = [], [], [], [], []
+    scan 0's frame. ``progress(i)`` after each scan. Each whole scan is also kept as a
+    range image (:func:`~mcstn.mining.stillness.range_image`) for the stillness test."""
+    xyz_parts, h_parts, scan_parts, shares, counts, images = [], [], [], [], [], []
     previous = None
     for i, scan in enumerate(scans):
         pts = np.asarray(scan() if callable(scan) else scan)[:, :3]
+        images.append(range_image(pts))
         rng = np.hypot(pts[:, 0], pts[:, 1])
         pts = pts[(rng >= min_range) & (rng <= max_range)]
         height = height_above_ground(pts)
@@ -97,4 +102,6 @@ def accumulate(
         sensors=np.asarray(poses)[: len(counts), :3, 3].copy(),
         alignment=np.asarray(shares, dtype=np.float64),
         points_per_scan=np.asarray(counts, dtype=np.int64),
+        images=np.stack(images) if images else None,
+        poses=np.asarray(poses, dtype=np.float64)[: len(counts)].copy(),
     )

@@ -37,6 +37,7 @@ from mcstn.mining.fit import (
     set_height,
     vehicle_class,
 )
+from mcstn.mining.stillness import probe_points, seen_through
 
 
 class MiningError(DataError):
@@ -55,7 +56,7 @@ class MiningSettings:
     refused; ``max_overlap``: the bird's-eye IoU above which the box with fewer points goes."""
 
     min_range: float = 2.5
-    max_range: float = 40.0
+    max_range: float = 60.0
     ground_band: float = 0.2
     max_height: float = 3.5
     band: tuple[float, float] = (0.3, 2.0)
@@ -70,6 +71,16 @@ class MiningSettings:
     max_overlap: float = 0.1
     max_area: float = 150.0  # m^2, clusters larger than this (bird's-eye) are not fitted
     max_span: float = 30.0  # m, nor clusters longer than this
+    fit_range: float = 30.0  # m, boxes are fitted on the points seen from within this range ...
+    fit_points: int = 1000  # ... or on this many nearest seen, when fewer
+    # stillness (free space seen through the box, :mod:`.stillness`): a scan sees the box empty
+    # when >= still_free_share of >= still_probes decided probes are free; an object seen empty
+    # in >= max(still_min_empty, still_max_empty x the scans that decide) scans is not still
+    still_probes: int = 15
+    still_free_share: float = 0.5
+    still_min_empty: int = 3
+    still_max_empty: float = 0.1
+    max_seen_through: float = 0.25  # the share of all decided probes free: porous, or a bad box
     limits: ShapeLimits = field(default_factory=ShapeLimits)
 
 
@@ -127,18 +138,35 @@ def _clusters(acc: Accumulated, settings: MiningSettings) -> tuple[np.ndarray, n
     return band, labels[flat]
 
 
+def _nearest_views(acc: Accumulated, idx: np.ndarray, settings: MiningSettings) -> np.ndarray:
+    """The points ``idx`` seen from within ``settings.fit_range`` m of their sensor, or the
+    ``settings.fit_points`` nearest seen when fewer: far views are sparse and their heights
+    noisier (the ground under a far object is seen worse)."""
+    r = np.hypot(*(acc.xyz[idx, :2] - acc.sensors[acc.scan[idx], :2]).T)
+    if not len(r):
+        return idx
+    cut = max(settings.fit_range, float(np.sort(r)[min(settings.fit_points, len(r)) - 1]))
+    return idx[r <= cut]
+
+
 def _fit_cluster(
     acc: Accumulated, index: PointIndex, members: np.ndarray, settings: MiningSettings
 ) -> tuple[Fit, np.ndarray]:
-    """Fit and judge one cluster (``members``: indices of its banded points); also the
-    indices of the points in the box grown by 0.1 m (all heights)."""
+    """Fit and judge one cluster (``members``: indices of its banded points) on its nearest
+    views (:func:`_nearest_views`); also the indices of the points (all views, all heights)
+    in the box grown by 0.1 m."""
+    xy_all = acc.xyz[members, :2].astype(np.float64)
+    members = _nearest_views(acc, members, settings)
     xy = acc.xyz[members, :2].astype(np.float64)
     seen_from = acc.sensors[np.unique(acc.scan[members]), :2].mean(0)
     fit = fit_footprint(xy, seen_from, settings.limits)
-    lo, hi = xy.min(0) - 1.0, xy.max(0) + 1.0
+    lo, hi = xy_all.min(0) - 1.0, xy_all.max(0) + 1.0
     near = index.window(lo[0], hi[0], lo[1], hi[1])
-    fit = set_height(fit, acc.xyz[near], acc.height[near], settings.limits)
+    close = _nearest_views(acc, near, settings)
+    sensors = acc.sensors[acc.scan[close]]
+    fit = set_height(fit, acc.xyz[close], acc.height[close], settings.limits, sensors)
     grown = points_in_box(acc.xyz[near], fit.box, margin=(0.1, 0.1, 0.1))
+    fit.points = int(grown.sum())
     return judge(fit, settings.limits), near[grown]
 
 
@@ -152,6 +180,19 @@ def _object(
     counts = np.bincount(acc.scan[inside], minlength=acc.n_scans)[: acc.n_scans]
     if fit.reason is None and int((counts >= settings.min_points).sum()) < settings.min_scans:
         fit.reason = "few scans"
+    if fit.reason is None and acc.images is not None:
+        ground = fit.box[2] - fit.box[5] / 2 - settings.limits.bottom_gap
+        free, blocked = seen_through(probe_points(fit.box, ground), acc.poses, acc.images)
+        fit.extra["free"], fit.extra["blocked"] = free, blocked
+        viewed = free + blocked >= settings.still_probes
+        empty = viewed & (free > settings.still_free_share * (free + blocked))
+        fit.extra["empty_scans"] = int(empty.sum())
+        seen = float(free[viewed].sum() / max((free + blocked)[viewed].sum(), 1))
+        fit.extra["seen_through"] = seen
+        if empty.sum() >= max(settings.still_min_empty, settings.still_max_empty * viewed.sum()):
+            fit.reason = "not still"
+        elif seen > settings.max_seen_through:
+            fit.reason = "seen through"
     if fit.reason is not None:
         return fit
     return MinedObject(fit.box, vehicle_class(fit.box), counts, fit)

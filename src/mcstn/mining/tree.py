@@ -66,6 +66,9 @@ def _summary(result: MiningResult, settings: MiningSettings, rows: list, sources
                 "observed_length_width": [round(v, 3) for v in obj.fit.observed],
                 "fill": round(obj.fit.fill, 3),
                 "body_fill": round(float(obj.fit.extra.get("body", 0.0)), 3),
+                "low_share": round(float(obj.fit.extra.get("low", 0.0)), 3),
+                "seen_empty_scans": int(obj.fit.extra.get("empty_scans", 0)),
+                "seen_through": round(float(obj.fit.extra.get("seen_through", 0.0)), 3),
             }
             for k, obj in enumerate(result.objects)
         ],
