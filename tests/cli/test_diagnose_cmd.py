@@ -85,3 +85,63 @@ def test_diagnose_refuses_fixed_fields_and_records_test_time_ones(tiny_world, tm
     saved = yaml.safe_load((out / "config.yaml").read_text())
     assert saved["model"]["search_points"] == 48 and saved["model"]["num_heads"] == 4
     assert saved["tracker"]["seed"] == 3
+
+
+def _own_scans_case(tiny_world, tmp_path):
+    """(scans folder, first box text, labels CSV) of the tiny world's first Car, as a user
+    would hold them: a folder of scans, one box, later boxes in a track CSV."""
+    from mcstn.data.kitti import KittiTracking
+
+    world = tiny_world[0].parent / "world"
+    car = KittiTracking(world, split="all", category="Car").tracklets[0]
+    assert car.frames[0] == 0
+    labels = tmp_path / "labels.csv"
+    lines = ["frame,x,y,z,w,l,h,yaw"]
+    lines += [f"{f}," + ",".join(map(str, b)) for f, b in zip(car.frames, car.boxes)]
+    labels.write_text("\n".join(lines) + "\n")
+    return world / "velodyne" / "0000", ",".join(map(str, car.boxes[0])), labels, car
+
+
+def test_diagnose_own_scans_with_a_box_and_labels(tiny_world, tmp_path, capsys):
+    _, ckpt = tiny_world
+    scans, box, labels, car = _own_scans_case(tiny_world, tmp_path)
+    out = tmp_path / "out"
+    argv = ["diagnose", "--scans", str(scans), f"--box={box}", "--checkpoint", str(ckpt)]
+    argv += ["--min-points", "5", "--out", str(out)]
+    assert main([*argv, "--labels", str(labels)]) == 0
+    assert f"Zero-motion diagnostic: scans {scans}" in capsys.readouterr().out
+    report = json.loads((out / "diagnose.json").read_text())
+    assert report["meta"]["dataset"] == "scans" and report["meta"]["root"] == str(scans)
+    np.testing.assert_allclose(report["meta"]["box"], car.boxes[0])
+    part = report["classes"]["Car"]
+    assert 1 < part["objects"] <= len(car.frames)
+    assert {frame for _, frame in part["frames"]} <= set(car.frames)
+    assert part["zero_offset"]["Previous box"]["iou3d"] == pytest.approx(1.0)
+    assert {"MCSTN", "MCSTN + calibration", "Previous box"} <= set(part["next_scan"])
+    # next scan, previous box: the error is the object's true motion between the scans
+    assert part["next_scan"]["Previous box"]["objects"] >= 1
+    # the first box alone: the first scan only, no next-scan step
+    assert main(argv) == 0
+    part = json.loads((out / "diagnose.json").read_text())["classes"]["Car"]
+    assert part["objects"] == 1 and part["frames"] == [["0000", 0]]
+    assert set(part["next_scan"]) == {"MCSTN", *baseline_trackers()}  # network raw only
+    assert all(row["objects"] == 0 for row in part["next_scan"].values())
+    assert part["zero_offset"]["Registration (ICP)"]["centre_error_m"] < 0.01
+
+
+def test_diagnose_own_scans_mistakes(tiny_world, tmp_path, capsys):
+    scans, box, _, _ = _own_scans_case(tiny_world, tmp_path)
+    out = ["--out", str(tmp_path / "out")]
+    assert main(["diagnose", "--scans", str(scans), *out]) == 1
+    assert "--scans needs --box" in capsys.readouterr().err
+    assert main(["diagnose", "--box", box, *out]) == 1
+    assert "--box and --labels go with --scans" in capsys.readouterr().err
+    assert main(["diagnose", *out]) == 1
+    assert "--config is needed" in capsys.readouterr().err
+    far = "500,500,0,1.8,4.4,1.6,0"  # holds no point: said, not a silent empty table
+    assert main(["diagnose", "--scans", str(scans), f"--box={far}", "--no-baselines", *out]) == 1
+    capsys.readouterr()
+    assert main(["diagnose", "--scans", str(scans), f"--box={far}", *out]) == 0
+    assert "the box holds fewer than --min-points 20 scan points (scan 0: 0)" in (
+        capsys.readouterr().out
+    )

@@ -3,7 +3,6 @@ evaluation folder (its own config and split)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ import pytest
 from PIL import Image
 
 from mcstn.cli.main import main
+from mcstn.data.track_files import read_tracks
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -45,7 +45,7 @@ def test_viz_track_draws_many_objects(tmp_path, scan_folder, tiny_checkpoint):
     other = box.copy()
     other[1] += 0.3
     rows = ["track_id,class,x,y,z,w,l,h,yaw"]
-    rows += [f"{i},Car,{','.join(map(str, b))}" for i, b in (("a", box), ("b", other))]
+    rows += [f"{i},Car,{','.join(map(str, b))}" for i, b in ((0, box), (1, other))]
     (tmp_path / "first.csv").write_text("\n".join(rows) + "\n")
     out = tmp_path / "many.json"
     argv = ["track", "--scans", str(folder), "--boxes", str(tmp_path / "first.csv")]
@@ -63,10 +63,12 @@ def test_viz_track_recording(tmp_path, tracked):
     argv = ["viz", "track", "--scans", str(folder), "--boxes", str(boxes), "--out", str(out)]
     assert main([*argv, "--labels", str(boxes)]) == 0
     rec = read_recording(out)
-    assert rec["/world/tracklets/track/MCSTN"]["frames"] == [0, 1, 2, 3]
-    assert rec["/world/tracklets/track/ground_truth"]["frames"] == [0, 1, 2, 3]
-    centres = rec["/world/tracklets/track/MCSTN"]["Boxes3D:centers"]
-    frames = json.loads(boxes.read_text())["frames"]
+    (series,) = read_tracks(boxes)  # one object: entity "track", or its id where it has one
+    name = "track" if series.track_id is None else str(series.track_id)
+    assert rec[f"/world/tracklets/{name}/MCSTN"]["frames"] == [0, 1, 2, 3]
+    assert rec[f"/world/tracklets/{name}/ground_truth"]["frames"] == [0, 1, 2, 3]
+    centres = rec[f"/world/tracklets/{name}/MCSTN"]["Boxes3D:centers"]
+    frames = series.rows
     np.testing.assert_allclose(centres[3][0], frames[3]["box"][:3], atol=1e-5)
 
 

@@ -1,5 +1,11 @@
 """``mcstn demo`` (what ``make demo`` runs): a fresh synthetic world, the shipped weights,
-the non-learned baselines, one comparison table, curves and a BEV animation. Offline."""
+the non-learned baselines, one comparison table, curves and a BEV animation. Offline.
+
+``summary.json`` holds only what the run computes, so two runs on one machine write the same
+file byte for byte (tests/cli/test_demo_cmd.py); what the clock measures (frames/s, seconds,
+torch's thread count) goes to ``timing.json`` beside it. The summary names the ICP's
+nearest-neighbour search, the one installed library that changes results (small_gicp's
+k-d tree or the brute-force fallback)."""
 
 from __future__ import annotations
 
@@ -44,22 +50,45 @@ def run(args: argparse.Namespace) -> int:
     )
     print("[4/4] writing results")
     out.mkdir(parents=True, exist_ok=True)
-    summary = {
-        "seed": args.seed,
-        "device": args.device,
-        "methods": {name: r.summary() for name, r in results.items()},
-        "fps": fps,
-        "mcstn_beats_baselines": beats,
-        "table": table,
-    }
+    summary = demo_summary(args.seed, args.device, results, table)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "table.txt").write_text(table + "\n")
     write_figures(out, results, datasets, gif=not args.no_gif)
+    seconds = time.perf_counter() - t0
+    (out / "timing.json").write_text(json.dumps(demo_timing(fps, seconds), indent=2))
     print(
-        f"wrote {out}/summary.json, table.txt, curves.png, tracklet.gif "
-        f"(total {time.perf_counter() - t0:.0f} s)"
+        f"wrote {out}/summary.json, timing.json, table.txt, curves.png, tracklet.gif "
+        f"(total {seconds:.0f} s)"
     )
     return 0
+
+
+def demo_summary(seed: int, device: str, results: dict, table: str) -> dict:
+    """``summary.json``: the world's seed, the device, the ICP's neighbour search, every
+    method's Success / Precision per class, whether MCSTN beats the baselines and the table.
+    Nothing the clock measures: two runs on one machine give the same dict."""
+    from mcstn.tracking.registration import NEIGHBOUR_SEARCH
+
+    return {
+        "seed": seed,
+        "device": device,
+        "neighbour_search": NEIGHBOUR_SEARCH,
+        "methods": {name: r.summary() for name, r in results.items()},
+        "mcstn_beats_baselines": beats_baselines(results),
+        "table": table,
+    }
+
+
+def demo_timing(fps: dict[str, float], seconds: float) -> dict:
+    """``timing.json``: frames/s per method, the run's seconds and torch's intra-op threads
+    (they vary from run to run, so they stay out of ``summary.json``)."""
+    import torch
+
+    return {
+        "fps": {name: round(value, 1) for name, value in fps.items()},
+        "seconds": round(seconds, 1),
+        "torch_threads": torch.get_num_threads(),
+    }
 
 
 def make_world(world: Path, scenes: int, frames: int, seed: int) -> Path:

@@ -69,6 +69,7 @@ def _weights(args: argparse.Namespace) -> int:
 
     models = pretrained_models()
     print(f"{'name':<24} {'class':<12} {'epoch':>5}  {'val Success':>11}  file")
+    notes = []
     for name, entry in sorted(models.items()):
         best = entry.get("best_val")
         best_text = f"{best:.1f}" if isinstance(best, int | float) else "-"
@@ -76,5 +77,31 @@ def _weights(args: argparse.Namespace) -> int:
             f"{name:<24} {entry.get('category', '-'):<12} {entry.get('epoch', '-'):>5}  "
             f"{best_text:>11}  {entry.get('file', '-')}"
         )
+        notes.append(f"  {name}: {validation_set(name)}")
+    print(
+        "val Success: the best validation Success of training (one-pass, 0-100), at the epoch "
+        "shown, which chose the weights; measured on the checkpoint's validation split:"
+    )
+    print("\n".join(notes))
+    print("  (simulated scans: not a KITTI or real-LiDAR result; MODEL_CARD.md has the rest)")
     print("use one with --checkpoint NAME (mcstn track, eval, diagnose, export)")
     return 0
+
+
+def validation_set(name: str) -> str:
+    """What a shipped checkpoint's validation Success was measured on, from its stored
+    config: dataset, split, root, class, the tracklet cap and the IoU mode."""
+    from mcstn.model.checkpoints import config_from_checkpoint, load_checkpoint, resolve_source
+
+    try:
+        path = resolve_source(name)
+        cfg = config_from_checkpoint(load_checkpoint(path), str(path))
+    except Exception as exc:  # a listing must not fail on one unreadable file
+        return f"unknown ({type(exc).__name__}: {exc})"
+    data, cap = cfg.data, getattr(cfg.train, "val_tracklets", None)
+    scenes = "scenes" if data.dataset == "kitti" else "split"
+    tracklets = f"up to {cap} {data.category} tracklets" if cap else f"every {data.category}"
+    return (
+        f"{tracklets} of {data.dataset} {scenes} {data.val_split} of {data.root} "
+        f"(3D IoU {cfg.eval.iou_mode})"
+    )

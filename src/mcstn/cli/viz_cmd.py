@@ -77,6 +77,20 @@ def register_track(sub) -> None:
     k.add_argument("--frame", type=int, default=None, help="PNG: the frame (default: the last)")
     k.add_argument("--max-frames", type=int, default=None, help="GIF: the first N frames")
     k.add_argument("--fps", type=float, default=5.0, help="GIF: frames per second")
+    k.add_argument(
+        "--zoom",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="half-width of the view (default: fitted to every track's boxes + 10 m)",
+    )
+    k.add_argument(
+        "--follow",
+        default=None,
+        metavar="TRACK_ID",
+        help="centre the view on this track in every frame (a single --box run: track); "
+        "without --zoom it shows 5 of the object's lengths, at least +-6 m",
+    )
     k.set_defaults(func=run_track)
 
 
@@ -103,10 +117,17 @@ def run_track(args: argparse.Namespace) -> int:
             "(the scans given to mcstn track?)"
         )
     kind = kinds[out.suffix.lower()]
+    if args.zoom is not None and not args.zoom > 0:
+        raise ConfigError(f"--zoom {args.zoom:g}: give the view's half-width in metres (> 0)")
+    if args.follow is not None:
+        track_views.find_track(tracks, None if args.follow == "track" else args.follow)
+    view = {"zoom": args.zoom, "follow": args.follow}
     if kind == "png":
-        written = track_views.write_track_png(out, scans, tracks, labels, args.frame)
+        written = track_views.write_track_png(out, scans, tracks, labels, args.frame, **view)
     elif kind == "gif":
-        written = track_views.write_track_gif(out, scans, tracks, labels, args.fps, args.max_frames)
+        written = track_views.write_track_gif(
+            out, scans, tracks, labels, args.fps, args.max_frames, **view
+        )
     else:
         written = track_views.write_track_recording(out, scans, tracks, labels)
     print(f"wrote {written} ({len(tracks)} track{'s' * (len(tracks) != 1)})")

@@ -28,7 +28,8 @@ def render_tracklet_frames(
     figsize: tuple[float, float] = (5.0, 5.0),
     dpi: int = 80,
 ) -> list[Image.Image]:
-    """One BEV image per frame: points, GT box (green), prediction (red), search region."""
+    """One BEV image per frame: points (grey by height, its colour bar), GT box (green),
+    prediction (red), search region."""
     frames = []
     count = len(tracklet.frames) if max_frames is None else min(max_frames, len(tracklet.frames))
     for i in range(count):
@@ -48,6 +49,8 @@ def render_tracklet_frames(
             dpi=dpi,
             point_size=2.0,
             show_sensor=False,
+            raster=True,  # grey points by height: the green and red boxes stay apart
+            colorbar=True,
         )
         fig.canvas.draw()
         rgba = np.asarray(fig.canvas.buffer_rgba())

@@ -9,13 +9,63 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from mcstn.geometry.boxes import as_boxes, bev_corners
 
 DEFAULT_COLORS = ("tab:green", "tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:cyan")
+# Grey points (by height) under saturated boxes: a box of any of these colours stays apart from
+# every point, which a rainbow map (turbo: blue rings, green walls) does not allow
+GREY_HEIGHTS = "grey_heights"  # dark grey (lowest) to white (highest): grey_map()
+BOX_COLOURS = ("red", "orange", "magenta", "cyan", "yellow", "deepskyblue")
+HEIGHT_LABEL = "height z (m)"
+
+
+def height_limits(z: np.ndarray) -> tuple[float, float]:
+    """Colour limits of point heights: the 1st-99th percentiles, started a quarter of the span
+    below the ground so that the ground stays visible on black."""
+    if not len(z):
+        return -2.0, 1.0
+    lo, hi = float(np.percentile(z, 1)), float(np.percentile(z, 99.0))
+    hi = max(hi, lo + 0.1)
+    return lo - 0.25 * (hi - lo), hi
+
+
+def raster_points(
+    points: np.ndarray,
+    extent: tuple[float, float, float, float],
+    shape: tuple[int, int],
+    value: str = "height",
+    grow: int = 1,
+) -> np.ndarray:
+    """A (rows, cols) image of the points (N, >=3) inside ``extent`` (xmin, xmax, ymin, ymax;
+    row 0 at ymax): per cell the highest point's z (``value="height"``) or the largest
+    reflectance (``"intensity"``), NaN where no point falls; ``grow`` cells around each one
+    (a dot of about a scatter marker's size). Draws 100k points in milliseconds, where a
+    matplotlib scatter of them takes about half a second."""
+    rows, cols = int(shape[0]), int(shape[1])
+    pts = np.asarray(points)
+    x0, x1, y0, y1 = (float(v) for v in extent)
+    col = np.floor((pts[:, 0] - x0) / (x1 - x0) * cols).astype(np.int64)
+    row = np.floor((y1 - pts[:, 1]) / (y1 - y0) * rows).astype(np.int64)
+    inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+    values = pts[inside, 3] if value == "intensity" and pts.shape[1] > 3 else pts[inside, 2]
+    image = np.full(rows * cols, -np.inf)
+    np.maximum.at(image, row[inside] * cols + col[inside], values.astype(np.float64))
+    image = image.reshape(rows, cols)
+    for _ in range(max(int(grow), 0)):
+        padded = np.pad(image, 1, constant_values=-np.inf)
+        image = np.maximum.reduce(
+            [padded[1:-1, 1:-1], padded[:-2, 1:-1], padded[2:, 1:-1]]
+            + [padded[1:-1, :-2], padded[1:-1, 2:]]
+        )
+    image[np.isneginf(image)] = np.nan
+    return image
 
 
 def _xy(arr: np.ndarray, forward_up: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -44,19 +94,81 @@ def _draw_points(
     color_by: str,
     point_size: float,
     forward_up: bool,
-) -> None:
-    """Scatter the points (N, >=3, sensor frame) inside ``extent`` (metres; None: all)."""
-    pts = np.asarray(points)
-    if extent is not None:
-        keep = (
-            (pts[:, 0] >= extent[0])
-            & (pts[:, 0] <= extent[1])
-            & (pts[:, 1] >= extent[2])
-            & (pts[:, 1] <= extent[3])
-        )
-        pts = pts[keep]
+    cmap: str | None = None,
+):
+    """Scatter the points (N, >=3, sensor frame) inside ``extent`` (metres; None: all).
+    → the scatter (a colour bar's mappable)."""
+    pts = _inside(np.asarray(points), extent)
     px, py = _xy(pts[:, :2], forward_up)
-    ax.scatter(px, py, s=point_size, linewidths=0, marker=".", **_point_colors(pts, color_by))
+    colours = _point_colors(pts, color_by)
+    if cmap is not None and "cmap" in colours:
+        colours["cmap"] = grey_map(cmap)
+    return ax.scatter(px, py, s=point_size, linewidths=0, marker=".", **colours)
+
+
+def colour_limits(points: np.ndarray, color_by: str = "height") -> tuple[float, float]:
+    """The colour limits of the points (N, >=3): :func:`height_limits` of z, or 0 to the
+    largest reflectance (at least 0.6)."""
+    pts = np.asarray(points)
+    if color_by == "intensity" and pts.ndim == 2 and pts.shape[1] > 3:
+        return 0.0, max(0.6, float(pts[:, 3].max()) if len(pts) else 1.0)
+    return height_limits(pts[:, 2] if len(pts) else np.zeros(0))
+
+
+def grey_map(cmap: str = GREY_HEIGHTS):
+    """The points' colour map with empty cells (NaN) black; :data:`GREY_HEIGHTS` starts at a
+    dark grey, so that the lowest points stay apart from the black background."""
+    if cmap == GREY_HEIGHTS:
+        from matplotlib.colors import LinearSegmentedColormap
+
+        colour_map = LinearSegmentedColormap.from_list(GREY_HEIGHTS, [(0.22,) * 3, (1.0,) * 3])
+    else:
+        colour_map = matplotlib.colormaps[cmap].copy()
+    return colour_map.with_extremes(bad="black")
+
+
+def draw_raster(ax, points, extent, limits, color_by: str = "height", cmap: str = GREY_HEIGHTS):
+    """The points as one image (:func:`raster_points`) at the axes' pixel size, NaN cells
+    black, ``limits`` (vmin, vmax) in ``cmap``; x right, y up (not turned). → the image."""
+    width, height = _axes_pixels(ax)
+    image = raster_points(points, extent, (height, width), color_by)
+    x0, x1, y0, y1 = extent
+    return ax.imshow(
+        image,
+        extent=(x0, x1, y0, y1),
+        origin="upper",
+        cmap=grey_map(cmap),
+        vmin=limits[0],
+        vmax=limits[1],
+        interpolation="nearest",
+        zorder=0,
+    )
+
+
+def _axes_pixels(ax) -> tuple[int, int]:
+    """(width, height) of the axes in pixels."""
+    box = ax.get_window_extent()
+    return max(int(round(box.width)), 16), max(int(round(box.height)), 16)
+
+
+def add_colour_bar(fig: Figure, ax, mappable, label: str = HEIGHT_LABEL):
+    """A slim colour bar of ``mappable`` beside ``ax``, labelled."""
+    bar = fig.colorbar(mappable, ax=ax, fraction=0.04, pad=0.02)
+    bar.set_label(label)
+    return bar
+
+
+def _inside(pts: np.ndarray, extent) -> np.ndarray:
+    """The points inside ``extent`` (xmin, xmax, ymin, ymax; None: all)."""
+    if extent is None or not len(pts):
+        return pts
+    keep = (
+        (pts[:, 0] >= extent[0])
+        & (pts[:, 0] <= extent[1])
+        & (pts[:, 1] >= extent[2])
+        & (pts[:, 1] <= extent[3])
+    )
+    return pts[keep]
 
 
 def _draw_box_set(ax, spec: dict, index: int, forward_up: bool):
@@ -149,6 +261,9 @@ def render_bev(
     out_path: str | Path | None = None,
     legend: bool = True,
     show_sensor: bool = True,
+    cmap: str | None = None,
+    raster: bool = False,
+    colorbar: bool = False,
 ) -> Figure | Path:
     """BEV plot of ``points`` (N, >=3; coloured by height z, or reflectance with
     ``color_by="intensity"``, or one colour name) with boxes (K, 7).
@@ -159,14 +274,31 @@ def render_bev(
     Each box shows its heading as a line from the centre to the front edge.
     ``search_region`` is a box (7,) (e.g. an enlarged reference box) drawn dashed.
     ``extent`` = (xmin, xmax, ymin, ymax) metres in the sensor frame (None: fit the data).
+    ``cmap`` replaces the points' colour map (height: turbo; :data:`GREY_HEIGHTS` keeps them
+    apart from coloured boxes). ``raster`` draws the points as one image at the axes' pixel
+    size (:func:`draw_raster`: far faster for big scans; needs ``extent``, not with
+    ``forward_up``); ``colorbar`` adds the points' colour bar (height or reflectance).
     Returns the Figure, or writes a PNG to ``out_path`` and returns that path.
     """
     fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     ax.set_facecolor("black")
-    if points is not None and len(points):
-        _draw_points(ax, points, extent, color_by, point_size, forward_up)
+    pts = np.zeros((0, 4)) if points is None else np.asarray(points)
+    if raster and extent is not None and not forward_up and color_by in ("height", "intensity"):
+        limits = colour_limits(_inside(pts, extent), color_by)
+        if colorbar:  # the bar first: the image is sized to the axes it leaves
+            bar = ScalarMappable(Normalize(*limits), grey_map(cmap or GREY_HEIGHTS))
+            add_colour_bar(fig, ax, bar, _bar_label(color_by))
+        _frame_axes(ax, extent, forward_up, title)  # labels and title take their room first
+        fig.tight_layout()
+        draw_raster(ax, pts, extent, limits, color_by, cmap or GREY_HEIGHTS)
+    else:
+        if len(pts):
+            drawn = _draw_points(ax, pts, extent, color_by, point_size, forward_up, cmap)
+            if colorbar and color_by in ("height", "intensity"):
+                add_colour_bar(fig, ax, drawn, _bar_label(color_by))
+        raster = False
     sets = list(box_sets or [])
     if boxes is not None and len(np.atleast_2d(boxes)):
         sets.insert(0, {"boxes": boxes, "color": colors, "texts": labels})
@@ -174,9 +306,15 @@ def render_bev(
     if search_region is not None:
         handles.append(_draw_search_region(ax, search_region, forward_up))
     if show_sensor:
-        ax.plot([0], [0], marker="^" if forward_up else ">", color="red", markersize=6)
+        sensor = "white" if raster else "red"  # grey points: red is a track's colour
+        ax.plot([0], [0], marker="^" if forward_up else ">", color=sensor, markersize=6)
     _frame_axes(ax, extent, forward_up, title)
     if handles and legend:
         ax.legend(handles=handles, loc="upper right", fontsize=8)
-    fig.tight_layout()
+    if not raster:
+        fig.tight_layout()
     return _save_or_return(fig, out_path)
+
+
+def _bar_label(color_by: str) -> str:
+    return "reflectance" if color_by == "intensity" else HEIGHT_LABEL
