@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
@@ -152,8 +153,10 @@ def test_threads_on_every_network_command(tmp_path, scene, capsys, monkeypatch):
         assert "--threads" in commands[name]._option_string_actions, name
     argv = ["track", "--scans", str(folder), f"--box={box_arg(CAR)}", "--checkpoint", str(ckpt)]
     torch.set_num_threads(2)
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.2, 1.0, 1.0))  # one core busy
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     assert main([*argv, "--out", str(tmp_path / "o.json")]) == 0
-    assert "1 thread" in capsys.readouterr().out  # the default of track
+    assert "1 thread" in capsys.readouterr().out  # the default of track: the free core
     assert torch.get_num_threads() == 2  # and only for the run
     assert main([*argv, "--out", str(tmp_path / "o.json"), "--threads", "2"]) == 0
     assert "2 threads" in capsys.readouterr().out
@@ -163,6 +166,21 @@ def test_threads_on_every_network_command(tmp_path, scene, capsys, monkeypatch):
     with pytest.raises(SystemExit):
         main([*argv, "--out", str(tmp_path / "o.json"), "--threads", "0"])
     assert "at least 1 thread" in capsys.readouterr().err
+
+
+def test_the_default_threads_are_the_free_cores(monkeypatch):
+    from mcstn.cli.common import free_cores
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
+    for load, free in ((0.1, 4), (1.4, 3), (2.6, 1), (9.0, 1)):
+        monkeypatch.setattr(os, "getloadavg", lambda load=load: (load, 0.0, 0.0))
+        assert free_cores() == free
+
+    def unknown():
+        raise OSError("no load average here")
+
+    monkeypatch.setattr(os, "getloadavg", unknown)
+    assert free_cores() == 1  # the safe choice where the load is unknown
 
 
 def test_speed_and_progress_are_shown(tmp_path, scene, capsys, monkeypatch):

@@ -50,6 +50,22 @@ def set_threads(threads: int) -> int:
     return torch.get_num_threads()
 
 
+def free_cores() -> int:
+    """The cores other processes leave free: the cores this process may run on less the
+    1-minute load average (rounded), at least 1; 1 where the load is unknown (Windows). On an
+    idle 2-core machine 2, beside one busy process 1 (the faster thread count of each:
+    scripts/track_threads.py, docs/own-data.md)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return 1
+    return max(1, min(cores, cores - round(load)))
+
+
 def default_threads(threads: int | None, default: int | None) -> int:
     """The threads of a run: ``threads`` (``--threads``) when given; else what
     ``OMP_NUM_THREADS`` asked for when it is set (torch read it at start-up); else ``default``

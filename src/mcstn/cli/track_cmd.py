@@ -10,10 +10,10 @@ from mcstn.cli.track_setup import CLASS_WEIGHTS, METHOD_NAMES, METHODS
 from mcstn.cli.track_targets import MIN_FIRST_POINTS, parse_box  # noqa: F401 (parse_box: API)
 from mcstn.errors import ConfigError
 
-# torch intra-op threads of a track run without --threads or OMP_NUM_THREADS: on a 2-core
-# AMD EPYC, 1 thread tracked one object 6-8x faster and three objects 5-7x faster than 2, idle
-# and beside a busy core (scripts/track_threads.py; docs/own-data.md)
-TRACK_THREADS = 1
+# torch intra-op threads of a track run without --threads or OMP_NUM_THREADS: the cores other
+# processes leave free (common.free_cores). On a 2-core AMD EPYC (scripts/track_threads.py,
+# docs/own-data.md) 2 threads tracked 1.2-2x faster than 1 on the idle machine, and 1 thread
+# 1.6-2.3x faster than 2 beside one busy core
 
 
 def register(subparsers) -> None:
@@ -110,15 +110,16 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress line")
     add_threads_arg(
         p,
-        help=f"torch intra-op threads (default {TRACK_THREADS}, or OMP_NUM_THREADS when set: "
-        "on a 2-core machine 1 thread tracked 5-8x faster than 2, idle or busy)",
+        help="torch intra-op threads (default: OMP_NUM_THREADS when set, else the cores other "
+        "processes leave free by the load average: on a 2-core machine 2 threads were faster "
+        "idle, 1 beside a busy core)",
     )
     add_device_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mcstn.cli.common import default_threads
+    from mcstn.cli.common import default_threads, free_cores
     from mcstn.cli.track_run import output_paths
     from mcstn.cli.track_setup import canonical_class, parse_checkpoints
     from mcstn.cli.track_targets import Target, read_boxes_csv
@@ -156,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     before = torch.get_num_threads()
-    threads = default_threads(args.threads, TRACK_THREADS)
+    threads = default_threads(args.threads, free_cores())
     try:
         _track(args, scans, targets, checkpoints, skip, single, threads)
     finally:
