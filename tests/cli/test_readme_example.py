@@ -63,4 +63,5 @@ def test_the_readme_track_example_runs_as_written(tmp_path, monkeypatch, capsys)
 def _numbers_free(line: str) -> str:
     """``line`` as a regular expression in which every number may be any number."""
     parts = re.split(r"(\d+(?:\.\d+)?)", line)
-    return "".join(r"\d+(?:\.\d+)?" if k % 2 else re.escape(p) for k, p in enumerate(parts))
+    pattern = "".join(r"\d+(?:\.\d+)?" if k % 2 else re.escape(p) for k, p in enumerate(parts))
+    return pattern.replace("thread", "threads?")  # 1 thread, 2 threads
