@@ -213,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.cli.eval_cmd import DATASET_CATEGORIES
     from mcstn.config import save_config
     from mcstn.data.registry import build_dataset
-    from mcstn.evaluation.diagnose import DiagnosticOptions, diagnose_dataset, parse_index_list
+    from mcstn.evaluation.diagnose import diagnose_dataset
     from mcstn.evaluation.diagnose_errors import format_diagnostic_table, write_case_rows
 
     t0 = time.perf_counter()
@@ -221,16 +221,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--box and --labels go with --scans (your own scans)")
     checkpoints = parse_checkpoints(args.checkpoint)
     cfg = run_cfg = _run_config(args, checkpoints)
-    frames = parse_index_list(args.frames)
-    options = DiagnosticOptions(
-        frames=frames,
-        max_frames=args.max_frames if args.max_frames or frames else DEFAULT_MAX_FRAMES,
-        min_points=args.min_points,
-        offsets=args.offsets,
-        offset_sigma=parse_sigma(args.offset_sigma),
-        seed=args.seed,
-        next_scan=not args.no_next_scan,
-    )
+    options = _options(args)
     own = args.scans is not None
     if own:
         category = args.category or "Car"
@@ -264,30 +255,8 @@ def run(args: argparse.Namespace) -> int:
     table = format_diagnostic_table(summary, title)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    report = {
-        "meta": {
-            "dataset": "scans" if own else cfg.data.dataset,
-            "root": args.scans if own else cfg.data.root,
-            "split": None if own else args.split,
-            **(
-                {"box": dataset.tracklets[0].boxes[0].tolist(), "labels": args.labels}
-                if own
-                else {}
-            ),
-            "categories": categories,
-            "checkpoints": {c: str(s) for c, s in sources.items() if s is not None},
-            "frames": frames,
-            "max_frames": options.max_frames,
-            "min_points": options.min_points,
-            "offsets": options.offsets,
-            "offset_sigma": list(options.offset_sigma),
-            "seed": options.seed,
-            "iou_mode": cfg.eval.iou_mode,
-            "device": args.device,
-        },
-        "classes": summary,
-        "table": table,
-    }
+    meta = _meta(args, cfg, options, dataset if own else None, categories, sources)
+    report = {"meta": meta, "classes": summary, "table": table}
     (out / "diagnose.json").write_text(json.dumps(report, indent=2, default=str))
     (out / "table.txt").write_text(table + "\n")
     write_case_rows(rows, out / "cases.csv")
@@ -299,6 +268,47 @@ def run(args: argparse.Namespace) -> int:
         f"({time.perf_counter() - t0:.0f} s)"
     )
     return 0
+
+
+def _options(args: argparse.Namespace):
+    """The diagnostic's options from the command line."""
+    from mcstn.evaluation.diagnose import DiagnosticOptions, parse_index_list
+
+    frames = parse_index_list(args.frames)
+    return DiagnosticOptions(
+        frames=frames,
+        max_frames=args.max_frames if args.max_frames or frames else DEFAULT_MAX_FRAMES,
+        min_points=args.min_points,
+        offsets=args.offsets,
+        offset_sigma=parse_sigma(args.offset_sigma),
+        seed=args.seed,
+        next_scan=not args.no_next_scan,
+    )
+
+
+def _meta(args, cfg, options, own_dataset, categories, sources) -> dict:
+    """What ``diagnose.json`` says about the run (``own_dataset``: the user's scans, or None)."""
+    own = own_dataset is not None
+    return {
+        "dataset": "scans" if own else cfg.data.dataset,
+        "root": args.scans if own else cfg.data.root,
+        "split": None if own else args.split,
+        **(
+            {"box": own_dataset.tracklets[0].boxes[0].tolist(), "labels": args.labels}
+            if own
+            else {}
+        ),
+        "categories": categories,
+        "checkpoints": {c: str(s) for c, s in sources.items() if s is not None},
+        "frames": options.frames,
+        "max_frames": options.max_frames,
+        "min_points": options.min_points,
+        "offsets": options.offsets,
+        "offset_sigma": list(options.offset_sigma),
+        "seed": options.seed,
+        "iou_mode": cfg.eval.iou_mode,
+        "device": args.device,
+    }
 
 
 def _explain_empty(dataset: OwnScans, minimum: int) -> None:

@@ -20,6 +20,14 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "track", help="track objects through a folder of scans or a recording"
     )
+    _add_input_options(p)
+    _add_tracker_options(p)
+    _add_run_options(p)
+    p.set_defaults(func=run)
+
+
+def _add_input_options(p) -> None:
+    """The scans, their times and the first boxes."""
     p.add_argument(
         "--scans",
         required=True,
@@ -50,6 +58,17 @@ def register(subparsers) -> None:
         "shipped weights without --checkpoint and its size checks (default: Car)",
     )
     p.add_argument(
+        "--timestamps",
+        metavar="FILE",
+        default=None,
+        help="a folder's scan times: one line per scan, TIME or NAME TIME, in seconds (they "
+        "reach the motion prior; recordings carry their own)",
+    )
+
+
+def _add_tracker_options(p) -> None:
+    """Which tracker, which weights, which test-time settings."""
+    p.add_argument(
         "--method",
         choices=METHODS,
         default="mcstn",
@@ -64,18 +83,6 @@ def register(subparsers) -> None:
         "Cyclist: synthetic-pedestrian)",
     )
     p.add_argument(
-        "--out",
-        required=True,
-        help="output JSON (a CSV is written next to it: --out b.json -> b.json, b.csv)",
-    )
-    p.add_argument(
-        "--timestamps",
-        metavar="FILE",
-        default=None,
-        help="a folder's scan times: one line per scan, TIME or NAME TIME, in seconds (they "
-        "reach the motion prior; recordings carry their own)",
-    )
-    p.add_argument(
         "--on-no-points",
         choices=("network", "keep", "constant_velocity"),
         default=None,
@@ -83,6 +90,15 @@ def register(subparsers) -> None:
         "the last box moved on (default: the checkpoint's tracker.empty_search)",
     )
     add_overrides_arg(p, help="a tracker setting, e.g. --set tracker.network_only=true")
+
+
+def _add_run_options(p) -> None:
+    """Outputs, what to do with suspect input, threads and device."""
+    p.add_argument(
+        "--out",
+        required=True,
+        help="output JSON (a CSV is written next to it: --out b.json -> b.json, b.csv)",
+    )
     p.add_argument(
         "--allow-empty-start",
         action="store_true",
@@ -115,7 +131,6 @@ def register(subparsers) -> None:
         "idle, 1 beside a busy core)",
     )
     add_device_arg(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

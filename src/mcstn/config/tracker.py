@@ -1,0 +1,193 @@
+"""The tracker section of the configuration (design §1, §3): the crop and arithmetic settings,
+and one section per test-time stage of design §3.2, each off unless ``enabled``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+from mcstn.errors import ConfigError
+
+
+@dataclass
+class LostConfig:
+    """The evidence that the tracker has left its object (design §3.4; it never changes a box):
+    an empty search region, an answering source that says so (the network: a heatmap score
+    below ``min_score``; registration: too few points to register), or a centre more than
+    ``max_deviation_m`` per nominal frame off the constant-velocity prediction."""
+
+    min_score: float = 0.0  # the network's score (0..1) below which its answer is lost
+    max_deviation_m: float = 1.5  # metres per nominal frame, BEV
+
+
+@dataclass
+class EmptySearchConfig:
+    """An empty search region (fewer than ``tracker.min_points`` points; design §3.2). Off:
+    the network's box from all-zero points is kept (the release's behaviour)."""
+
+    enabled: bool = False
+    fallback: Literal["keep", "constant_velocity"] = "keep"  # the last box, or moved on by
+    # the last per-frame motion (x, y, z, yaw); either scores 0
+
+
+@dataclass
+class AdaptationConfig:
+    """First-frame adaptation (design §3.5): at init a copy of the network's head takes
+    ``steps`` Adam steps (learning rate ``lr``) on ``pairs`` training pairs cut from the first
+    scan; the object is then tracked with its own head."""
+
+    enabled: bool = False
+    steps: int = 20
+    pairs: int = 32
+    lr: float = 5e-4
+    # what trains (mcstn.tracking.stages.adaptation.ADAPTED_LAYERS): "outputs" (the three
+    # output heads, neck frozen), "head" (all of it: about 4x the cost) or "projections" (the
+    # output heads' last 1x1 convs)
+    layers: Literal["head", "outputs", "projections"] = "outputs"
+
+    def validate(self) -> None:
+        if self.steps < 1 or self.pairs < 1:
+            raise ConfigError("adaptation.steps and adaptation.pairs must be >= 1")
+
+
+@dataclass
+class CalibrationConfig:
+    """First-frame calibration (design §3.3): at init the network steps on the first scan from
+    the given box and from ``starts - 1`` displaced starts; its mean error there (box frame) is
+    removed from every later network box."""
+
+    enabled: bool = False
+    starts: int = 8
+    # the displaced starts' offsets: the training sampler's first-candidate sigma times this
+    # (0: every start at the given box, each with its own point sample)
+    spread: float = 0.0
+    # only objects whose given box holds at least this many first-scan points (a bias measured
+    # on a few points is noise)
+    min_points: int = 0
+
+    def validate(self) -> None:
+        if self.starts < 1:
+            raise ConfigError("calibration.starts must be >= 1")
+
+
+@dataclass
+class RefinementConfig:
+    """Refinement by the first scan's points (design §3.7), for dense objects (at least
+    ``tracker.dense_points`` first-box points): the network's box is moved to where those
+    points, laid on by ICP, fit the scan better."""
+
+    enabled: bool = False
+    fit_margin: int = 0  # the refined box must fit more than this many more first-scan points
+    max_shift_m: float = 0.6  # metres; a larger move is refused
+    # first-scan and scan points lower than this above the box bottom are left out (metres):
+    # the road for a car; a pedestrian's moving legs too when higher
+    clearance_m: float = 0.25
+
+
+@dataclass
+class RegistrationConfig:
+    """The registration tracker beside the network (design §3.6): it follows every object with
+    the chosen box; a frame whose network score is below ``below_score`` takes its box instead,
+    and for sparse objects (fewer than ``tracker.dense_points`` first-box points, with
+    ``compare_sparse``) every frame also takes its box when it leaves the object within
+    ``still_m`` of the last box and more than ``fit_margin`` more of the object's points fit
+    the scan there than at the network's box."""
+
+    enabled: bool = False
+    below_score: float = 0.0  # heatmap score 0..1 (0: never below)
+    compare_sparse: bool = False
+    still_m: float = 0.3  # metres
+    fit_margin: int = 2  # object points
+
+
+@dataclass
+class RegistrationAloneConfig:
+    """An object whose given box holds fewer than ``below_points`` first-scan points is followed
+    by the registration tracker alone; the network never runs for it (design §3.6)."""
+
+    enabled: bool = False
+    below_points: int = 5
+
+
+@dataclass
+class HeightPriorConfig:
+    """The height prior (design §3.9): a box rises or falls by at most ``step_m`` per nominal
+    frame plus ``grade`` times the ground distance it moved (metres)."""
+
+    enabled: bool = False
+    step_m: float = 0.01
+    grade: float = 0.03
+
+    def validate(self) -> None:
+        if self.step_m < 0 or self.grade < 0:
+            raise ConfigError("height_prior.step_m and height_prior.grade must be >= 0")
+
+
+# the flat tracker keys of earlier releases -> what replaced them (an error names it)
+RENAMED_TRACKER_KEYS = {
+    "calibration_starts": "tracker.calibration.starts",
+    "calibration_spread": "tracker.calibration.spread",
+    "calibration_min_points": "tracker.calibration.min_points",
+    "lost_score": "tracker.lost.min_score",
+    "max_deviation_m": "tracker.lost.max_deviation_m",
+    "on_no_points": "tracker.empty_search.enabled and tracker.empty_search.fallback",
+    "registration_below_score": "tracker.registration.enabled and .below_score",
+    "registration_compare_points": "tracker.registration.compare_sparse and tracker.dense_points",
+    "registration_still_m": "tracker.registration.still_m",
+    "registration_fit_margin": "tracker.registration.fit_margin",
+    "registration_below_points": "tracker.registration_alone.enabled and .below_points",
+    "adaptation_steps": "tracker.adaptation.enabled and tracker.adaptation.steps",
+    "adaptation_pairs": "tracker.adaptation.pairs",
+    "adaptation_lr": "tracker.adaptation.lr",
+    "adaptation_layers": "tracker.adaptation.layers",
+    "refinement_min_points": "tracker.refinement.enabled and tracker.dense_points",
+    "refinement_fit_margin": "tracker.refinement.fit_margin",
+    "refinement_max_shift_m": "tracker.refinement.max_shift_m",
+    "refinement_clearance_m": "tracker.refinement.clearance_m",
+    "climb_step_m": "tracker.height_prior.enabled and tracker.height_prior.step_m",
+    "climb_grade": "tracker.height_prior.grade",
+}
+
+
+@dataclass
+class TrackerConfig:
+    """Test-time behaviour (design §1, §3). The test-time methods are the stages of design
+    §3.2, one section each, each off unless ``enabled``; ``network_only`` turns them all off."""
+
+    renamed_keys: ClassVar[dict[str, str]] = RENAMED_TRACKER_KEYS
+
+    crop_scale: float = 1.25
+    search_margin_xy: float = 2.0  # metres per side
+    search_margin_z: float = 1.0
+    min_points: int = 3  # a search region with fewer points is flagged "no points"
+    seed: int = 0
+    # network arithmetic at test time: float32 (the reference) or bfloat16 autocast, which
+    # CPUs with AMX/AVX512-BF16 and recent GPUs run several times faster (see benchmarks/);
+    # elsewhere bf16 runs float32 (mcstn.hardware) unless forced with bf16-force
+    precision: Literal["fp32", "bf16", "bf16-force"] = "fp32"
+    # torch.compile the network (TorchInductor): faster frames after a one-off compile of
+    # about 40 s on 2 CPU cores; falls back to eager with a warning where compiling fails
+    compile: bool = False
+    # seconds between two scans at the nominal rate: with timestamps, the frames elapsed since
+    # an object's last box (design §3.4: motion prior, deviation, height prior)
+    frame_interval_s: float = 0.1
+    # the network alone: every stage below off, whatever its section says (diagnostics and the
+    # real-data tables)
+    network_only: bool = False
+    # first-box points (the given box on the first scan) from which an object is dense:
+    # refinement serves dense objects, registration's every-frame comparison sparse ones
+    dense_points: int = 20
+    lost: LostConfig = field(default_factory=LostConfig)
+    empty_search: EmptySearchConfig = field(default_factory=EmptySearchConfig)
+    adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    refinement: RefinementConfig = field(default_factory=RefinementConfig)
+    registration: RegistrationConfig = field(default_factory=RegistrationConfig)
+    registration_alone: RegistrationAloneConfig = field(default_factory=RegistrationAloneConfig)
+    height_prior: HeightPriorConfig = field(default_factory=HeightPriorConfig)
+
+    def validate(self) -> None:
+        if self.frame_interval_s <= 0:
+            raise ConfigError(f"frame_interval_s must be positive, got {self.frame_interval_s}")
+        if self.dense_points < 0:
+            raise ConfigError(f"dense_points must be >= 0, got {self.dense_points}")
