@@ -22,7 +22,7 @@ import numpy as np
 from mcstn.atomic import atomic_write
 from mcstn.data.tracklets import Tracklet
 from mcstn.errors import DataError
-from mcstn.geometry import BOX_FIELDS, points_in_box
+from mcstn.geometry import BOX_FIELDS, count_in_box
 
 FIRST_BOXES_COLUMNS = ("track_id", "class", *BOX_FIELDS)
 DECIMALS = 6  # micrometres and microradians: the reader's box to well below a scan's noise
@@ -116,13 +116,13 @@ def frame_boxes(dataset, frame: int, scene=None) -> list[FirstBox]:
 
 def count_points(dataset, boxes: list[FirstBox]) -> None:
     """Set each box's ``points``: the frame's scan points strictly inside it
-    (:func:`~mcstn.geometry.points_in_box`). The reader's errors (a missing scan) pass on."""
+    (:func:`~mcstn.geometry.count_in_box`). The reader's errors (a missing scan) pass on."""
     if not boxes:
         return
     points = dataset.load_points(boxes[0].tracklet, boxes[0].index)
     xyz = np.asarray(points)[:, :3]
     for first in boxes:
-        first.points = int(points_in_box(xyz, first.box).sum()) if len(xyz) else 0
+        first.points = count_in_box(xyz, first.box) if len(xyz) else 0
 
 
 def _whole_number(text: str) -> bool:

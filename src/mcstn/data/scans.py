@@ -27,15 +27,9 @@ _READ_ERRORS = (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, 
 _READ_ERRORS += (OverflowError, SyntaxError, zipfile.BadZipFile)  # .npy read as .npz
 
 
-def read_scan(
-    path: str | Path, return_dropped: bool = False, bin_columns: int = 4
-) -> np.ndarray | tuple[np.ndarray, int]:
-    """Read a scan as (N, 4) float32. Rows holding NaN/inf are dropped; with
-    ``return_dropped`` the result is ``(points, number_dropped)``. Raises :class:`ScanError`
-    (naming the file) for a missing, empty, truncated or unreadable file. ``bin_columns`` is
-    the number of float32 values per point of a ``.bin`` file (KITTI 4; nuScenes
-    ``.pcd.bin`` 5: x, y, z, intensity, ring); the first four are kept."""
-    path = Path(path)
+def _scan_file(path: Path) -> tuple[str, int]:
+    """(suffix, size in bytes) of a scan file that exists, is a file, is not empty and has a
+    known suffix; else :class:`ScanError` naming it."""
     suffix = path.suffix.lower()
     if suffix not in SCAN_SUFFIXES:
         raise ScanError(f"{path}: unknown scan format {suffix!r} (use {SUFFIX_LIST})")
@@ -49,6 +43,19 @@ def read_scan(
         raise ScanError(f"{path}: not a file")
     if size == 0:
         raise ScanError(f"{path}: empty scan file")
+    return suffix, size
+
+
+def read_scan(
+    path: str | Path, return_dropped: bool = False, bin_columns: int = 4
+) -> np.ndarray | tuple[np.ndarray, int]:
+    """Read a scan as (N, 4) float32. Rows holding NaN/inf are dropped; with
+    ``return_dropped`` the result is ``(points, number_dropped)``. Raises :class:`ScanError`
+    (naming the file) for a missing, empty, truncated or unreadable file. ``bin_columns`` is
+    the number of float32 values per point of a ``.bin`` file (KITTI 4; nuScenes
+    ``.pcd.bin`` 5: x, y, z, intensity, ring); the first four are kept."""
+    path = Path(path)
+    suffix, size = _scan_file(path)
     try:
         if suffix == ".bin":
             points = _read_bin(path, size, bin_columns)
@@ -168,21 +175,12 @@ def check_scan_file(path: str | Path, bin_columns: int = 4) -> int:
     the file and the problem. A file that passes can still hold unparsable values (an ascii
     ``.pcd``, a ``.ply`` body): :func:`read_scan` finds those."""
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in SCAN_SUFFIXES:
-        raise ScanError(f"{path}: unknown scan format {suffix!r} (use {SUFFIX_LIST})")
+    suffix, size = _scan_file(path)
     try:
-        size = path.stat().st_size
-        if not path.is_file():
-            raise ScanError(f"{path}: not a file")
         with path.open("rb") as f:
             head = f.read(_HEADER_BYTES)
-    except FileNotFoundError:
-        raise ScanError(f"{path}: scan file not found") from None
     except OSError as exc:
         raise ScanError(f"{path}: cannot read scan ({exc})") from None
-    if size == 0:
-        raise ScanError(f"{path}: empty scan file")
     if suffix == ".bin" and size % (4 * bin_columns):
         raise ScanError(
             f"{path}: size {size} bytes is not a multiple of {4 * bin_columns} "

@@ -61,18 +61,23 @@ class ScanSequence:
         frame of ``skip`` ({index: why}, not read) and, with ``errors="skip"``, for one whose
         read raises :class:`ScanError` (``errors="raise"``: it propagates, naming the frame)."""
         skip = skip or {}
-        for index in range(len(self)):
+        for index, load in self._loaders():
             if index in skip:
                 yield index, None, skip[index]
                 continue
             try:
-                points = self.read(index)
+                points = load()
             except ScanError as exc:
                 if errors != "skip":
                     raise
                 yield index, None, str(exc)
                 continue
             yield index, points, None
+
+    def _loaders(self) -> Iterator[tuple[int, object]]:
+        """(index, a call that reads that frame) in frame order (default: :meth:`read`)."""
+        for index in range(len(self)):
+            yield index, lambda index=index: self.read(index)
 
 
 class FolderScans(ScanSequence):
@@ -247,23 +252,12 @@ class RecordingScans(ScanSequence):
                 break
             yield self._decode(msg, index)
 
-    def frames(self, skip: dict[int, str] | None = None, errors: str = "raise"):
-        """As :meth:`ScanSequence.frames`, in one pass over the recording."""
-        skip = skip or {}
+    def _loaders(self):
+        """The frames' decoders in one pass over the recording (:meth:`ScanSequence.frames`)."""
         for index, (_, msg) in enumerate(self.messages()):
             if index >= len(self):
                 break
-            if index in skip:
-                yield index, None, skip[index]
-                continue
-            try:
-                points = self._decode(msg, index)
-            except ScanError as exc:
-                if errors != "skip":
-                    raise
-                yield index, None, str(exc)
-                continue
-            yield index, points, None
+            yield index, lambda msg=msg, index=index: self._decode(msg, index)
 
     def _decode(self, msg, index: int) -> np.ndarray:
         try:

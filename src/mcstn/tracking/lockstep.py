@@ -86,7 +86,7 @@ class _LockstepSteps:
 
     @property
     def network_seconds(self) -> float:
-        return self.pipeline.network.seconds
+        return self.pipeline.seconds.get("network", 0.0)
 
     def close(self) -> None:
         for executor in (self.pool, self.crop_pool):

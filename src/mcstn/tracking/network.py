@@ -3,8 +3,6 @@ many objects, decoded into boxes in the sensor frame (design §1, §3.1)."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import torch
 
@@ -64,7 +62,7 @@ def predict_boxes(
 
 class NetworkRunner:
     """A trained network with what its steps need: the config, the crop numbers, the device,
-    the arithmetic; and the seconds spent in its forward passes."""
+    the arithmetic."""
 
     def __init__(
         self, model: torch.nn.Module, cfg: ExperimentConfig, tracker: TrackerConfig, device
@@ -72,15 +70,13 @@ class NetworkRunner:
         self.model, self.cfg, self.tracker = model, cfg, tracker
         self.device = torch.device(device)
         self.settings = crop_settings(tracker, cfg.model)
-        self.seconds = 0.0
 
     def predict(
         self, inputs: list[StepInputs], heads: list, generators
     ) -> tuple[np.ndarray, np.ndarray]:
         """Boxes (B, 7) and scores (B,) of B inputs, each with its object's head (None: the
         shared one); ``generators``: the clamp noise's, one per input or one for all."""
-        start = time.perf_counter()
-        boxes, scores = predict_boxes(
+        return predict_boxes(
             self.model,
             self.cfg.model,
             inputs,
@@ -89,5 +85,3 @@ class NetworkRunner:
             generators,
             heads,
         )
-        self.seconds += time.perf_counter() - start
-        return boxes, scores

@@ -55,7 +55,8 @@ class Pipeline:
         self.network = NetworkRunner(model, cfg, self.tracker, device)
         self.settings = self.network.settings
         self.stage_types = enabled_stages(self.tracker)
-        # wall seconds by part: "network" (forward passes), "inputs" (crops and samples),
+        # wall seconds by part: "network" (the steps' forward passes; calibration's at init
+        # count in "calibration.start"), "inputs" (crops and samples),
         # "<stage>.start" (at init) and "<stage>" (adjust and commit), "record" (the rest)
         self.seconds: dict[str, float] = {}
 
@@ -116,13 +117,11 @@ class Pipeline:
             began = time.perf_counter()
             inputs = list(map_objects(self._inputs, chosen, *columns))
             self._count("inputs", began)
-            network_before = self.network.seconds
+            began = time.perf_counter()
             boxes, scores = self.network.predict(
                 inputs, [s.head for s in chosen], [s.clamp_generator for s in chosen]
             )
-            self.seconds["network"] = self.seconds.get("network", 0.0) + (
-                self.network.seconds - network_before
-            )
+            self._count("network", began)
             for k, step, box, score in zip(by_network, inputs, boxes, scores):
                 candidates[k] = self._network_candidate(step, box, float(score))
                 contexts[k] = replace(contexts[k], window=step.window)
