@@ -20,8 +20,7 @@ from .track_scenes import (
     CAR,
     PEDESTRIAN,
     box_arg,
-    tiny_checkpoint,
-    two_object_scans,
+    scan_scene,
     write_first_boxes,
     write_scan_folder,
 )
@@ -29,9 +28,8 @@ from .track_scenes import (
 
 @pytest.fixture
 def scene(tmp_path, rng):
-    folder = tmp_path / "scans"
-    write_scan_folder(folder, two_object_scans(rng))
-    return folder, tiny_checkpoint(tmp_path / "tiny.pt")
+    folder, _, checkpoint = scan_scene(tmp_path, rng)
+    return folder, checkpoint
 
 
 def _track(*argv) -> int:

@@ -16,19 +16,14 @@ from .track_scenes import (
     CAR,
     PEDESTRIAN,
     box_arg,
-    tiny_checkpoint,
-    two_object_scans,
+    scan_scene,
     write_first_boxes,
-    write_scan_folder,
 )
 
 
 @pytest.fixture
 def scene(tmp_path, rng):
-    folder = tmp_path / "scans"
-    scans = two_object_scans(rng)
-    write_scan_folder(folder, scans)
-    return folder, scans, tiny_checkpoint(tmp_path / "tiny.pt")
+    return scan_scene(tmp_path, rng)
 
 
 def _track(*argv) -> int:

@@ -15,15 +15,12 @@ import torch
 from mcstn.cli.main import build_parser, main
 from mcstn.data.track_files import CSV_FIELDS, ROW_FIELDS
 
-from .track_scenes import CAR, box_arg, tiny_checkpoint, two_object_scans, write_scan_folder
+from .track_scenes import CAR, box_arg, scan_scene, write_scan_folder
 
 
 @pytest.fixture
 def scene(tmp_path, rng):
-    folder = tmp_path / "scans"
-    scans = two_object_scans(rng)
-    write_scan_folder(folder, scans)
-    return folder, scans, tiny_checkpoint(tmp_path / "tiny.pt")
+    return scan_scene(tmp_path, rng)
 
 
 @pytest.fixture(autouse=True)

@@ -55,3 +55,11 @@ def write_first_boxes(path, rows) -> None:
     lines = ["track_id,class,x,y,z,w,l,h,yaw"]
     lines += [f"{i},{c},{box_arg(b)}" for i, c, b in rows]
     path.write_text("\n".join(lines) + "\n")
+
+
+def scan_scene(tmp_path, rng):
+    """(a folder of :func:`two_object_scans`, those scans, a :func:`tiny_checkpoint`)."""
+    folder = tmp_path / "scans"
+    scans = two_object_scans(rng)
+    write_scan_folder(folder, scans)
+    return folder, scans, tiny_checkpoint(tmp_path / "tiny.pt")
