@@ -25,7 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import torch
-from timing import sync
+from timing import sync, turns
 from workload import PANDASET, real_car_tracklets
 
 from mcstn.tracking import Tracker
@@ -112,17 +112,15 @@ def pipeline_round(trackers: dict, tracklets, scans, flip: bool, device) -> dict
     frame after init, ms per init, and each part of ``Pipeline.seconds`` in ms per frame
     (per init for ``<stage>.start``), and per stage how many objects it served."""
     totals = {name: {"init": 0.0, "steps": 0.0, "parts": {}, "served": {}} for name in trackers}
-    for index, tracklet in enumerate(tracklets):
-        names = list(trackers) if (index % 2 == 0) != flip else list(trackers)[::-1]
-        for name in names:
-            run = run_tracklet(trackers[name], tracklet, scans[tracklet.id], device)
-            total = totals[name]
-            total["init"] += run["init"]
-            total["steps"] += run["steps"]
-            for part, seconds in run["parts"].items():
-                total["parts"][part] = total["parts"].get(part, 0.0) + seconds
-            for stage in run["stages"]:
-                total["served"][stage] = total["served"].get(stage, 0) + 1
+    for tracklet, name in turns(list(trackers), tracklets, flip):
+        run = run_tracklet(trackers[name], tracklet, scans[tracklet.id], device)
+        total = totals[name]
+        total["init"] += run["init"]
+        total["steps"] += run["steps"]
+        for part, seconds in run["parts"].items():
+            total["parts"][part] = total["parts"].get(part, 0.0) + seconds
+        for stage in run["stages"]:
+            total["served"][stage] = total["served"].get(stage, 0) + 1
     frames = sum(len(scans[t.id]) - 1 for t in tracklets)
     out = {}
     for name, total in totals.items():

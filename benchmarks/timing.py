@@ -79,16 +79,22 @@ def tracklet_seconds(tracker, tracklet, frames) -> tuple[float, float]:
     return wall, cpu
 
 
+def turns(names: list[str], tracklets, flip: bool):
+    """(tracklet, name) in the order variants take turns: every name on each tracklet, the
+    order reversed every other tracklet (and, with ``flip``, the other way round)."""
+    for index, tracklet in enumerate(tracklets):
+        for name in names if (index % 2 == 0) != flip else names[::-1]:
+            yield tracklet, name
+
+
 def tracking_round(trackers: dict, tracklets, scans: dict, flip: bool) -> dict[str, tuple]:
     """One round of ``trackers`` (by name) taking turns tracklet by tracklet, the order
     reversed every other tracklet (and, with ``flip``, the other way round): each tracker's
     mean (wall, CPU) milliseconds per step after init."""
     seconds = {name: [0.0, 0.0] for name in trackers}
-    for index, tracklet in enumerate(tracklets):
-        names = list(trackers) if (index % 2 == 0) != flip else list(trackers)[::-1]
-        for name in names:
-            wall, cpu = tracklet_seconds(trackers[name], tracklet, scans[tracklet.id])
-            seconds[name][0] += wall
-            seconds[name][1] += cpu
+    for tracklet, name in turns(list(trackers), tracklets, flip):
+        wall, cpu = tracklet_seconds(trackers[name], tracklet, scans[tracklet.id])
+        seconds[name][0] += wall
+        seconds[name][1] += cpu
     steps = sum(len(scans[t.id]) - 1 for t in tracklets)
     return {name: (1e3 * wall / steps, 1e3 * cpu / steps) for name, (wall, cpu) in seconds.items()}
