@@ -34,6 +34,7 @@ ALLOWED = {
         "model",
         "samples",
         "simulator",
+        "mining",
         "tracking",
         "evaluation",
         "training",

@@ -60,3 +60,26 @@ class Progress:
     def close(self) -> None:
         if self.enabled:
             self._print(end="\n")
+
+
+class StageBars:
+    """One :class:`Progress` bar per named stage of a longer job, the previous one closed when
+    the next stage reports: ``bars(stage, done, total)``, then ``close()``."""
+
+    def __init__(self, prefix: str, enabled: bool = True, unit: str = "it") -> None:
+        self.prefix, self.enabled, self.unit = prefix, enabled, unit
+        self.bars: dict[str, Progress] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        bar = self.bars.get(stage)
+        if bar is None:
+            self.close()
+            bar = self.bars[stage] = Progress(
+                total, f"{self.prefix}: {stage}", self.unit, enabled=self.enabled
+            )
+        bar.update(max(done - bar.count, 0))
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        self.bars.clear()

@@ -115,8 +115,9 @@ def test_tracklets_follow_the_box_into_each_scan(sequence):
     result = mine(acc, settings)
     rows = tracklets(result, sequence.poses, settings)
     assert {r[1] for r in rows} == set(range(len(result.objects)))
-    for frame, track, _, box in rows[:40]:
-        obj = result.objects[track]
+    for frame, track, _, box, index in rows[:40]:
+        obj = result.objects[index]
+        assert index == track  # every object is one run here
         assert obj.counts[frame] >= settings.min_points
         back = sequence.poses[frame][:3, :3] @ box[:3] + sequence.poses[frame][:3, 3]
         np.testing.assert_allclose(back, obj.box[:3], atol=1e-9)
@@ -146,7 +147,9 @@ def test_tree_reads_back_and_figure(tmp_path, sequence):
     ds = KittiTracking(tmp_path / "tree", split="all", category="all")
     assert len(ds.tracklets) == len(result.objects) == len(summary["objects"])
     rows = tracklets(result, sequence.poses, settings)
-    by_key = {(t, f): b for f, t, _, b in rows}
+    by_key = {(t, f): b for f, t, _, b, _ in rows}
+    objects = {str(t): o for _, t, _, _, o in rows}
+    assert summary["track_objects"] == objects
     for tracklet in ds.tracklets:
         for frame, box in zip(tracklet.frames, tracklet.boxes):
             np.testing.assert_allclose(box[:6], by_key[(tracklet.track_id, frame)][:6], atol=1e-4)

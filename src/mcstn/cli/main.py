@@ -18,6 +18,7 @@ COMMANDS = (
     "mine",
     "model",
     "train",
+    "adapt",
     "eval",
     "diagnose",
     "track",

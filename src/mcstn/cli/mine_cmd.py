@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from mcstn.errors import DataError
     from mcstn.mining.mine import MiningSettings
     from mcstn.mining.pipeline import mine_folder
-    from mcstn.progress import Progress
+    from mcstn.progress import StageBars
 
     if args.min_scans < 1 or args.min_points < 1 or args.max_range <= 0:
         raise DataError("--min-scans and --min-points must be >= 1, --max-range > 0")
@@ -74,17 +74,7 @@ def run(args: argparse.Namespace) -> int:
         max_range=args.max_range,
         min_alignment=args.min_alignment,
     )
-    bars: dict[str, Progress] = {}
-
-    def progress(stage: str, done: int, total: int) -> None:
-        bar = bars.get(stage)
-        if bar is None:
-            for other in bars.values():
-                other.close()
-            bars.clear()
-            bar = bars[stage] = Progress(total, f"mine: {stage}", enabled=not args.quiet)
-        bar.update(1)
-
+    progress = StageBars("mine", enabled=not args.quiet)
     summary, _, result = mine_folder(
         args.scans,
         args.out,
@@ -94,8 +84,7 @@ def run(args: argparse.Namespace) -> int:
         figure=args.figure,
         progress=progress,
     )
-    for bar in bars.values():
-        bar.close()
+    progress.close()
     cars = sum(o.cls == "Car" for o in result.objects)
     tracks = ", ".join(f"{k} {v}" for k, v in summary["tracklets"].items()) or "none"
     print(

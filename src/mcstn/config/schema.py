@@ -203,6 +203,28 @@ class TrainConfig:
     # start from these weights (checkpoint, weights file or shipped model name; the model
     # config must match): fine-tuning. None = the initialisation of design §2
     init_weights: str | None = None
+    # validate the starting weights first (epoch 0 of metrics.csv) and keep them as best.pt
+    # until a trained epoch beats them (fine-tuning: design §4.4)
+    validate_start: bool = False
+
+
+@dataclass
+class RealPairsConfig:
+    """Training pairs cut from mined real tracklets (``mcstn mine``), mixed with the simulated
+    pairs of ``data`` (design §4.5). The mined objects are split by object: ``val_objects`` of
+    them are held out for validation, which then counts the real set as one world beside
+    each of ``data.val_split``'s simulated worlds."""
+
+    root: str | None = None  # a mined KITTI tracking tree; None: no real pairs
+    fraction: float = 0.5  # share of each epoch's training samples cut from the real tracklets
+    val_objects: float = 0.3  # share of the mined objects held out (at least one each side)
+    split_seed: int = 0  # which objects are held out
+
+    def validate(self) -> None:
+        if not 0.0 <= self.fraction <= 1.0:
+            raise ConfigError(f"real_pairs.fraction must be in [0, 1], got {self.fraction}")
+        if not 0.0 <= self.val_objects < 1.0:
+            raise ConfigError(f"real_pairs.val_objects must be in [0, 1), got {self.val_objects}")
 
 
 @dataclass
@@ -223,5 +245,6 @@ class ExperimentConfig:
     data: DataConfig = field(default_factory=DataConfig)
     samples: SampleConfig = field(default_factory=SampleConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    real_pairs: RealPairsConfig = field(default_factory=RealPairsConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)

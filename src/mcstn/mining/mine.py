@@ -277,21 +277,22 @@ def box_in_scan(box: np.ndarray, pose: np.ndarray) -> np.ndarray:
 
 def tracklets(
     result: MiningResult, poses: np.ndarray, settings: MiningSettings | None = None
-) -> list[tuple[int, int, str, np.ndarray]]:
-    """``(frame, track_id, class, box)`` rows (box (7,) in that scan's sensor frame): each
-    object's runs of consecutive scans in which its box holds >= ``min_points`` points, one
-    track id per run of at least ``min_track_frames`` scans (so a tracklet starts at a scan
-    where the object is visible)."""
+) -> list[tuple[int, int, str, np.ndarray, int]]:
+    """``(frame, track_id, class, box, object)`` rows (box (7,) in that scan's sensor frame;
+    ``object`` the index into ``result.objects``): each object's runs of consecutive scans in
+    which its box holds >= ``min_points`` points, one track id per run of at least
+    ``min_track_frames`` scans (so a tracklet starts at a scan where the object is visible)."""
     settings = settings or MiningSettings()
     rows = []
     track_id = 0
-    for obj in result.objects:
+    for index, obj in enumerate(result.objects):
         visible = obj.counts >= settings.min_points
         edges = np.flatnonzero(np.diff(np.concatenate([[0], visible.astype(np.int8), [0]])))
         for start, stop in zip(edges[::2], edges[1::2]):
             if stop - start < settings.min_track_frames:
                 continue
             for frame in range(int(start), int(stop)):
-                rows.append((frame, track_id, obj.cls, box_in_scan(obj.box, poses[frame])))
+                box = box_in_scan(obj.box, poses[frame])
+                rows.append((frame, track_id, obj.cls, box, index))
             track_id += 1
     return rows

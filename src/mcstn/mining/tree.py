@@ -51,8 +51,10 @@ def write_scans(
 def _summary(result: MiningResult, settings: MiningSettings, rows: list, sources: dict) -> dict:
     """The JSON summary of a run: objects (box in scan 0's frame), counts, settings."""
     tracks: dict[str, set] = {}
-    for _, track_id, cls, _ in rows:
+    track_objects: dict[str, int] = {}
+    for _, track_id, cls, _, obj in rows:
         tracks.setdefault(cls, set()).add(track_id)
+        track_objects[str(track_id)] = int(obj)
     return {
         "frame": "scan 0's sensor frame (x forward, y left, z up; metres, radians)",
         "box_fields": ["x", "y", "z", "w", "l", "h", "yaw"],
@@ -73,6 +75,8 @@ def _summary(result: MiningResult, settings: MiningSettings, rows: list, sources
             for k, obj in enumerate(result.objects)
         ],
         "tracklets": {cls: len(ids) for cls, ids in sorted(tracks.items())},
+        # track id (label_02) -> index into "objects": one object's runs are split together
+        "track_objects": track_objects,
         "label_rows": len(rows),
         "rejected_clusters": dict(sorted(result.rejected.items())),
         "clusters": result.clusters,
@@ -100,7 +104,7 @@ def write_tree(
     calib = KittiCalibration.default()
     rows = tracklets(result, poses, settings)
     write_scans(root / "velodyne" / f"{scene:04d}", scan_paths, scan_files, progress)
-    lines = [label_from_box(box, calib, frame, tid, cls) for frame, tid, cls, box in rows]
+    lines = [label_from_box(box, calib, frame, tid, cls) for frame, tid, cls, box, _ in rows]
     lines.sort(key=lambda lb: (lb.frame, lb.track_id))
     write_labels(root / "label_02" / f"{scene:04d}.txt", lines)
     (root / "calib").mkdir(parents=True, exist_ok=True)

@@ -177,9 +177,14 @@ def model_state(ckpt: dict[str, Any]) -> dict[str, Any]:
 
 
 def save_weights(
-    model: torch.nn.Module, cfg: ExperimentConfig, path: str | Path, half: bool = False
+    model: torch.nn.Module,
+    cfg: ExperimentConfig,
+    path: str | Path,
+    half: bool = False,
+    meta: dict | None = None,
 ) -> Path:
-    """Write an inference-only weights file of ``model`` made with ``cfg`` (atomically)."""
+    """Write an inference-only weights file of ``model`` made with ``cfg`` (atomically);
+    ``meta``: what made it (kept for reference, e.g. ``mcstn model info``)."""
     state = {
         k: (v.half() if half and v.is_floating_point() else v).detach().cpu().clone()
         for k, v in _unwrap(model).state_dict().items()
@@ -189,7 +194,7 @@ def save_weights(
         "version": VERSION,
         "config": to_dict(cfg),
         "state_dict": state,
-        "meta": {},
+        "meta": dict(meta or {}),
     }
     atomic_torch_save(out, path)
     return Path(path)

@@ -35,6 +35,7 @@ from mcstn.training import distributed as D
 from mcstn.training.epoch_sums import EpochSums
 from mcstn.training.optimisation import build_optimisation
 from mcstn.training.precision import training_precision
+from mcstn.training.real_pairs import combined_scores, mix_real_pairs, open_real_pairs
 from mcstn.training.records import (
     EpochProgress,
     epoch_summary,
@@ -109,6 +110,7 @@ class Trainer:
         if val_data is None:
             val_data = open_split(cfg, "val")
         self.val_data = val_data or None
+        self.real_pairs = open_real_pairs(cfg)  # mined real tracklets (design §4.5) or None
         self.start_epoch = 0
         self.start_step = 0
         self.global_step = 0
@@ -132,6 +134,10 @@ class Trainer:
         )
         self.train_samples, self.val_samples = sets.train, sets.val
         self.val_indices = sets.val_indices
+        if self.real_pairs is not None:
+            self.train_samples = mix_real_pairs(
+                self.cfg, self.settings, self.out_dir, sets.train, self.real_pairs, self.log
+            )
 
     def _restore(self) -> None:
         path = self.out_dir / "last.pt"
@@ -207,8 +213,15 @@ class Trainer:
         return mean_validation_loss(batches, forward, self.dist, self._reduce_device)
 
     def validation_tracking(self) -> dict[str, float]:
-        """Success / Precision (Mean row) on ``train.val_tracklets`` val tracklets (rank 0)."""
-        if self.val_data is None or not self.dist.is_main:
+        """Success / Precision (Mean row) on ``train.val_tracklets`` val tracklets (rank 0);
+        with real pairs, the mean of the simulated worlds and the held-out real objects."""
+        if not self.dist.is_main:
+            return {}
+        if self.real_pairs is not None:
+            return combined_scores(
+                self.model, self.val_data, self.real_pairs, self.cfg, self.device
+            )
+        if self.val_data is None:
             return {}
         return tracking_scores(self.model, self.val_data, self.cfg, self.device)
 
@@ -266,6 +279,8 @@ class Trainer:
             raise ConfigError(
                 "no training samples: the training split has no tracklet with >= 2 frames"
             )
+        if self.cfg.train.validate_start and not self.resume:
+            self._validate_start()
         try:
             for epoch in range(self.start_epoch, self.cfg.train.epochs):
                 row, train_time = self._train_epoch(epoch, steps_log)
@@ -366,6 +381,15 @@ class Trainer:
         if (epoch + 1) % max(tc.val_every, 1) != 0 and epoch + 1 != tc.epochs:
             return {}
         return {**self.validation_loss(), **self.validation_tracking()}
+
+    def _validate_start(self) -> None:
+        """Epoch 0: the starting weights validated, kept as ``best.pt`` until an epoch beats
+        them (``train.validate_start``: fine-tuning that only loses ships nothing new)."""
+        start = time.monotonic()
+        row = {"epoch": 0, **self.validation_loss(), **self.validation_tracking()}
+        row["val_time_s"] = time.monotonic() - start
+        row["precision"] = self.precision.name
+        self._finish_epoch(row)
 
     def _finish_epoch(self, row: dict[str, Any]) -> None:
         """History, ``metrics.csv``, TensorBoard and log line, ``last.pt`` and ``best.pt``."""

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from mcstn.config.schema import ExperimentConfig
-from mcstn.evaluation.runner import evaluate_tracking
+from mcstn.evaluation.runner import evaluate_tracking, select_tracklets
 from mcstn.training.distributed import DistInfo
 from mcstn.training.epoch_sums import PART_KEYS, EpochSums
 
@@ -50,23 +50,32 @@ def mean_validation_loss(
 
 
 def tracking_scores(
-    model: torch.nn.Module, data: Any, cfg: ExperimentConfig, device: torch.device
+    model: torch.nn.Module,
+    data: Any,
+    cfg: ExperimentConfig,
+    device: torch.device,
+    tracklets: list | None = None,
 ) -> dict[str, float]:
-    """``val_success`` / ``val_precision`` (the Mean row) of ``model`` on the first
-    ``train.val_tracklets`` tracklets of ``data``."""
+    """``val_success`` / ``val_precision`` (the Mean row) of ``model`` on ``tracklets`` of
+    ``data`` (default: :func:`validation_tracklets`)."""
     model.eval()
     result = evaluate_tracking(
         model,
         data,
         cfg,
         device,
-        max_tracklets=cfg.train.val_tracklets,
+        tracklets=tracklets if tracklets is not None else validation_tracklets(data, cfg),
         progress=False,
     )
     summary = result.summary()
     rows = summary.get("categories", summary)  # {"categories": {..., "Mean": {...}}}
     mean = rows["Mean"]
     return {"val_success": float(mean["success"]), "val_precision": float(mean["precision"])}
+
+
+def validation_tracklets(data: Any, cfg: ExperimentConfig) -> list:
+    """The val tracklets tracked each epoch: ``train.val_tracklets`` of them, evenly spread."""
+    return select_tracklets(data, cfg.train.val_tracklets)
 
 
 def compare_with_best(

@@ -1,0 +1,24 @@
+# Stage 3 of the shipped `synthetic-car` weights: stage 2 (synthetic_car.yaml) fine-tuned on
+# the realistic world's simulated pairs mixed with real pairs cut from the parked cars that
+# `mcstn mine` finds in KITTI odometry 00 (design §4.5). The mined objects are split by
+# object: 30 % are held out, and each epoch (the starting weights as epoch 0) is validated on
+# the simulator's validation worlds and the held-out real objects together, the real set
+# counted as one world. See MODEL_CARD.md.
+#   mcstn mine --scans KITTI_ODOMETRY_00/scans --poses KITTI_ODOMETRY_00/poses.txt \
+#       --out data/mined_kitti00 --scan-files link
+#   mcstn train --config configs/synthetic_car_mined.yaml
+_base_: synthetic_car.yaml
+real_pairs:
+  root: data/mined_kitti00
+  fraction: 0.5              # real share of each epoch's samples (chosen on validation)
+  val_objects: 0.3
+  split_seed: 0
+train:
+  init_weights: runs/synthetic_car/best.pt   # stage 2
+  out_dir: runs/synthetic_car_mined
+  epochs: 3
+  lr: 1.0e-4
+  lr_step_epochs: 2
+  lr_decay: 0.3
+  max_steps_per_epoch: 40    # 1280 samples an epoch
+  validate_start: true
