@@ -18,7 +18,8 @@ from mcstn.model.checkpoints import load_checkpoint, load_network, pretrained_pa
 from mcstn.simulator import LidarSensor, WorldSettings, generate_world
 from mcstn.tracking import Tracker
 
-QUICK = ["--epochs", "1", "--steps", "2", "--batch-size", "4", "--threads", "1"]
+QUICK = ["--epochs", "1", "--steps", "2", "--batch-size", "4", "--threads", "1",
+         "--simulated-scenes", "1", "--simulated-frames", "8"]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -56,10 +57,12 @@ def test_adapt_writes_weights_with_the_starting_test_time_settings(adapted, caps
     model, cfg = load_network(adapted)
     assert cfg.tracker == shipped.tracker  # the shipped defaults travel with the weights
     assert cfg.real_pairs.root is not None and cfg.train.validate_start
+    assert cfg.real_pairs.fraction == 0.25 and meta["settings"]["simulated_scenes"] == 1
     tracker = Tracker.from_checkpoint(adapted)
     assert tracker.tracker_config == shipped.tracker
     work = adapted.with_name(adapted.name + ".adapt")
     assert (work / "mined" / "mined.json").is_file() and (work / "train" / "metrics.csv").is_file()
+    assert len(list((work / "simulated" / "velodyne" / "0000").glob("*.bin"))) == 8
     history = load_checkpoint(work / "train" / "last.pt")["metrics"]["history"]
     assert [row["epoch"] for row in history] == [0, 1]  # the starting weights are epoch 0
     assert "val_success_real" in history[0] and "val_success_sim" not in history[0]
@@ -104,3 +107,21 @@ def test_refuses_too_little_to_learn_from_and_never_writes_the_start(recording, 
     code = main(["adapt", "--scans", str(scans), "--poses", str(poses), "--out", str(start),
                  "--checkpoint", str(start)])  # fmt: skip
     assert code == 1 and start.read_bytes() == before
+
+
+def test_flags_set_only_what_the_user_typed():
+    from mcstn.cli.adapt_cmd import settings_from_args
+    from mcstn.cli.main import build_parser
+
+    def settings(*flags):
+        args = build_parser().parse_args(["adapt", "--scans", "s", "--out", "o.pt", *flags])
+        return settings_from_args(args)
+
+    assert settings() == AdaptSettings()
+    assert settings("--simulated-scenes", "0") == AdaptSettings(simulated_scenes=0, fraction=1.0)
+    assert settings("--real-share", "0.5", "--steps", "9").fraction == 0.5
+    assert settings("--steps", "9").steps_per_epoch == 9
+    with pytest.raises(DataError, match="needs simulated scenes"):
+        AdaptSettings(simulated_scenes=0, fraction=0.5).validate()
+    with pytest.raises(DataError, match="real share"):
+        AdaptSettings(fraction=0.0).validate()

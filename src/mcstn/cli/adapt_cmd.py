@@ -14,7 +14,8 @@ def register(subparsers) -> None:
         "adapt",
         help="fine-tune a tracker on the parked cars of your own unlabelled recording",
         description="Mine the still cars of a posed scan sequence (mcstn mine), hold out 30 %% "
-        "of them, fine-tune the checkpoint on pairs cut from the rest, validate on the "
+        "of them, fine-tune the checkpoint on pairs cut from the rest (mixed with pairs of a "
+        "small generated world), validate on the "
         "held-out cars (the starting weights too) and write the best as a weights file with "
         "the checkpoint's test-time settings. The starting checkpoint is never written to.",
     )
@@ -41,14 +42,17 @@ def register(subparsers) -> None:
         "--simulated-scenes",
         type=int,
         default=None,
-        help="generated scenes whose pairs are mixed in (default 0: real pairs only)",
+        help="generated scenes whose simulated pairs are mixed in, against forgetting "
+        "(default 2; 0: real pairs only)",
+    )
+    p.add_argument(
+        "--simulated-frames", type=int, default=None, help="frames a scene (default 100)"
     )
     p.add_argument(
         "--real-share",
         type=float,
         default=None,
-        help="share of real pairs when simulated scenes are mixed in (default 0.5 with "
-        "--simulated-scenes, else 1)",
+        help="share of real pairs in each epoch (default 0.25; 1 with --simulated-scenes 0)",
     )
     p.add_argument("--seed", type=int, default=0, help="which objects are held out, and draws")
     add_device_arg(p)
@@ -69,10 +73,13 @@ def settings_from_args(args: argparse.Namespace):
         settings = replace(settings, steps_per_epoch=args.steps)
     if args.batch_size is not None:
         settings = replace(settings, batch_size=args.batch_size)
-    if args.simulated_scenes:
-        share = 0.5 if args.real_share is None else args.real_share
-        settings = replace(settings, simulated_scenes=args.simulated_scenes, fraction=share)
-    elif args.real_share is not None:
+    if args.simulated_scenes is not None:
+        settings = replace(settings, simulated_scenes=args.simulated_scenes)
+        if args.simulated_scenes == 0:
+            settings = replace(settings, fraction=1.0)
+    if args.simulated_frames is not None:
+        settings = replace(settings, simulated_frames=args.simulated_frames)
+    if args.real_share is not None:
         settings = replace(settings, fraction=args.real_share)
     return settings
 

@@ -32,8 +32,8 @@ Report = Callable[[str, int, int], None]  # stage, done, total
 class AdaptSettings:
     """How ``adapt`` fine-tunes (the defaults: design §4.6, chosen in docs/real-lidar.md)."""
 
-    fraction: float = 1.0  # real share of the training samples (1: no simulated world)
-    simulated_scenes: int = 0  # generated scenes mixed in when fraction < 1
+    fraction: float = 0.25  # real share of the training samples (1: real pairs only)
+    simulated_scenes: int = 2  # generated scenes (a random LiDAR each) mixed in when < 1
     simulated_frames: int = 100
     epochs: int = 3
     steps_per_epoch: int = 25
@@ -44,6 +44,8 @@ class AdaptSettings:
     seed: int = 0
 
     def validate(self) -> None:
+        if not 0.0 < self.fraction <= 1.0:
+            raise DataError(f"the real share must be in (0, 1], got {self.fraction}")
         if self.fraction < 1.0 and self.simulated_scenes < 1:
             raise DataError("a real share below 1 needs simulated scenes (simulated_scenes >= 1)")
         if self.epochs < 1 or self.steps_per_epoch < 1 or self.min_objects < 2:

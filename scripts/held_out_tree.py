@@ -1,0 +1,60 @@
+"""The held-out (or the training) objects of a mined tree as a tree of their own, for
+``mcstn eval`` (design §4.5): the same split by object that ``real_pairs`` makes in training.
+
+``label_02/`` keeps only the chosen objects' rows; ``velodyne/``, ``calib/`` and ``poses/`` are
+links to the mined tree's. Run:
+
+    python scripts/held_out_tree.py data/mined_kitti00 data/mined_kitti00_val \
+        [--val-objects 0.3] [--seed 0] [--category Car] [--side held_out|train]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from mcstn.data.kitti import KittiTracking
+from mcstn.data.labels import read_labels, write_labels
+from mcstn.data.mined import split_by_object, track_objects
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("tree", type=Path)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--val-objects", type=float, default=0.3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--category", default="Car")
+    parser.add_argument("--side", choices=("held_out", "train"), default="held_out")
+    args = parser.parse_args(argv)
+    data = KittiTracking(args.tree, split="all", category=args.category)
+    tracklets = [t for t in data.tracklets if len(t.frames) >= 2]
+    train, val = split_by_object(tracklets, track_objects(args.tree), args.val_objects, args.seed)
+    chosen = val if args.side == "held_out" else train
+    keep = {(int(t.scene), int(t.track_id)) for t in chosen}
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name in ("velodyne", "calib", "poses"):
+        link = args.out / name
+        if not link.exists():
+            os.symlink((args.tree / name).resolve(), link)
+    for path in sorted((args.tree / "label_02").glob("*.txt")):
+        scene = int(path.stem)
+        rows = [lb for lb in read_labels(path) if (scene, lb.track_id) in keep]
+        write_labels(args.out / "label_02" / path.name, rows)
+    mapping = track_objects(args.tree)
+    summary = {"from": str(args.tree), "side": args.side, "seed": args.seed,
+               "track_objects": {str(t): mapping[t] for _, t in sorted(keep)}}  # fmt: skip
+    (args.out / "mined.json").write_text(json.dumps(summary, indent=1) + "\n")
+    frames = sum(len(t.frames) for t in chosen)
+    objects = len({mapping[t] for _, t in keep})
+    print(
+        f"{args.out}: {len(chosen)} {args.category} tracklets, {frames} frames, {objects} objects"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
