@@ -42,7 +42,8 @@ def run_one(args, variant: str, sets: str, world: str, where: str) -> tuple[floa
     if not summary.is_file():
         argv = ["eval", "--config", args.config, "--checkpoint", args.checkpoint,
                 "--category", args.category, "--set", f"data.root={root}",
-                "--split", split or "all", "--out", str(out), "--seeds", str(args.seeds)]  # fmt: skip
+                "--split", split or "all", "--out", str(out),
+                "--seeds", str(args.seeds)]  # fmt: skip
         if args.max_tracklets:
             argv += ["--max-tracklets", str(args.max_tracklets)]
         for item in filter(None, (s.strip() for s in sets.split(","))):
