@@ -38,11 +38,15 @@ format: $(DEVSTAMP)
 # realistic world (real KITTI trajectories of scenes 0-18 replayed with simulated points, plus
 # generated streets labelled all around, a random LiDAR per scene). Then copy best.pt into
 # the package. KITTI_LABELS: a KITTI tracking label_02 folder (labels and calib only).
+# Stage 3 (Car): the parked cars mined from KITTI odometry 00 (real scans, poses; no labels)
+# mixed into stage 2's world (configs/synthetic_car_mined.yaml). KITTI_ODOMETRY: that sequence.
 KITTI_LABELS ?= ../shared/data/kitti_tracking/label_02
+KITTI_ODOMETRY ?= ../shared/data/kitti_odometry_00
 MCSTN := $(VENV)/bin/mcstn
 
 weights: $(STAMP)
 	test -d $(KITTI_LABELS) || (echo "KITTI_LABELS=$(KITTI_LABELS) is not a label_02 folder" && false)
+	test -f $(KITTI_ODOMETRY)/poses.txt || (echo "KITTI_ODOMETRY=$(KITTI_ODOMETRY) has no poses.txt" && false)
 	$(MCSTN) synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1 --quiet
 	$(MCSTN) train --config configs/synthetic_car_base.yaml & \
 	$(MCSTN) train --config configs/synthetic_pedestrian_base.yaml & \
@@ -55,7 +59,10 @@ weights: $(STAMP)
 	$(MCSTN) train --config configs/synthetic_car.yaml & \
 	$(MCSTN) train --config configs/synthetic_pedestrian.yaml & \
 	wait
-	$(PY) scripts/ship_weights.py runs/synthetic_car/best.pt synthetic-car --config synthetic_car
+	$(MCSTN) mine --scans $(KITTI_ODOMETRY)/scans --poses $(KITTI_ODOMETRY)/poses.txt \
+		--out data/mined_kitti00 --scan-files link --quiet
+	$(MCSTN) train --config configs/synthetic_car_mined.yaml
+	$(PY) scripts/ship_weights.py runs/synthetic_car_mined/best.pt synthetic-car --config synthetic_car_mined
 	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian --config synthetic_pedestrian
 
 bench: $(STAMP)

@@ -31,7 +31,7 @@ def parse_pair(text: str) -> tuple[str, str]:
 
 
 def mean_row(summary: dict) -> tuple[float, float]:
-    mean = summary["categories"]["Mean"]
+    mean = summary["summary"]["categories"]["Mean"]
     return float(mean["success"]), float(mean["precision"])
 
 

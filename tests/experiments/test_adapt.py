@@ -57,7 +57,7 @@ def test_adapt_writes_weights_with_the_starting_test_time_settings(adapted, caps
     model, cfg = load_network(adapted)
     assert cfg.tracker == shipped.tracker  # the shipped defaults travel with the weights
     assert cfg.real_pairs.root is not None and cfg.train.validate_start
-    assert cfg.real_pairs.fraction == 0.25 and meta["settings"]["simulated_scenes"] == 1
+    assert cfg.real_pairs.fraction == 0.5 and meta["settings"]["simulated_scenes"] == 1
     tracker = Tracker.from_checkpoint(adapted)
     assert tracker.tracker_config == shipped.tracker
     work = adapted.with_name(adapted.name + ".adapt")

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from mcstn.config import load_experiment
 from mcstn.model.checkpoints import (
+    config_from_checkpoint,
+    load_checkpoint,
     load_network,
     pretrained_models,
     pretrained_path,
@@ -21,16 +23,18 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
     entry = pretrained_models()["synthetic-car"]
-    assert entry["config"] == "synthetic_car" and "tracker" not in entry
+    # stage 3 (real mined pairs) builds on stage 2's config and its tracker section
+    assert entry["config"] == "synthetic_car_mined" and "tracker" not in entry
     defaults = shipped_tracker_defaults(pretrained_path("synthetic-car"))
     assert "tracker.calibration.enabled=true" in defaults
     assert "tracker.calibration.min_points=40" in defaults
     _, cfg = load_network("synthetic-car")
-    assert cfg.tracker == load_experiment("synthetic_car").tracker  # the whole section
+    assert cfg.tracker == load_experiment("synthetic_car_mined").tracker  # the whole section
     copy = shutil.copy(pretrained_path("synthetic-car"), tmp_path / "car.pt")
     assert shipped_tracker_defaults(copy) == []
-    _, plain = load_network(copy)
-    assert plain.tracker.calibration.enabled is False  # what the file itself stores
+    _, plain = load_network(copy)  # what the file itself stores: its training run's section
+    stored = config_from_checkpoint(load_checkpoint(copy))
+    assert plain.tracker == stored.tracker
 
 
 def test_a_run_overrides_the_shipped_settings():
@@ -77,4 +81,4 @@ def test_shipping_weights_keeps_the_entry_that_names_the_defaults(tmp_path, monk
     monkeypatch.setattr(ship_weights, "WEIGHTS", weights)
     assert ship_weights.main([str(pretrained_path("synthetic-car")), "synthetic-car"]) == 0
     entry = json.loads((weights / "models.json").read_text())["synthetic-car"]
-    assert entry["config"] == "synthetic_car" and (weights / "synthetic-car.pt").is_file()
+    assert entry["config"] == "synthetic_car_mined" and (weights / "synthetic-car.pt").is_file()

@@ -52,7 +52,8 @@ def register(subparsers) -> None:
         "--real-share",
         type=float,
         default=None,
-        help="share of real pairs in each epoch (default 0.25; 1 with --simulated-scenes 0)",
+        help="share of real pairs in each epoch (default 0.5, as chosen for the shipped "
+        "weights; 1 with --simulated-scenes 0)",
     )
     p.add_argument("--seed", type=int, default=0, help="which objects are held out, and draws")
     add_device_arg(p)

@@ -10,7 +10,8 @@
 _base_: synthetic_car.yaml
 real_pairs:
   root: data/mined_kitti00
-  fraction: 0.5              # real share of each epoch's samples (chosen on validation)
+  fraction: 0.5              # real share of each epoch's samples (chosen on validation:
+                             # 0, 0.25, 0.5 and 1 tried, MODEL_CARD.md)
   val_objects: 0.3
   split_seed: 0
 train:

@@ -1,8 +1,8 @@
 """``mcstn adapt``: a tracker fitted to a user's own sensor from an unlabelled, posed recording
 (design §4.6). Mine the still cars (``mcstn mine``), split them by object, fine-tune the
-starting checkpoint on pairs cut from the training objects (mixed with a small simulated world
-when asked), validate every epoch on the held-out objects (the starting weights as epoch 0),
-and write the best as an inference weights file with the starting checkpoint's test-time
+starting checkpoint on pairs cut from the training objects mixed with pairs of a small
+generated world, validate every epoch on the held-out objects (the starting weights as epoch
+0), and write the best as an inference weights file with the starting checkpoint's test-time
 settings. The starting checkpoint is never written to.
 """
 
@@ -32,7 +32,7 @@ Report = Callable[[str, int, int], None]  # stage, done, total
 class AdaptSettings:
     """How ``adapt`` fine-tunes (the defaults: design §4.6, chosen in docs/real-lidar.md)."""
 
-    fraction: float = 0.25  # real share of the training samples (1: real pairs only)
+    fraction: float = 0.5  # real share of the training samples (1: real pairs only)
     simulated_scenes: int = 2  # generated scenes (a random LiDAR each) mixed in when < 1
     simulated_frames: int = 100
     epochs: int = 3
