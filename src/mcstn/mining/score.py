@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcstn.geometry.boxes import as_boxes, center_distance
+from mcstn.geometry.boxes import as_boxes, boxes_to_box_frame, center_distance
 
 
 def yaw_error_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -42,6 +42,13 @@ def match_objects(
     good = [(i, j) for i, j in pairs if eligible[j]]
     centre = np.array([float(center_distance(mined[i], truth[j])) for i, j in good])
     yaw = np.array([float(yaw_error_deg(mined[i, 6], truth[j, 6])) for i, j in good])
+    # signed: the mined box's centre in the true box's frame (x along its length; the sign of
+    # x and y is that of a heading known up to 180 degrees, so only z is kept) and its size
+    # less the true size (w, l, h), metres
+    bias = np.array(
+        [[float(boxes_to_box_frame(mined[i], truth[j])[2]), *(mined[i, 3:6] - truth[j, 3:6])]
+         for i, j in good]  # fmt: skip
+    ).reshape(-1, 4)
     return {
         "mined": len(mined),
         "true": int(eligible.sum()),
@@ -52,6 +59,8 @@ def match_objects(
         "centre_error_max": float(centre.max()) if len(centre) else float("nan"),
         "yaw_error_mean": float(yaw.mean()) if len(yaw) else float("nan"),
         "yaw_error_max": float(yaw.max()) if len(yaw) else float("nan"),
+        # mean signed errors over the matched counted boxes: dz, dw, dl, dh (metres)
+        "bias_z_w_l_h": [round(float(v), 3) for v in bias.mean(0)] if len(bias) else [],
         "pairs": pairs,
     }
 
