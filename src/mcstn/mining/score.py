@@ -46,8 +46,10 @@ def match_objects(
     # x and y is that of a heading known up to 180 degrees, so only z is kept) and its size
     # less the true size (w, l, h), metres
     bias = np.array(
-        [[float(boxes_to_box_frame(mined[i], truth[j])[2]), *(mined[i, 3:6] - truth[j, 3:6])]
-         for i, j in good]  # fmt: skip
+        [
+            [float(boxes_to_box_frame(mined[i], truth[j])[2]), *(mined[i, 3:6] - truth[j, 3:6])]
+            for i, j in good
+        ]  # fmt: skip
     ).reshape(-1, 4)
     return {
         "mined": len(mined),
