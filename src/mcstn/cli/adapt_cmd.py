@@ -7,25 +7,20 @@ import argparse
 import sys
 
 from mcstn.cli.common import add_device_arg
+from mcstn.cli.mine_cmd import add_scans_and_poses
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "adapt",
         help="fine-tune a tracker on the parked cars of your own unlabelled recording",
-        description="Mine the still cars of a posed scan sequence (mcstn mine), hold out 30 %% "
+        description="Mine the still cars of a posed scan sequence (mcstn mine), hold out 30 % "
         "of them, fine-tune the checkpoint on pairs cut from the rest (mixed with pairs of a "
         "small generated world), validate on the "
         "held-out cars (the starting weights too) and write the best as a weights file with "
         "the checkpoint's test-time settings. The starting checkpoint is never written to.",
     )
-    p.add_argument("--scans", required=True, help="folder of scans (.bin .npy .pcd .ply .las .laz)")
-    p.add_argument(
-        "--poses",
-        default=None,
-        help="KITTI odometry poses file (scan i's sensor frame into scan 0's); default: "
-        "estimated by KISS-ICP (mcstn[odometry])",
-    )
+    add_scans_and_poses(p)
     p.add_argument(
         "--checkpoint",
         default="synthetic-car",

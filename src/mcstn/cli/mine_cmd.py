@@ -9,6 +9,17 @@ from dataclasses import replace
 from pathlib import Path
 
 
+def add_scans_and_poses(p: argparse.ArgumentParser) -> None:
+    """``--scans DIR`` and ``--poses FILE`` of a posed recording (``mine``, ``adapt``)."""
+    p.add_argument("--scans", required=True, help="folder of scans (.bin .npy .pcd .ply .las .laz)")
+    p.add_argument(
+        "--poses",
+        default=None,
+        help="KITTI odometry poses file (one 3x4 row-major matrix per scan: scan i's sensor "
+        "frame into scan 0's); default: estimate them with KISS-ICP (mcstn[odometry])",
+    )
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "mine",
@@ -19,13 +30,7 @@ def register(subparsers) -> None:
         "calib/, poses/, mined.json) with a bird's-eye PNG. Moving objects, pedestrians and "
         "cyclists are not mined.",
     )
-    p.add_argument("--scans", required=True, help="folder of scans (.bin .npy .pcd .ply .las .laz)")
-    p.add_argument(
-        "--poses",
-        default=None,
-        help="KITTI odometry poses file (one 3x4 row-major matrix per scan: scan i's sensor "
-        "frame into scan 0's); default: estimate them with KISS-ICP (mcstn[odometry])",
-    )
+    add_scans_and_poses(p)
     p.add_argument("--out", required=True, help="output folder (the KITTI tracking root)")
     p.add_argument(
         "--min-scans", type=int, default=10, help="scans an object is seen in (default 10)"
