@@ -32,7 +32,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     data = KittiTracking(args.tree, split="all", category=args.category)
     tracklets = [t for t in data.tracklets if len(t.frames) >= 2]
-    train, val = split_by_object(tracklets, track_objects(args.tree), args.val_objects, args.seed)
+    mapping = track_objects(args.tree)
+    train, val = split_by_object(tracklets, mapping, args.val_objects, args.seed)
     chosen = val if args.side == "held_out" else train
     keep = {(int(t.scene), int(t.track_id)) for t in chosen}
     args.out.mkdir(parents=True, exist_ok=True)
@@ -44,7 +45,6 @@ def main(argv=None) -> int:
         scene = int(path.stem)
         rows = [lb for lb in read_labels(path) if (scene, lb.track_id) in keep]
         write_labels(args.out / "label_02" / path.name, rows)
-    mapping = track_objects(args.tree)
     summary = {"from": str(args.tree), "side": args.side, "seed": args.seed,
                "track_objects": {str(t): mapping[t] for _, t in sorted(keep)}}  # fmt: skip
     (args.out / "mined.json").write_text(json.dumps(summary, indent=1) + "\n")

@@ -17,13 +17,12 @@ from pathlib import Path
 from typing import Any
 
 from mcstn.config.schema import ExperimentConfig
-from mcstn.data.mined import track_objects
 from mcstn.errors import CheckpointError, DataError
-from mcstn.evaluation.runner import evaluate_tracking
 from mcstn.mining.pipeline import mine_folder
 from mcstn.model.checkpoints import load_checkpoint, load_network, resolve_source, save_weights
 from mcstn.training.real_pairs import open_real_pairs
 from mcstn.training.trainer import Trainer
+from mcstn.training.validation import tracking_scores
 
 Report = Callable[[str, int, int], None]  # stage, done, total
 
@@ -128,12 +127,11 @@ def fine_tune_config(
 def _mine(scans: Path, poses: Path | None, tree: Path, category: str, settings, progress):
     """Mine ``scans`` into ``tree``; too few objects of ``category`` is a clear error."""
     summary, _, _ = mine_folder(scans, tree, poses, scan_files="link", progress=progress)
-    objects = set(track_objects(tree).values())
     of_class = [o for o in summary["objects"] if o["class"] == category]
     if len(of_class) < settings.min_objects:
         raise DataError(
             f"too little to learn from: {len(of_class)} still {category} object(s) mined in "
-            f"{summary['n_scans']} scans ({len(objects)} of any class; at least "
+            f"{summary['n_scans']} scans ({len(summary['objects'])} of any class; at least "
             f"{settings.min_objects} wanted). Record a longer drive past parked cars, or "
             "check the poses (mcstn mine writes a picture: "
             f"{summary.get('figure', tree / 'mining.png')})"
@@ -141,11 +139,24 @@ def _mine(scans: Path, poses: Path | None, tree: Path, category: str, settings, 
     return summary
 
 
-def _score(model, dataset, cfg, tracklets, device, network_only: bool) -> tuple[float, float]:
-    run = replace(cfg, tracker=replace(cfg.tracker, network_only=network_only))
-    result = evaluate_tracking(model, dataset, run, device, tracklets=tracklets, progress=False)
-    mean = result.summary()["categories"]["Mean"]
-    return float(mean["success"]), float(mean["precision"])
+def _held_out_rows(history, best_epoch, models, real, cfg, device) -> list[dict[str, Any]]:
+    """The before / after table on the held-out objects: the defaults' rows are the epoch
+    validations the trainer ran (epoch 0 and the best epoch, the same tracking), the network
+    alone's are tracked here."""
+    by_epoch = {int(row["epoch"]): row for row in history}
+    alone = replace(cfg, tracker=replace(cfg.tracker, network_only=True))
+    rows = []
+    for name, epoch in (("start", 0), ("adapted", best_epoch)):
+        validated = by_epoch[epoch]
+        net = tracking_scores(models[name], real.dataset, alone, device, tracklets=real.val)
+        for tracker, success, precision in (
+            ("defaults", validated["val_success_real"], validated["val_precision_real"]),
+            ("network alone", net["val_success"], net["val_precision"]),
+        ):
+            rows.append(
+                {"weights": name, "tracker": tracker, "success": success, "precision": precision}
+            )
+    return rows
 
 
 def adapt(
@@ -195,13 +206,10 @@ def adapt(
     adapted.load_state_dict(best_ckpt["model"])
     adapted.eval()
     clock = time.monotonic()
-    rows = []
-    for name, model in (("start", start_model), ("adapted", adapted)):
-        for tracker, network_only in (("defaults", False), ("network alone", True)):
-            s, p = _score(model, real.dataset, cfg, real.val, device, network_only)
-            rows.append({"weights": name, "tracker": tracker, "success": s, "precision": p})
-    seconds["table"] = time.monotonic() - clock
     best_epoch = int(best_ckpt["epoch"])
+    models = {"start": start_model, "adapted": adapted}
+    rows = _held_out_rows(history, best_epoch, models, real, cfg, device)
+    seconds["table"] = time.monotonic() - clock
     meta = {
         "adapted_from": str(checkpoint),
         "recording": str(scans),

@@ -14,10 +14,11 @@ import torch
 from mcstn.config.schema import ExperimentConfig
 from mcstn.data.mined import split_by_object, track_objects
 from mcstn.errors import DataError
-from mcstn.samples.cache import CropCache, build_cache_for
 from mcstn.samples.dataset import SampleDataset
 from mcstn.samples.mixed import MixedSamples
 from mcstn.samples.settings import SampleSettings
+from mcstn.training.distributed import DistInfo
+from mcstn.training.sample_sets import build_crop_cache, cache_directory
 from mcstn.training.validation import tracking_scores, validation_tracklets
 
 
@@ -28,12 +29,15 @@ class RealPairs:
     dataset: Any  # KittiTracking over real_pairs.root
     train: list[Any]
     val: list[Any]
+    track_objects: dict[int, int]  # track id -> mined object (mined.json)
 
     @property
     def objects(self) -> tuple[int, int]:
         """(training, held-out) object counts."""
-        objects = track_objects(self.dataset.root)
-        count = lambda ts: len({(t.scene, objects[int(t.track_id)]) for t in ts})  # noqa: E731
+
+        def count(tracklets: list[Any]) -> int:
+            return len({(t.scene, self.track_objects[int(t.track_id)]) for t in tracklets})
+
         return count(self.train), count(self.val)
 
 
@@ -53,8 +57,9 @@ def open_real_pairs(cfg: ExperimentConfig) -> RealPairs | None:
             f"real_pairs.root {rp.root}: no mined {cfg.data.category} tracklet of 2 or more "
             "frames (mining finds cars and vans only)"
         )
-    train, val = split_by_object(tracklets, track_objects(rp.root), rp.val_objects, rp.split_seed)
-    return RealPairs(dataset, train, val)
+    objects = track_objects(rp.root)
+    train, val = split_by_object(tracklets, objects, rp.val_objects, rp.split_seed)
+    return RealPairs(dataset, train, val, objects)
 
 
 def mix_real_pairs(
@@ -63,13 +68,15 @@ def mix_real_pairs(
     out_dir: Path,
     simulated: SampleDataset | None,
     real: RealPairs,
+    dist: DistInfo,
     log: Callable[[str], None],
 ) -> MixedSamples:
     """The training samples: ``simulated`` and the real training tracklets' samples (their own
     crop cache, ``<cache>/real``), ``real_pairs.fraction`` of each epoch real."""
-    base = Path(cfg.data.cache_dir) if cfg.data.cache_dir else out_dir / "cache"
-    cache = CropCache(base / "real", settings, f"real|{Path(cfg.real_pairs.root).resolve()}")
-    build_cache_for(real.dataset, real.train, cache, (0, 1), log)
+    directory = cache_directory(cfg, out_dir) / "real"
+    namespace = f"real|{Path(cfg.real_pairs.root).resolve()}"
+    sources = [(real.dataset, real.train, "real")]
+    cache = build_crop_cache(directory, namespace, settings, sources, dist, log)
     samples = SampleDataset(real.dataset, real.train, settings, cfg.train.seed, 2, cache)
     mixed = MixedSamples(simulated, samples, cfg.real_pairs.fraction, cfg.train.seed)
     n_train, n_val = real.objects

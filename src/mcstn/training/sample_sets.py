@@ -32,28 +32,32 @@ class SampleSets:
     val_indices: np.ndarray
 
 
+def cache_directory(cfg: ExperimentConfig, out_dir: Path) -> Path:
+    """The crop cache folder of a run: ``data.cache_dir``, else ``<train.out_dir>/cache``."""
+    return Path(cfg.data.cache_dir) if cfg.data.cache_dir else out_dir / "cache"
+
+
 def build_crop_cache(
-    cfg: ExperimentConfig,
+    directory: Path,
+    namespace: str,
     settings: SampleSettings,
-    out_dir: Path,
-    sources: list[tuple[Any, str]],
+    sources: list[tuple[Any, Any, str]],
     dist: D.DistInfo,
     log: Callable[[str], None],
 ) -> CropCache:
-    """The crop cache of every split in ``sources`` ((dataset, name)), built by all ranks."""
-    cache_dir = Path(cfg.data.cache_dir) if cfg.data.cache_dir else out_dir / "cache"
-    namespace = f"{cfg.data.dataset}|{cfg.data.root}|{cfg.data.legacy_calibration}"
-    cache = CropCache(cache_dir, settings, namespace)
+    """The crop cache in ``directory`` of every ``(dataset, tracklets, name)`` in
+    ``sources``, built by all ranks (each its shard, then what it lacks)."""
+    cache = CropCache(directory, settings, namespace)
     shard = (dist.rank, dist.world_size)
-    for data, name in sources:
+    for data, tracklets, name in sources:
         start = time.monotonic()
-        n = build_cache_for(data, data.tracklets, cache, shard, log)
+        n = build_cache_for(data, tracklets, cache, shard, log)
         if n:
             log(f"crop cache ({name}): {n} tracklets in {time.monotonic() - start:.1f} s")
     D.barrier(dist)
     if dist.enabled:  # nodes without a shared cache folder build what they lack
-        for data, _ in sources:
-            build_cache_for(data, data.tracklets, cache, (0, 1), log)
+        for data, tracklets, _ in sources:
+            build_cache_for(data, tracklets, cache, (0, 1), log)
     return cache
 
 
@@ -68,10 +72,11 @@ def prepare_sample_sets(
 ) -> SampleSets:
     """Build the crop cache, then the sample datasets of ``train_data`` (random stream 0) and
     ``val_data`` (stream :data:`VAL_STREAM`)."""
-    sources = [(train_data, "train")]
+    sources = [(train_data, train_data.tracklets, "train")]
     if val_data is not None:
-        sources.append((val_data, "val"))
-    cache = build_crop_cache(cfg, settings, out_dir, sources, dist, log)
+        sources.append((val_data, val_data.tracklets, "val"))
+    namespace = f"{cfg.data.dataset}|{cfg.data.root}|{cfg.data.legacy_calibration}"
+    cache = build_crop_cache(cache_directory(cfg, out_dir), namespace, settings, sources, dist, log)
     seed = cfg.train.seed
     train = SampleDataset(train_data, train_data.tracklets, settings, seed, 0, cache)
     val = None

@@ -136,7 +136,13 @@ class Trainer:
         self.val_indices = sets.val_indices
         if self.real_pairs is not None:
             self.train_samples = mix_real_pairs(
-                self.cfg, self.settings, self.out_dir, sets.train, self.real_pairs, self.log
+                self.cfg,
+                self.settings,
+                self.out_dir,
+                sets.train,
+                self.real_pairs,
+                self.dist,
+                self.log,
             )
 
     def _restore(self) -> None:
