@@ -2,10 +2,14 @@
 ``mcstn eval`` (design §4.5): the same split by object that ``real_pairs`` makes in training.
 
 ``label_02/`` keeps only the chosen objects' rows; ``velodyne/``, ``calib/`` and ``poses/`` are
-links to the mined tree's. Run:
+links to the mined tree's. ``--move M`` moves every box of each object by one draw of
+U(-M, M) m along its own length and width (one draw per object, from ``--move-seed``): the
+same cars labelled with another convention, which a tracker that follows its first box keeps
+and one that learnt the miner's convention loses (design §4.7). Run:
 
     python scripts/held_out_tree.py data/mined_kitti00 data/mined_kitti00_val \
-        [--val-objects 0.3] [--seed 0] [--category Car] [--side held_out|train]
+        [--val-objects 0.3] [--seed 0] [--category Car] [--side held_out|train] \
+        [--move 0.3 --move-seed 0]
 """
 
 from __future__ import annotations
@@ -16,9 +20,37 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from mcstn.data.calibration import KittiCalibration
 from mcstn.data.kitti import KittiTracking
-from mcstn.data.labels import read_labels, write_labels
+from mcstn.data.labels import KittiLabel, label_from_box, read_labels, write_labels
 from mcstn.data.mined import split_by_object, track_objects
+from mcstn.samples.pairs import shift_boxes
+
+
+def moved_labels(
+    rows: list[KittiLabel], calib: KittiCalibration, objects: dict[int, int], move: float, seed: int
+) -> list[KittiLabel]:
+    """``rows`` with every box of an object moved by that object's one draw (:func:`shift_boxes`
+    of U(-move, move) m along the box's length and width; the generator of (seed, object))."""
+    out = []
+    for lb in rows:
+        rng = np.random.default_rng([seed, objects[lb.track_id]])
+        box = shift_boxes(lb.to_box(calib)[None], rng, move)[0]
+        out.append(
+            label_from_box(
+                box,
+                calib,
+                lb.frame,
+                lb.track_id,
+                lb.type,
+                truncated=lb.truncated,
+                occluded=lb.occluded,
+                score=lb.score,
+            )  # fmt: skip
+        )
+    return out
 
 
 def main(argv=None) -> int:
@@ -29,6 +61,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--category", default="Car")
     parser.add_argument("--side", choices=("held_out", "train"), default="held_out")
+    parser.add_argument("--move", type=float, default=0.0, help="m, see above (0: unmoved)")
+    parser.add_argument("--move-seed", type=int, default=0)
     args = parser.parse_args(argv)
     data = KittiTracking(args.tree, split="all", category=args.category)
     tracklets = [t for t in data.tracklets if len(t.frames) >= 2]
@@ -44,8 +78,12 @@ def main(argv=None) -> int:
     for path in sorted((args.tree / "label_02").glob("*.txt")):
         scene = int(path.stem)
         rows = [lb for lb in read_labels(path) if (scene, lb.track_id) in keep]
+        if args.move > 0:
+            calib = KittiCalibration.read(args.tree / "calib" / path.name)
+            rows = moved_labels(rows, calib, mapping, args.move, args.move_seed)
         write_labels(args.out / "label_02" / path.name, rows)
     summary = {"from": str(args.tree), "side": args.side, "seed": args.seed,
+               "move_m": args.move, "move_seed": args.move_seed,
                "track_objects": {str(t): mapping[t] for _, t in sorted(keep)}}  # fmt: skip
     (args.out / "mined.json").write_text(json.dumps(summary, indent=1) + "\n")
     frames = sum(len(t.frames) for t in chosen)

@@ -72,7 +72,7 @@ def check_simulator(out: Path, frames: int, seed: int, columns: int, settings) -
     counts = visible_counts(truth, poses, [lambda p=p: read_scan(p) for p in list_scans(velo)])
     eligible = parked & ((counts >= 50).sum(1) >= 10)
     mined = np.array([o.box for o in result.objects]).reshape(-1, 7)
-    score = match_objects(mined, truth, eligible)
+    score = match_objects(mined, truth, eligible, sensor_path=poses[:, :3, 3])
     score.pop("pairs")
     return {
         "sequence": f"simulator parked rows, seed {seed}, {frames} frames, {columns} columns",

@@ -109,6 +109,18 @@ def test_mines_the_parked_cars_and_nothing_else(sequence):
     assert {o.cls for o in result.objects} == {"Car"}
 
 
+def test_range_bias_is_the_error_towards_the_sensor_path():
+    truth = np.array([[10.0, 0.0, 0.0, 1.8, 4.0, 1.5, 0.0], [0.0, 8.0, 0.0, 1.8, 4.0, 1.5, 1.0]])
+    mined = truth.copy()
+    mined[0, :2] += (-0.2, 0.3)  # 0.2 m nearer the path (x = 0), 0.3 m along it
+    mined[1, :2] += (0.1, 0.1)  # 0.1 m farther (the path's nearest point is (0, 0))
+    path = np.c_[np.zeros(11), np.linspace(-5, 5, 11)]  # the sensor drives along y
+    path[:, 1] = np.clip(path[:, 1], -5, 0)  # ... and stops at (0, 0)
+    score = match_objects(mined, truth, sensor_path=path)
+    assert score["range_bias"] == pytest.approx((0.2 - 0.1) / 2)
+    assert np.isnan(match_objects(mined, truth)["range_bias"])
+
+
 def test_tracklets_follow_the_box_into_each_scan(sequence):
     acc = accumulate(sequence.scans, sequence.poses)
     settings = MiningSettings(min_scans=5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mcstn.data.tracklets import Tracklet
 from mcstn.geometry.boxes import apply_offset
@@ -51,6 +52,18 @@ def test_cache_region_covers_extreme_shifts(world, settings, tmp_path):
                     )
         r, hz = cache_region(t.boxes[0], settings)
         assert r < 10.0 and hz < 3.0
+
+
+def test_cache_region_grows_with_the_box_shift(world, settings, tmp_path):
+    from dataclasses import replace
+
+    shifted = replace(settings, box_shift=0.3)
+    box = world.tracklets[0].boxes[0]
+    r0, z0 = cache_region(box, settings)
+    r1, z1 = cache_region(box, shifted)
+    assert r1 == pytest.approx(r0 + np.hypot(0.3, 0.3)) and z1 == z0
+    t = world.tracklets[0]
+    assert CropCache(tmp_path, settings).key(t) != CropCache(tmp_path, shifted).key(t)
 
 
 def test_cache_key_changes_with_boxes(world, settings, tmp_path):

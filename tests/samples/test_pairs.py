@@ -94,3 +94,47 @@ def test_frame_zero_samples_follow_the_release(world):
     assert gap.max() < 1e-5  # every template point is a point of the first crop
     with pytest.raises(ValueError):
         make_sample(frames, -1, 0, sample_rng(0, 0, 0, 0), release)
+
+
+def test_box_shift_moves_every_box_by_one_draw_in_its_own_frame():
+    from mcstn.geometry.boxes import boxes_to_box_frame
+    from mcstn.samples.pairs import shift_boxes
+
+    boxes = np.array([[5.0, 2.0, -1.0, 1.8, 4.0, 1.5, 0.3], [9.0, -1.0, -0.9, 1.8, 4.0, 1.5, 2.0]])
+    rng = np.random.default_rng(3)
+    assert shift_boxes(boxes, rng, 0.0) is boxes  # off: no draw either
+    assert rng.uniform() == np.random.default_rng(3).uniform()
+    moved = shift_boxes(boxes, np.random.default_rng(3), 0.3)
+    np.testing.assert_array_equal(moved[:, 2:], boxes[:, 2:])  # z, size, yaw kept
+    dl, dw = np.random.default_rng(3).uniform(-0.3, 0.3, size=2)
+    for before, after in zip(boxes, moved, strict=True):
+        local = boxes_to_box_frame(after, before)  # the moved centre in the old box's frame
+        np.testing.assert_allclose(local[:2], [dl, dw], atol=1e-12)
+
+
+def test_box_shift_sample_is_the_shifted_label_seen_from_the_template(world, settings):
+    """With a shift the target is the moved box in the reference frame, and the template
+    crops come from the moved boxes: the object's points sit off the template's centre."""
+    from dataclasses import replace
+
+    from mcstn.samples.pairs import shift_boxes
+
+    shifted = replace(settings, box_shift=0.4)
+    tracklet = world.tracklets[0]
+    frames = ScanFrames(world, tracklet)
+    offsets = []
+    for i in range(40):
+        sample, _ = make_sample(frames, 3, 1, sample_rng(0, 0, 0, i), shifted)
+        moved = shift_boxes(tracklet.boxes, sample_rng(0, 0, 0, i), 0.4)
+        back = apply_offset(sample.reference, sample.gt.astype(np.float64))
+        np.testing.assert_allclose(back, moved[3], atol=1e-5)
+        dl = boxes_to_box_frame_x(moved[3], tracklet.boxes[3])
+        offsets.append(dl)
+        assert abs(dl) <= 0.4 + 1e-9
+    assert np.std(offsets) > 0.1  # the shifts vary between samples
+
+
+def boxes_to_box_frame_x(box: np.ndarray, reference: np.ndarray) -> float:
+    from mcstn.geometry.boxes import boxes_to_box_frame
+
+    return float(boxes_to_box_frame(box, reference)[0])

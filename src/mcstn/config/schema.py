@@ -166,6 +166,9 @@ class SampleConfig:
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     # the release also trains on frame 0 (search frame = template frame, previous = first box)
     first_frame_samples: bool = False
+    # metres: every box of a sample moved by one U(±box_shift) draw along its own length and
+    # width, so that where the box sits on the points is told by the template (design §4.7)
+    box_shift: float = 0.0
 
 
 @dataclass
@@ -219,8 +222,12 @@ class RealPairsConfig:
     fraction: float = 0.5  # share of each epoch's training samples cut from the real tracklets
     val_objects: float = 0.3  # share of the mined objects held out (at least one each side)
     split_seed: int = 0  # which objects are held out
+    # metres: samples.box_shift of the real pairs (a mined box's convention, design §4.7)
+    box_shift: float = 0.0
 
     def validate(self) -> None:
+        if self.box_shift < 0:
+            raise ConfigError(f"real_pairs.box_shift must be >= 0 m, got {self.box_shift}")
         if not 0.0 <= self.fraction <= 1.0:
             raise ConfigError(f"real_pairs.fraction must be in [0, 1], got {self.fraction}")
         if not 0.0 <= self.val_objects < 1.0:

@@ -16,13 +16,20 @@ def yaw_error_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def match_objects(
-    mined: np.ndarray, truth: np.ndarray, eligible: np.ndarray | None = None, radius: float = 1.0
+    mined: np.ndarray,
+    truth: np.ndarray,
+    eligible: np.ndarray | None = None,
+    radius: float = 1.0,
+    sensor_path: np.ndarray | None = None,
 ) -> dict:
     """Match ``mined`` (K, 7) to ``truth`` (N, 7) boxes, nearest pairs first, centres within
     ``radius`` m in bird's-eye view. ``eligible`` (N,) marks the true boxes recall counts
     (e.g. those seen with enough points); a mined box matching any true box is a true
-    positive. Returns precision, recall, the mean and largest 3D centre error (m) and yaw
-    error (degrees, modulo 180) over the matched eligible boxes, and the pairs."""
+    positive. ``sensor_path`` (T, >=2): the sensor's positions (scan 0's frame, m); with it
+    ``range_bias`` is the mean signed centre error towards the nearest of them (positive: the
+    mined box sits nearer the side the sensor saw). Returns precision, recall, the mean and
+    largest 3D centre error (m) and yaw error (degrees, modulo 180) over the matched eligible
+    boxes, and the pairs."""
     mined = as_boxes(np.asarray(mined).reshape(-1, 7))
     truth = as_boxes(np.asarray(truth).reshape(-1, 7))
     eligible = np.ones(len(truth), bool) if eligible is None else np.asarray(eligible, bool)
@@ -51,7 +58,11 @@ def match_objects(
             for i, j in good
         ]  # fmt: skip
     ).reshape(-1, 4)
+    toward = np.array(
+        [_towards_path(mined[i, :2] - truth[j, :2], truth[j, :2], sensor_path) for i, j in good]
+    ) if sensor_path is not None else np.zeros(0)  # fmt: skip
     return {
+        "range_bias": float(toward.mean()) if len(toward) else float("nan"),
         "mined": len(mined),
         "true": int(eligible.sum()),
         "matched": len(pairs),
@@ -65,6 +76,15 @@ def match_objects(
         "bias_z_w_l_h": [round(float(v), 3) for v in bias.mean(0)] if len(bias) else [],
         "pairs": pairs,
     }
+
+
+def _towards_path(error: np.ndarray, centre: np.ndarray, path: np.ndarray) -> float:
+    """``error`` (2,) m projected on the unit vector from ``centre`` (2,) to the nearest
+    point of ``path`` (T, >=2)."""
+    path = np.asarray(path)[:, :2]
+    near = path[np.argmin(np.hypot(*(path - centre).T))]
+    direction = (near - centre) / max(float(np.hypot(*(near - centre))), 1e-9)
+    return float(error @ direction)
 
 
 def visible_counts(boxes: np.ndarray, poses: np.ndarray, scans) -> np.ndarray:

@@ -41,12 +41,13 @@ def cache_region(box: np.ndarray, settings: SampleSettings) -> tuple[float, floa
     shift = max_search_shift(box)
     template = template_half_extent(box, settings.crop)
     prev = float(settings.samples.previous_shift[0])
+    moved = float(np.hypot(settings.box_shift, settings.box_shift))  # SampleSettings.box_shift
     radius = max(
         float(np.hypot(search[0], search[1]) + np.hypot(shift[0], shift[1])),
         float(np.hypot(template[0], template[1]) + np.hypot(prev, prev)),
     )
     half_z = max(float(search[2] + shift[2]), float(template[2] + prev))
-    return radius + _EPS, half_z + _EPS
+    return radius + moved + _EPS, half_z + _EPS
 
 
 def crop_cylinder(points: np.ndarray, box: np.ndarray, radius: float, half_z: float) -> np.ndarray:
@@ -106,6 +107,7 @@ class CropCache:
         text = (
             f"v{CACHE_VERSION}|{self.namespace}|{tracklet.id}|{s.crop}|"
             f"{s.samples.previous_shift}|{list(tracklet.frames)}"
+            + (f"|shift {s.box_shift}" if s.box_shift else "")
         )
         h.update(text.encode())
         h.update(np.ascontiguousarray(tracklet.boxes, dtype=np.float64).tobytes())

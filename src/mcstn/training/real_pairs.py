@@ -5,7 +5,7 @@ that counts the held-out real objects as one world beside the simulator's valida
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,7 +72,9 @@ def mix_real_pairs(
     log: Callable[[str], None],
 ) -> MixedSamples:
     """The training samples: ``simulated`` and the real training tracklets' samples (their own
-    crop cache, ``<cache>/real``), ``real_pairs.fraction`` of each epoch real."""
+    crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift``),
+    ``real_pairs.fraction`` of each epoch real."""
+    settings = replace(settings, box_shift=cfg.real_pairs.box_shift)
     directory = cache_directory(cfg, out_dir) / "real"
     namespace = f"real|{Path(cfg.real_pairs.root).resolve()}"
     sources = [(real.dataset, real.train, "real")]

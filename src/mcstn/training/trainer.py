@@ -1,6 +1,6 @@
 """The training loop of design §4: Adam, StepLR, optional gradient clipping, bfloat16 autocast
 (``train.precision``) or float16 AMP (``train.amp``, CUDA only; :mod:`.precision`),
-per-epoch validation (loss on val samples + tracking Success/Precision), ``last.pt`` /
+per-epoch validation (:mod:`.epoch_validation`), ``last.pt`` /
 ``best.pt`` checkpoints, exact resume (also mid-epoch), DDP through ``torchrun``.
 
 Outputs in ``train.out_dir``: ``config.yaml``, ``metrics.csv`` (one row per epoch),
@@ -15,7 +15,6 @@ losses exactly on the same machine and thread count.
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from collections.abc import Callable
@@ -33,9 +32,10 @@ from mcstn.samples.dataset import collate_samples
 from mcstn.samples.settings import SampleSettings
 from mcstn.training import distributed as D
 from mcstn.training.epoch_sums import EpochSums
+from mcstn.training.epoch_validation import EpochValidator
 from mcstn.training.optimisation import build_optimisation
 from mcstn.training.precision import training_precision
-from mcstn.training.real_pairs import combined_scores, mix_real_pairs, open_real_pairs
+from mcstn.training.real_pairs import mix_real_pairs, open_real_pairs
 from mcstn.training.records import (
     EpochProgress,
     epoch_summary,
@@ -51,7 +51,7 @@ from mcstn.training.resume import (
     save_checkpoint,
 )
 from mcstn.training.sample_sets import prepare_sample_sets
-from mcstn.training.validation import compare_with_best, mean_validation_loss, tracking_scores
+from mcstn.training.validation import compare_with_best
 
 
 def resolve_device(name: str) -> torch.device:
@@ -132,8 +132,18 @@ class Trainer:
             self.dist,
             self.log,
         )
-        self.train_samples, self.val_samples = sets.train, sets.val
-        self.val_indices = sets.val_indices
+        self.train_samples = sets.train
+        self.validator = EpochValidator(
+            self.cfg,
+            self.net,
+            self.dist,
+            self.device,
+            self._loader,
+            sets.val,
+            sets.val_indices,
+            self.val_data,
+            self.real_pairs,
+        )
         if self.real_pairs is not None:
             self.train_samples = mix_real_pairs(
                 self.cfg,
@@ -202,35 +212,6 @@ class Trainer:
             prefetch_factor=4 if workers else None,
         )
 
-    # ------------------------------------------------------------------ validation
-    @torch.no_grad()
-    def validation_loss(self) -> dict[str, float]:
-        """Mean loss parts over the fixed val-sample subset (eval mode: last stage only)."""
-        if self.val_samples is None or len(self.val_indices) == 0:
-            return {}
-        self.model.eval()
-        mine = self.val_indices[
-            D.shard_indices(len(self.val_indices), self.dist.rank, self.dist.world_size)
-        ]
-        bs = self.cfg.train.batch_size
-        batches = [[(0, int(i)) for i in mine[s : s + bs]] for s in range(0, len(mine), bs)]
-        batches = self._loader(self.val_samples, batches)
-        forward = functools.partial(self.net.forward_loss, net=self.model)
-        return mean_validation_loss(batches, forward, self.dist, self._reduce_device)
-
-    def validation_tracking(self) -> dict[str, float]:
-        """Success / Precision (Mean row) on ``train.val_tracklets`` val tracklets (rank 0);
-        with real pairs, the mean of the simulated worlds and the held-out real objects."""
-        if not self.dist.is_main:
-            return {}
-        if self.real_pairs is not None:
-            return combined_scores(
-                self.model, self.val_data, self.real_pairs, self.cfg, self.device
-            )
-        if self.val_data is None:
-            return {}
-        return tracking_scores(self.model, self.val_data, self.cfg, self.device)
-
     # ------------------------------------------------------------------ outputs
     def _tensorboard(self):
         if self._tb is None and self.cfg.train.tensorboard and self.dist.is_main:
@@ -290,10 +271,9 @@ class Trainer:
         try:
             for epoch in range(self.start_epoch, self.cfg.train.epochs):
                 row, train_time = self._train_epoch(epoch, steps_log)
-                val_start = time.monotonic()
-                row.update(self._validate_epoch(epoch))
+                due = self.validator.due(epoch)
+                row.update(self.validator.numbers() if due else {"val_time_s": 0.0})
                 row["train_time_s"] = train_time
-                row["val_time_s"] = time.monotonic() - val_start
                 row["precision"] = self.precision.name
                 self._finish_epoch(row)
         finally:
@@ -380,20 +360,10 @@ class Trainer:
         if self.dist.enabled:  # ranks continue with zeroed local sums
             sums.continue_from(running, self.dist.is_main)
 
-    def _validate_epoch(self, epoch: int) -> dict[str, float]:
-        """The validation numbers of ``epoch`` (0-based): every ``train.val_every`` epochs
-        and at the last, else none."""
-        tc = self.cfg.train
-        if (epoch + 1) % max(tc.val_every, 1) != 0 and epoch + 1 != tc.epochs:
-            return {}
-        return {**self.validation_loss(), **self.validation_tracking()}
-
     def _validate_start(self) -> None:
         """Epoch 0: the starting weights validated, kept as ``best.pt`` until an epoch beats
         them (``train.validate_start``: fine-tuning that only loses ships nothing new)."""
-        start = time.monotonic()
-        row = {"epoch": 0, **self.validation_loss(), **self.validation_tracking()}
-        row["val_time_s"] = time.monotonic() - start
+        row = {"epoch": 0, **self.validator.numbers()}
         row["precision"] = self.precision.name
         self._finish_epoch(row)
 
