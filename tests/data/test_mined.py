@@ -58,3 +58,52 @@ def test_split_holds_at_least_one_out_and_keeps_one_in():
         split_by_object([tracklet(0), tracklet(1)], {0: 0, 1: 0}, 0.3)
     with pytest.raises(DataError, match="not in mined.json"):
         split_by_object([tracklet(5)], {0: 0}, 0.3)
+
+
+def test_held_out_tree_moves_each_object_by_one_draw(tmp_path):
+    """scripts/held_out_tree.py --move: the held-out objects' boxes, each object's moved by
+    its own draw along its length and width, sizes, heights and yaws kept."""
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    from mcstn.data.calibration import KittiCalibration
+    from mcstn.data.kitti import KittiTracking
+    from mcstn.data.labels import label_from_box, write_labels
+    from mcstn.geometry.boxes import boxes_to_box_frame
+
+    repo = Path(__file__).resolve().parents[2]
+    sys.path.insert(0, str(repo / "scripts"))
+    try:
+        import held_out_tree
+    finally:
+        sys.path.pop(0)
+    tree = tmp_path / "mined"
+    calib = KittiCalibration.default()
+    objects = {0: 0, 1: 0, 2: 1, 3: 2, 4: 3}  # track 0 and 1: two runs of object 0
+    rows = []
+    for tid in objects:
+        box = np.array([8.0 + 3 * tid, 2.0 - tid, -1.0, 1.8, 4.2, 1.5, 0.4 * tid])
+        frames = range(0, 3) if tid != 1 else range(5, 8)
+        rows += [label_from_box(box, calib, f, tid, "Car") for f in frames]
+    write_labels(tree / "label_02" / "0000.txt", sorted(rows, key=lambda r: r.frame))
+    calib.write(tree / "calib" / "0000.txt", spelling="tracking")
+    (tree / "velodyne" / "0000").mkdir(parents=True)
+    (tree / "mined.json").write_text(json.dumps({"track_objects": objects}))
+    args = ["--val-objects", "0.5", "--seed", "1"]
+    assert held_out_tree.main([str(tree), str(tmp_path / "plain"), *args]) == 0
+    assert held_out_tree.main([str(tree), str(tmp_path / "moved"), *args, "--move", "0.3"]) == 0
+    plain = KittiTracking(tmp_path / "plain", split="all", category="Car").tracklets
+    moved = KittiTracking(tmp_path / "moved", split="all", category="Car").tracklets
+    assert [t.track_id for t in plain] == [t.track_id for t in moved] and len(plain) >= 2
+    shifts = {}
+    for a, b in zip(plain, moved, strict=True):
+        np.testing.assert_allclose(b.boxes[:, 2:], a.boxes[:, 2:], atol=1e-6)
+        local = np.array([boxes_to_box_frame(y, x)[:2] for x, y in zip(a.boxes, b.boxes)])
+        np.testing.assert_allclose(local, local[:1].repeat(len(local), 0), atol=1e-6)
+        assert np.all(np.abs(local) <= 0.3 + 1e-6) and np.abs(local).max() > 0
+        shifts.setdefault(objects[int(a.track_id)], []).append(local[0])
+    for runs in shifts.values():  # one draw per object, whichever run
+        np.testing.assert_allclose(runs, runs[:1] * len(runs), atol=1e-6)
+    assert len({tuple(np.round(r[0], 6)) for r in shifts.values()}) == len(shifts)
