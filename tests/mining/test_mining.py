@@ -214,3 +214,23 @@ def test_cli_mine_then_data_stats(tmp_path, sequence, capsys):
     )
     assert rc == 1
     assert "4 poses for 15 scans" in capsys.readouterr().err
+
+
+def test_a_short_box_grows_away_from_the_end_the_sensor_saw():
+    """The rear 2.5 m of a car seen from behind: the box keeps the rear face and grows to the
+    3.8 m prior forwards; seen from beside, about the observed middle."""
+    from mcstn.mining.fit import ShapeLimits, fit_footprint
+
+    rng = np.random.default_rng(0)
+    # the car's rear 2.5 m (x in [-1.9, 0.6]) and its two sides, 1.7 m wide, yaw 0
+    x = rng.uniform(-1.9, 0.6, 3000)
+    y = np.where(rng.random(3000) < 0.5, -0.85, 0.85) + rng.normal(0, 0.01, 3000)
+    back = np.c_[np.full(800, -1.9), rng.uniform(-0.85, 0.85, 800)]
+    xy = np.concatenate([np.c_[x, y], back])
+    limits = ShapeLimits()
+    behind = fit_footprint(xy, np.array([-12.0, 0.0]), limits).box
+    beside = fit_footprint(xy, np.array([-0.65, -9.0]), limits).box
+    assert behind[4] == pytest.approx(3.8) and beside[4] == pytest.approx(3.8)
+    rear = -1.9 - limits.face_margin
+    assert behind[0] - 1.9 == pytest.approx(rear, abs=0.03)  # rear face kept, grown forwards
+    assert beside[0] == pytest.approx(-0.65, abs=0.03)  # about the observed middle

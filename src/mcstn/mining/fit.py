@@ -127,9 +127,10 @@ def fit_yaw(xy: np.ndarray, robust: bool = False) -> float:
 
 
 def _complete(lo: np.ndarray, hi: np.ndarray, seen: np.ndarray, limits: ShapeLimits):
-    """Extents (lo, hi) along (length, width) in the box frame grown to the priors: the width
-    away from the side the sensor saw (``seen`` (2,): the mean sensor position in the box
-    frame), the length about its middle."""
+    """Extents (lo, hi) along (length, width) in the box frame grown to the priors, away from
+    what the sensor saw (``seen`` (2,): the mean sensor position in the box frame): the width
+    away from the seen side; the length away from the seen end when the sensor stayed beyond
+    that end, else about its middle (seen from beside, both ends are guesses alike)."""
     lo, hi = lo - limits.face_margin, hi + limits.face_margin
     if hi[1] - lo[1] < limits.prior_width:
         if seen[1] >= 0:  # the +y side was seen: keep it, grow towards -y
@@ -137,8 +138,13 @@ def _complete(lo: np.ndarray, hi: np.ndarray, seen: np.ndarray, limits: ShapeLim
         else:
             hi[1] = lo[1] + limits.prior_width
     if hi[0] - lo[0] < limits.prior_length:
-        grow = (limits.prior_length - (hi[0] - lo[0])) / 2
-        lo[0], hi[0] = lo[0] - grow, hi[0] + grow
+        if seen[0] > hi[0]:  # the +x end was seen: keep it, grow towards -x
+            lo[0] = hi[0] - limits.prior_length
+        elif seen[0] < lo[0]:
+            hi[0] = lo[0] + limits.prior_length
+        else:
+            grow = (limits.prior_length - (hi[0] - lo[0])) / 2
+            lo[0], hi[0] = lo[0] - grow, hi[0] + grow
     return lo, hi
 
 
