@@ -48,7 +48,7 @@ def moved_labels(
                 truncated=lb.truncated,
                 occluded=lb.occluded,
                 score=lb.score,
-            )  # fmt: skip
+            )
         )
     return out
 
