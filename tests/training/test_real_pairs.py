@@ -69,3 +69,20 @@ def test_real_pairs_errors_say_what_is_wrong(make_config, mined_tree, kitti_worl
         Trainer(make_config(tmp_path, f"real_pairs.root={kitti_world}"))
     with pytest.raises(DataError, match="no mined Pedestrian tracklet"):
         Trainer(make_config(tmp_path, *real_overrides(mined_tree), "data.category=Pedestrian"))
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("fraction", 1.5, "real_pairs.fraction"),
+        ("val_objects", 1.0, "real_pairs.val_objects"),
+        ("box_shift", -0.1, "real_pairs.box_shift"),
+    ],
+)
+def test_real_pairs_config_rejects_impossible_values(key, value, match):
+    from mcstn.config.schema import RealPairsConfig
+    from mcstn.errors import ConfigError
+
+    RealPairsConfig(box_shift=0.3).validate()
+    with pytest.raises(ConfigError, match=match):
+        RealPairsConfig(**{key: value}).validate()
