@@ -57,7 +57,7 @@ def test_cache_region_covers_extreme_shifts(world, settings, tmp_path):
 def test_cache_region_grows_with_the_box_shift(world, settings, tmp_path):
     from dataclasses import replace
 
-    shifted = replace(settings, box_shift=0.3)
+    shifted = replace(settings, samples=replace(settings.samples, box_shift=0.3))
     box = world.tracklets[0].boxes[0]
     r0, z0 = cache_region(box, settings)
     r1, z1 = cache_region(box, shifted)

@@ -119,7 +119,7 @@ def test_box_shift_sample_is_the_shifted_label_seen_from_the_template(world, set
 
     from mcstn.samples.pairs import shift_boxes
 
-    shifted = replace(settings, box_shift=0.4)
+    shifted = replace(settings, samples=replace(settings.samples, box_shift=0.4))
     tracklet = world.tracklets[0]
     frames = ScanFrames(world, tracklet)
     offsets = []

@@ -41,7 +41,7 @@ def cache_region(box: np.ndarray, settings: SampleSettings) -> tuple[float, floa
     shift = max_search_shift(box)
     template = template_half_extent(box, settings.crop)
     prev = float(settings.samples.previous_shift[0])
-    moved = float(np.hypot(settings.box_shift, settings.box_shift))  # SampleSettings.box_shift
+    moved = float(np.hypot(settings.samples.box_shift, settings.samples.box_shift))
     radius = max(
         float(np.hypot(search[0], search[1]) + np.hypot(shift[0], shift[1])),
         float(np.hypot(template[0], template[1]) + np.hypot(prev, prev)),
@@ -107,7 +107,7 @@ class CropCache:
         text = (
             f"v{CACHE_VERSION}|{self.namespace}|{tracklet.id}|{s.crop}|"
             f"{s.samples.previous_shift}|{list(tracklet.frames)}"
-            + (f"|shift {s.box_shift}" if s.box_shift else "")
+            + (f"|shift {s.samples.box_shift}" if s.samples.box_shift else "")
         )
         h.update(text.encode())
         h.update(np.ascontiguousarray(tracklet.boxes, dtype=np.float64).tobytes())

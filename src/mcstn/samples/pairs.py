@@ -95,7 +95,7 @@ def make_sample(
     if index < 0:
         raise ValueError(f"frame position must be >= 0, got {index}")
     cfg = settings.samples
-    boxes = shift_boxes(np.asarray(frames.boxes, dtype=np.float64), rng, settings.box_shift)
+    boxes = shift_boxes(np.asarray(frames.boxes, dtype=np.float64), rng, cfg.box_shift)
     previous = max(index - 1, 0)
     gt, prev_gt, first_gt = boxes[index], boxes[previous], boxes[0]
     sigma = cfg.first_sigma if candidate == 0 else cfg.other_sigma

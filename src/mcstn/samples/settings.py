@@ -31,17 +31,8 @@ class SampleSettings:
     crop: CropSettings
     search_points: int = 1024
     template_points: int = 512
-    # metres: every box of a sample is moved by one draw of U(-box_shift, box_shift) along its
-    # own length and width axes (a labelling convention only the template can tell; 0: off)
-    box_shift: float = 0.0
 
     @classmethod
     def from_config(cls, cfg: ExperimentConfig) -> SampleSettings:
         crop = crop_settings(cfg.tracker, cfg.model)
-        return cls(
-            cfg.samples,
-            crop,
-            cfg.model.search_points,
-            cfg.model.template_points,
-            cfg.samples.box_shift,
-        )
+        return cls(cfg.samples, crop, cfg.model.search_points, cfg.model.template_points)

@@ -73,6 +73,12 @@ def barrier(info: DistInfo) -> None:
         dist.barrier()
 
 
+def reduce_device(info: DistInfo, device: torch.device) -> torch.device:
+    """Where reductions run: ``device`` under NCCL (it reduces GPU tensors only), else the
+    CPU (gloo)."""
+    return device if info.backend == "nccl" else torch.device("cpu")
+
+
 def all_reduce_sum(values: list[float], info: DistInfo, device: torch.device) -> list[float]:
     """Element-wise sum of ``values`` over all processes (float64)."""
     if not info.enabled:

@@ -38,10 +38,6 @@ class EpochValidator:
     val_data: Any | None
     real_pairs: RealPairs | None
 
-    @property
-    def reduce_device(self) -> torch.device:
-        return self.device if self.dist.backend == "nccl" else torch.device("cpu")
-
     @torch.no_grad()
     def loss(self) -> dict[str, float]:
         """Mean loss parts over the fixed val-sample subset (eval mode: last stage only)."""
@@ -56,7 +52,9 @@ class EpochValidator:
         batches = [[(0, int(i)) for i in mine[s : s + bs]] for s in range(0, len(mine), bs)]
         forward = functools.partial(self.net.forward_loss, net=model)
         loaded = self.loader(self.val_samples, batches)
-        return mean_validation_loss(loaded, forward, self.dist, self.reduce_device)
+        return mean_validation_loss(
+            loaded, forward, self.dist, D.reduce_device(self.dist, self.device)
+        )
 
     def tracking(self) -> dict[str, float]:
         """Success / Precision (Mean row) on ``train.val_tracklets`` val tracklets (rank 0);

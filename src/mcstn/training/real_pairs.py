@@ -74,7 +74,8 @@ def mix_real_pairs(
     """The training samples: ``simulated`` and the real training tracklets' samples (their own
     crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift``),
     ``real_pairs.fraction`` of each epoch real."""
-    settings = replace(settings, box_shift=cfg.real_pairs.box_shift)
+    samples = replace(settings.samples, box_shift=cfg.real_pairs.box_shift)
+    settings = replace(settings, samples=samples)
     directory = cache_directory(cfg, out_dir) / "real"
     namespace = f"real|{Path(cfg.real_pairs.root).resolve()}"
     sources = [(real.dataset, real.train, "real")]

@@ -195,7 +195,7 @@ class Trainer:
 
     @property
     def _reduce_device(self) -> torch.device:
-        return self.device if self.dist.backend == "nccl" else torch.device("cpu")
+        return D.reduce_device(self.dist, self.device)
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         """One optimiser step on ``batch`` -> logging floats (loss parts)."""
