@@ -9,6 +9,9 @@ real objects are one world).
         --world rows=data/val_rows:200-201 --world mined=data/mined_kitti00_val:all \
         --variant "defaults=" --variant "no calibration=tracker.calibration.enabled=false"
 
+``--one-world real=mined,moved``: the mean column counts those worlds' mean as one world (the
+issue's rule for the mined real cars as mined and as moved).
+
 A variant is ``name=key=value,key=value`` (``--set`` overrides; empty: the config's own). Runs
 are kept under ``--out/<variant>/<world>`` and not repeated when their summary.json exists.
 """
@@ -55,6 +58,21 @@ def run_one(args, variant: str, sets: str, world: str, where: str) -> tuple[floa
     return mean_row(json.loads(summary.read_text()))
 
 
+def world_mean(successes: dict[str, float], groups: dict[str, str]) -> float:
+    """Mean Success over the worlds, each group of ``groups`` (name -> "w1,w2") counted as
+    one world with its members' mean."""
+    values, grouped = [], set()
+    for members in groups.values():
+        names = [m.strip() for m in members.split(",") if m.strip()]
+        unknown = [m for m in names if m not in successes]
+        if unknown:
+            raise SystemExit(f"--one-world names unknown worlds: {', '.join(unknown)}")
+        values.append(sum(successes[m] for m in names) / len(names))
+        grouped |= set(names)
+    values += [v for name, v in successes.items() if name not in grouped]
+    return sum(values) / len(values)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", required=True)
@@ -66,6 +84,13 @@ def main(argv=None) -> int:
     parser.add_argument("--max-tracklets", type=int, default=None)
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument(
+        "--one-world",
+        type=parse_pair,
+        action="append",
+        default=[],
+        help="NAME=W1,W2: these worlds' mean counts as one world in the mean column",
+    )
     args = parser.parse_args(argv)
     worlds = dict(args.world)
     header = " | ".join(worlds)
@@ -77,8 +102,8 @@ def main(argv=None) -> int:
             s, p = run_one(args, variant, sets, world, where)
             cells.append(f"{s:.1f} / {p:.1f}")
             successes.append(s)
-        mean = sum(successes) / len(successes)
-        print(f"| {variant} | {' | '.join(cells)} | {mean:.1f} |", flush=True)
+        mean = world_mean(dict(zip(worlds, successes)), dict(args.one_world))
+        print(f"| {variant} | {' | '.join(cells)} | {mean:.2f} |", flush=True)
     return 0
 
 

@@ -12,6 +12,7 @@ from mcstn.geometry.crops import (
     crop_template,
     sample_points,
     search_half_extent,
+    size_factor,
     template_half_extent,
 )
 
@@ -136,3 +137,52 @@ def test_window_crops_equal_full_scan_crops(dtype):
             windowed = crop(scan, box, settings, window)
             np.testing.assert_array_equal(windowed, full)
             np.testing.assert_array_equal(full, _reference_crop(scan, box, half))
+
+
+# ----------------------------------------------------------------------------- size normalisation
+
+
+def _scaled_scene(points: np.ndarray, box: np.ndarray, factor: float):
+    """The scene scaled by ``factor`` about ``box``'s centre: points and the box."""
+    scaled = points[:, :3].astype(np.float64).copy()
+    scaled = box[:3] + factor * (scaled - box[:3])
+    big = box.copy()
+    big[3:6] *= factor
+    return scaled, big
+
+
+def test_size_factor_known_answers():
+    long_car = CAR.copy()
+    long_car[4] = 4.45
+    assert size_factor(long_car) == 1.0  # off: the paper
+    on = CropSettings(reference_length=3.9)
+    assert size_factor(long_car, on) == pytest.approx(3.9 / 4.45)
+    assert size_factor(CAR, on) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("length", [3.2, 4.45, 7.5])
+def test_size_normalised_crops_are_the_crops_of_the_scaled_scene(length):
+    """Design §1.1: a crop under size normalisation is the plain crop of the scene scaled about
+    the box's centre so that the box is ``reference_length`` long (margins and the cube in the
+    network's metres, a long box's cube cap included)."""
+    rng = np.random.default_rng(3)
+    box = CAR.copy()
+    box[4] = length
+    scan = _scan(rng, box, spread=10.0)
+    on, off = CropSettings(reference_length=3.9), CropSettings()
+    factor = 3.9 / length
+    scaled, big = _scaled_scene(scan, box, factor)
+    np.testing.assert_allclose(big[4], 3.9)
+    for crop in (crop_search_region, crop_template):
+        seen = crop(scan, box, on)
+        plain = crop(scaled, big, off)
+        assert len(seen) == len(plain) > 50
+        np.testing.assert_allclose(seen, plain, atol=1e-4)
+        assert np.all(_in_cube(seen, np.asarray(on.cube) + 1e-4))
+    # the regions in the scan's metres: the network's extents over the factor
+    np.testing.assert_allclose(
+        search_half_extent(box, on), search_half_extent(big, off) / factor, rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        template_half_extent(box, on), template_half_extent(big, off) / factor, rtol=1e-12
+    )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -138,3 +140,23 @@ def boxes_to_box_frame_x(box: np.ndarray, reference: np.ndarray) -> float:
     from mcstn.geometry.boxes import boxes_to_box_frame
 
     return float(boxes_to_box_frame(box, reference)[0])
+
+
+def test_size_normalised_sample_sees_every_car_at_the_reference_length(world, settings):
+    """Design §1.1: with ``model.reference_length`` the target and the box size are the ones of
+    the scene scaled so that the car is that long; the same draws pick the same reference box."""
+    frames = ScanFrames(world, world.tracklets[0])  # a 4.0 m car
+    on = dataclasses.replace(
+        settings, crop=dataclasses.replace(settings.crop, reference_length=3.2)
+    )
+    factor = 3.2 / 4.0
+    for candidate in range(4):
+        plain, _ = make_sample(frames, 3, candidate, sample_rng(0, 0, 0, candidate), settings)
+        seen, _ = make_sample(frames, 3, candidate, sample_rng(0, 0, 0, candidate), on)
+        np.testing.assert_allclose(seen.reference, plain.reference)  # same offsets drawn
+        np.testing.assert_allclose(seen.box_size, plain.box_size * factor, rtol=1e-6)
+        np.testing.assert_allclose(seen.box_size[1], 3.2, rtol=1e-6)
+        np.testing.assert_allclose(seen.gt[:3], plain.gt[:3] * factor, atol=1e-6)
+        np.testing.assert_allclose(seen.gt[3], plain.gt[3], atol=1e-7)  # yaw is not scaled
+        # the template: the car's points inside its box x1.25 as seen, 3.2 m long
+        assert 3.2 * 1.25 / 2 * 0.9 < np.abs(seen.template[:, 0]).max() < 3.2 * 1.25 / 2 + 1e-4

@@ -161,3 +161,20 @@ def test_init_weights_of_another_model_config_is_clear_error(reference, make_con
     )
     with pytest.raises(CheckpointError, match="num_heads"):
         Trainer(cfg)
+
+
+def test_init_weights_may_be_fine_tuned_to_size_normalisation(reference, make_config, tmp_path):
+    """``model.reference_length`` sets what the network sees, not its weights' shapes: a run may
+    fine-tune weights made without it (design §1.1), and says so."""
+    ref_out, _ = reference
+    cfg = make_config(
+        tmp_path / "ft",
+        f"train.init_weights={ref_out / 'last.pt'}",
+        "model.reference_length=3.9",
+    )
+    messages: list[str] = []
+    trainer = Trainer(cfg, log=messages.append)
+    start = trainer.model.state_dict()
+    for k, v in load_checkpoint(ref_out / "last.pt")["model"].items():
+        assert torch.equal(start[k], v), k
+    assert any("model.reference_length=0.0; this run uses 3.9" in m for m in messages)

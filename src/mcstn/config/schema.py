@@ -65,6 +65,10 @@ class ModelConfig:
     head_channels: int = 64
     heatmap_bias: float = -2.19
     legacy_clamp: bool = False  # the release's random replacement of large offsets (off)
+    # metres; > 0: size normalisation (design §1.1): the network sees every object of the
+    # class this long, its crops scaled about the box centre by reference_length / the box's
+    # length; its offsets are scaled back (not in the paper: 0, off)
+    reference_length: float = 0.0
     loss: LossConfig = field(default_factory=LossConfig)
 
     @property
@@ -94,6 +98,11 @@ class ModelConfig:
             )
         if self.search_points < 1 or self.template_points < 1:
             raise ConfigError("search_points and template_points must be >= 1")
+        if not 0 <= self.reference_length <= 2 * self.cube[0]:
+            raise ConfigError(
+                f"reference_length must be 0 (off) or a length in (0, {2 * self.cube[0]}] m, "
+                f"got {self.reference_length}"
+            )
 
 
 @dataclass

@@ -26,6 +26,7 @@ from mcstn.geometry.crops import (
     crop_template,
     sample_points,
     search_half_extent,
+    size_factor,
     template_half_extent,
 )
 from mcstn.geometry.iou import bev_iou, iou3d
@@ -56,5 +57,6 @@ __all__ = [
     "rotation_z",
     "sample_points",
     "search_half_extent",
+    "size_factor",
     "template_half_extent",
 ]

@@ -24,6 +24,22 @@ class CropSettings:
     search_margin_xy: float = 2.0
     search_margin_z: float = 1.0
     cube: tuple[float, float, float] = DEFAULT_CUBE
+    # metres; > 0: size normalisation (design §1.1): each crop is the crop of a scene scaled
+    # about its box's centre by reference_length / the box's length (0: off, the paper)
+    reference_length: float = 0.0
+
+
+def size_factor(box: np.ndarray, settings: CropSettings = CropSettings()) -> float:
+    """How much larger than in the scan ``box`` (7,) and its points are in what the network
+    sees (design §1.1): ``reference_length / l``; 1 where size normalisation is off."""
+    if settings.reference_length <= 0:
+        return 1.0
+    return float(settings.reference_length) / float(as_boxes(box)[4])
+
+
+def _seen(points: np.ndarray, factor: float) -> np.ndarray:
+    """Canonical-frame points (M, 3) as the network sees them (scaled by ``factor``)."""
+    return points if factor == 1.0 else (points * factor).astype(points.dtype)
 
 
 _WINDOW_MARGIN = 1e-3  # metres between a prefilter region and a window edge (>> rounding)
@@ -147,23 +163,26 @@ def count_in_box(points: np.ndarray, box: np.ndarray) -> int:
 
 
 def search_half_extent(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:
-    """Half-extents (3,) of the search region around ``box`` in its canonical frame (metres)."""
+    """Half-extents (3,) of the search region around ``box`` in its canonical frame (metres of
+    the scan)."""
     box = as_boxes(box)
+    factor = size_factor(box, settings)  # the margins and the cube are the network's metres
     half = np.array(
         [
-            box[4] * settings.scale / 2 + settings.search_margin_xy,
-            box[3] * settings.scale / 2 + settings.search_margin_xy,
-            box[5] * settings.scale / 2 + settings.search_margin_z,
+            factor * box[4] * settings.scale / 2 + settings.search_margin_xy,
+            factor * box[3] * settings.scale / 2 + settings.search_margin_xy,
+            factor * box[5] * settings.scale / 2 + settings.search_margin_z,
         ]
     )
-    return np.minimum(half, np.asarray(settings.cube))
+    return np.minimum(half, np.asarray(settings.cube)) / factor
 
 
 def template_half_extent(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:
-    """Half-extents (3,) of the template crop of ``box`` (box ×scale, capped by the cube)."""
+    """Half-extents (3,) of the template crop of ``box`` (box ×scale, capped by the cube; metres
+    of the scan)."""
     box = as_boxes(box)
     half = np.array([box[4], box[3], box[5]]) * settings.scale / 2
-    return np.minimum(half, np.asarray(settings.cube))
+    return np.minimum(half, np.asarray(settings.cube) / size_factor(box, settings))
 
 
 def crop_search_region(
@@ -172,9 +191,11 @@ def crop_search_region(
     settings: CropSettings = CropSettings(),
     window: ScanWindow | None = None,
 ) -> np.ndarray:
-    """Search region (M, 3): scan points around ``reference_box`` in its canonical frame."""
+    """Search region (M, 3): scan points around ``reference_box`` in its canonical frame, as
+    the network sees them (design §1.1)."""
     half = search_half_extent(reference_box, settings)
-    return crop_in_box_frame(points, reference_box, half, window)
+    local = crop_in_box_frame(points, reference_box, half, window)
+    return _seen(local, size_factor(reference_box, settings))
 
 
 def crop_template(
@@ -183,8 +204,10 @@ def crop_template(
     settings: CropSettings = CropSettings(),
     window: ScanWindow | None = None,
 ) -> np.ndarray:
-    """Template part (M, 3): points inside ``box`` ×scale, in ``box``'s canonical frame."""
-    return crop_in_box_frame(points, box, template_half_extent(box, settings), window)
+    """Template part (M, 3): points inside ``box`` ×scale, in ``box``'s canonical frame, as the
+    network sees them (design §1.1)."""
+    local = crop_in_box_frame(points, box, template_half_extent(box, settings), window)
+    return _seen(local, size_factor(box, settings))
 
 
 def tracking_window(

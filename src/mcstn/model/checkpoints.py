@@ -36,6 +36,12 @@ NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
 # model-config fields a run may change when it loads a trained network (design §3: test time);
 # every other model field (the architecture, the training loss) is fixed by the network
 TEST_TIME_MODEL_FIELDS = ("legacy_clamp", "search_points", "template_points")
+# model-config fields added after weights were first shipped; a checkpoint without one was
+# made with its default
+_ADDED = ("reference_length",)
+# model-config fields that set what the network sees, not the weights' shapes: fine-tuning may
+# start from weights made with another value (a run that only loads a network may not)
+INPUT_FIELDS = ("reference_length",)
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
@@ -102,12 +108,17 @@ def _diff(a: Any, b: Any, path: str, out: list[str], line: str = _MISMATCH) -> N
         out.append(line.format(path=path, a=a, b=b))
 
 
-def config_mismatches(ckpt: dict[str, Any], cfg: ExperimentConfig | ModelConfig) -> list[str]:
-    """Model-config fields (that shape the weights) on which checkpoint and config differ."""
+def config_mismatches(
+    ckpt: dict[str, Any], cfg: ExperimentConfig | ModelConfig, ignore: tuple[str, ...] = ()
+) -> list[str]:
+    """Model-config fields (that shape the weights) on which checkpoint and config differ;
+    ``ignore``: more fields left out of the comparison."""
     model_cfg = cfg.model if isinstance(cfg, ExperimentConfig) else cfg
     mine = to_dict(model_cfg)
     theirs = dict(ckpt.get("config", {}).get("model", {}))
-    for name in NON_WEIGHT_FIELDS:
+    if theirs:  # a field added after the checkpoint was written: it was made with the default
+        theirs = {**{k: v for k, v in to_dict(ModelConfig()).items() if k in _ADDED}, **theirs}
+    for name in (*NON_WEIGHT_FIELDS, *ignore):
         mine.pop(name, None)
         theirs.pop(name, None)
     out: list[str] = []
@@ -116,14 +127,18 @@ def config_mismatches(ckpt: dict[str, Any], cfg: ExperimentConfig | ModelConfig)
 
 
 def load_model_weights(
-    model: torch.nn.Module, ckpt: dict[str, Any] | str | Path, cfg: ExperimentConfig | ModelConfig
+    model: torch.nn.Module,
+    ckpt: dict[str, Any] | str | Path,
+    cfg: ExperimentConfig | ModelConfig,
+    ignore: tuple[str, ...] = (),
 ) -> torch.nn.Module:
     """Load the weights of ``ckpt`` (dict or path) into ``model`` after checking that the
-    checkpoint's model config equals ``cfg``'s; a mismatch raises :class:`CheckpointError`
-    naming every differing field. fp16 exported weights are cast to the model's dtypes."""
+    checkpoint's model config equals ``cfg``'s (but for the fields in ``ignore``); a mismatch
+    raises :class:`CheckpointError` naming every differing field. fp16 exported weights are
+    cast to the model's dtypes."""
     if not isinstance(ckpt, dict):
         ckpt = load_checkpoint(ckpt)
-    diffs = config_mismatches(ckpt, cfg)
+    diffs = config_mismatches(ckpt, cfg, ignore)
     if diffs:
         raise CheckpointError("checkpoint was made with another model config: " + "; ".join(diffs))
     state = model_state(ckpt)

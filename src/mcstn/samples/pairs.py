@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mcstn.geometry.boxes import apply_offset, boxes_to_box_frame
-from mcstn.geometry.crops import crop_search_region, crop_template, sample_points
+from mcstn.geometry.crops import crop_search_region, crop_template, sample_points, size_factor
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
 from mcstn.samples.offsets import draw_previous_offset, draw_search_offset
 from mcstn.samples.settings import SampleSettings
@@ -119,6 +119,9 @@ def make_sample(
         local = boxes_to_box_frame(gt, reference)
         target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
         size = np.array([gt[3], gt[4], gt[5]], dtype=np.float32)
+        factor = size_factor(reference, settings.crop)  # the crops are the network's (§1.1)
+        target[:3] *= factor
+        size *= factor
         if cfg.augment.enabled:
             aug = draw_augmentation(rng, cfg.augment)
             # the box bottoms: the GT's in the search frame, each crop's own in the template

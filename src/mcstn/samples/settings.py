@@ -20,6 +20,7 @@ def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSet
         search_margin_xy=tracker_cfg.search_margin_xy,
         search_margin_z=tracker_cfg.search_margin_z,
         cube=tuple(model_cfg.cube),
+        reference_length=model_cfg.reference_length,
     )
 
 

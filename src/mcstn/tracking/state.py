@@ -20,6 +20,7 @@ from mcstn.geometry import (
     crop_search_region,
     crop_template,
     sample_points,
+    size_factor,
 )
 from mcstn.geometry.crops import ScanWindow, tracking_window
 
@@ -136,6 +137,31 @@ class StepInputs:
     template_count: int
     no_points: bool  # search region had too few points (network saw all-zero points)
     window: ScanWindow | None = None  # scan rows around the reference box (for advance)
+    size_factor: float = 1.0  # how much larger the network sees the scene (§1.1); 1: off
+
+
+def network_inputs(
+    region: np.ndarray,
+    template_points: np.ndarray,
+    reference: np.ndarray,
+    settings: CropSettings,
+    model_cfg: ModelConfig,
+    rng: np.random.Generator,
+    min_points: int = 3,
+) -> StepInputs:
+    """The network's inputs from a search region around ``reference`` and a template (their
+    crops, as the network sees them): sampled to the model's point counts from ``rng``."""
+    search, empty = sample_points(region, model_cfg.search_points, rng, min_points)
+    template, _ = sample_points(template_points, model_cfg.template_points, rng, 3)
+    return StepInputs(
+        template=template,
+        search=search,
+        reference_box=reference,
+        search_count=len(region),
+        template_count=len(template_points),
+        no_points=empty,
+        size_factor=size_factor(reference, settings),
+    )
 
 
 def step_inputs(
@@ -152,17 +178,11 @@ def step_inputs(
     window = tracking_window(points, reference, settings)  # one pass over the full scan
     region = crop_search_region(points, reference, settings, window)
     template_points = np.concatenate([state.first_template, state.previous_template], 0)
-    search, empty = sample_points(region, model_cfg.search_points, state.rng, min_points)
-    template, _ = sample_points(template_points, model_cfg.template_points, state.rng, 3)
-    return StepInputs(
-        template=template,
-        search=search,
-        reference_box=reference,
-        search_count=len(region),
-        template_count=len(template_points),
-        no_points=empty,
-        window=window,
+    inputs = network_inputs(
+        region, template_points, reference, settings, model_cfg, state.rng, min_points
     )
+    inputs.window = window
+    return inputs
 
 
 def advance(

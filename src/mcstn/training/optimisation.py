@@ -67,11 +67,23 @@ def load_init_weights(
 ) -> None:
     """Fine-tuning: start from the weights of ``source`` (a resumed run then restores
     its own checkpoint over them)."""
-    from mcstn.model.checkpoints import load_checkpoint, load_model_weights, resolve_source
+    from mcstn.model.checkpoints import (
+        INPUT_FIELDS,
+        checkpoint_model_config,
+        load_checkpoint,
+        load_model_weights,
+        resolve_source,
+    )
 
     path = resolve_source(source)
-    load_model_weights(model, load_checkpoint(path), cfg)
+    ckpt = load_checkpoint(path)
+    load_model_weights(model, ckpt, cfg, ignore=INPUT_FIELDS)
     log(f"initial weights from {path}")
+    made_with = checkpoint_model_config(ckpt)
+    for name in INPUT_FIELDS:
+        theirs, mine = getattr(made_with, name), getattr(cfg.model, name)
+        if theirs != mine:
+            log(f"  they were trained with model.{name}={theirs}; this run uses {mine}")
 
 
 def build_optimisation(

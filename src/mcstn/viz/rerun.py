@@ -28,6 +28,7 @@ from mcstn.geometry import (
     crop_search_region,
     crop_template,
     points_from_box_frame,
+    size_factor,
 )
 
 MAX_SCAN_POINTS = 20_000  # scan points kept per frame (a bounded recording)
@@ -170,15 +171,20 @@ def log_tracklet(
         if i == 0:
             first_template = previous_template = crop_template(scan, primary[0], settings)
             recording.points(
-                f"{base}/template", _placed(first_template, primary[0]), TEMPLATE_COLOUR, 0.05
+                f"{base}/template",
+                _placed(first_template, primary[0], settings),
+                TEMPLATE_COLOUR,
+                0.05,
             )
         else:
             reference = primary[i - 1]
             region = crop_search_region(scan, reference, settings)
-            recording.points(f"{base}/search", _placed(region, reference), SEARCH_COLOUR, 0.05)
+            recording.points(
+                f"{base}/search", _placed(region, reference, settings), SEARCH_COLOUR, 0.05
+            )
             template = np.concatenate([first_template, previous_template])
             recording.points(
-                f"{base}/template", _placed(template, reference), TEMPLATE_COLOUR, 0.05
+                f"{base}/template", _placed(template, reference, settings), TEMPLATE_COLOUR, 0.05
             )
             previous_template = crop_template(scan, primary[i], settings)
         if ground_truth is not None:
@@ -198,9 +204,11 @@ def log_tracklet(
     return len(frames)
 
 
-def _placed(local: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Canonical-frame points of ``box`` back in the sensor frame."""
-    return points_from_box_frame(np.asarray(local)[:, :3], box).astype(np.float32)
+def _placed(local: np.ndarray, box: np.ndarray, settings: CropSettings) -> np.ndarray:
+    """Canonical-frame points of ``box`` as the network sees them (design §1.1) back in the
+    sensor frame."""
+    local = np.asarray(local)[:, :3] / size_factor(box, settings)
+    return points_from_box_frame(local, box).astype(np.float32)
 
 
 def record_track(

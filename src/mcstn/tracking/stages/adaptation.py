@@ -32,7 +32,13 @@ from torch import nn
 from mcstn.config import ExperimentConfig
 from mcstn.config.schema import AdaptationConfig, AugmentConfig, ModelConfig
 from mcstn.errors import ConfigError
-from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
+from mcstn.geometry import (
+    CropSettings,
+    apply_offset,
+    crop_search_region,
+    sample_points,
+    size_factor,
+)
 from mcstn.geometry.boxes import boxes_to_box_frame
 from mcstn.model.fastpath import from_pixels, pixels
 from mcstn.model.head import neighbourhood
@@ -93,7 +99,9 @@ def first_scan_pairs(
     template_points = np.concatenate([state.first_template, state.previous_template], 0)
     if len(template_points) <= samples.min_points:
         return None
-    augment, size = pair_augmentation(cfg), np.asarray(box[3:6], dtype=np.float32)
+    factor = size_factor(box, settings)
+    augment = pair_augmentation(cfg)
+    size = np.asarray(box[3:6], dtype=np.float32) * np.float32(factor)
     rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     for k in range(count):
         first = k % samples.candidates_per_frame == 0  # training's candidate 0
@@ -107,6 +115,7 @@ def first_scan_pairs(
             continue
         local = boxes_to_box_frame(box, reference)
         target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
+        target[:3] *= factor  # the crops are the network's (design §1.1)
         aug = draw_augmentation(rng, augment)
         search = shift_ground(search, float(target[2] - size[2] / 2), aug.ground_dz)
         template = shift_ground(template_points, float(-size[2] / 2), aug.ground_dz)

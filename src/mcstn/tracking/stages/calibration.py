@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcstn.config import ModelConfig
-from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
+from mcstn.geometry import CropSettings, apply_offset, crop_search_region
 from mcstn.geometry.boxes import box_offset
 from mcstn.samples.offsets import draw_search_offset
 from mcstn.tracking.stages.base import NETWORK, Candidate, FirstScan, Stage, StepContext
-from mcstn.tracking.state import StepInputs, TrackState
+from mcstn.tracking.state import StepInputs, TrackState, network_inputs
 
 
 @dataclass(frozen=True)
@@ -67,12 +67,10 @@ def calibration_inputs(
     inputs = []
     for reference in apply_offset(box, offsets):
         region = crop_search_region(points, reference, settings)
-        search, empty = sample_points(region, model_cfg.search_points, rng, min_points)
-        if empty:
+        if len(region) < min_points:
             continue
-        template, _ = sample_points(template_points, model_cfg.template_points, rng, 3)
         inputs.append(
-            StepInputs(template, search, reference, len(region), len(template_points), False)
+            network_inputs(region, template_points, reference, settings, model_cfg, rng, min_points)
         )
     return inputs
 
