@@ -250,13 +250,13 @@ def test_pipeline_rows_time_every_stage_beside_the_network_alone(bench, small_wo
     # the network alone starts no stage; the shipped defaults start every enabled one at init
     assert not any(part.endswith(".start") for part in alone["parts_ms"]) and not alone["served"]
     starts = {part for part in shipped["parts_ms"] if part.endswith(".start")}
-    assert {"calibration.start", "refinement.start", "registration.start"} <= starts
+    assert {"refinement.start", "registration.start"} <= starts
     assert shipped["served"]["height_prior"] == len(tracklets)  # it serves every object
     assert p["ratio_shipped_to_network"] > 0
     rows = dict(speed.pipeline_rows(p))
     assert "synthetic world" in rows["pipeline workload"]
     assert "frames/s" in rows["shipped defaults"] and "network_only" in rows["network alone"]
-    assert "  network /frame" in rows and "  calibration.start /init" in rows
+    assert "  network /frame" in rows and "  refinement.start /init" in rows
     assert all(f"  {part} /frame" in rows for part in shipped["parts_ms"] if "." not in part)
 
 
@@ -270,9 +270,7 @@ def test_test_time_methods_switch_the_stages_off_one_by_one(bench, small_world):
     shipped = Tracker.from_pretrained("synthetic-car")
     variants = methods.tracker_variants(shipped.tracker_config)
     names = {name: [s.name for s in enabled_stages(c)] for name, c in variants.items()}
-    assert {"calibration", "refinement", "registration", "height_prior"} <= set(
-        names["shipped defaults"]
-    )
+    assert {"refinement", "registration", "height_prior"} <= set(names["shipped defaults"])
     assert "height_prior" not in names["without height prior"]
     assert not {"height_prior", "refinement"} & set(names["without prior, refinement"])
     assert not {"height_prior", "refinement", "registration"} & set(

@@ -3,6 +3,7 @@ config each ``models.json`` entry names (design §3.2)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sys
@@ -26,8 +27,9 @@ def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
     # stage 3 (real mined pairs) builds on stage 2's config and its tracker section
     assert entry["config"] == "synthetic_car_mined" and "tracker" not in entry
     defaults = shipped_tracker_defaults(pretrained_path("synthetic-car"))
-    assert "tracker.calibration.enabled=true" in defaults
-    assert "tracker.calibration.min_points=40" in defaults
+    # the size-normalised stage 3 turns stage 2's calibration off (docs/real-lidar.md)
+    assert "tracker.calibration.enabled=false" in defaults
+    assert "tracker.refinement.enabled=true" in defaults
     _, cfg = load_network("synthetic-car")
     assert cfg.tracker == load_experiment("synthetic_car_mined").tracker  # the whole section
     copy = shutil.copy(pretrained_path("synthetic-car"), tmp_path / "car.pt")
@@ -38,10 +40,10 @@ def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
 
 
 def test_a_run_overrides_the_shipped_settings():
-    _, cfg = load_network("synthetic-car", overrides=["tracker.calibration.enabled=false"])
-    assert cfg.tracker.calibration.enabled is False
+    _, cfg = load_network("synthetic-car", overrides=["tracker.calibration.enabled=true"])
+    assert cfg.tracker.calibration.enabled is True
     _, alone = load_network("synthetic-car", overrides=["tracker.network_only=true"])
-    assert alone.tracker.network_only and alone.tracker.calibration.enabled
+    assert alone.tracker.network_only and alone.tracker.refinement.enabled
 
 
 def test_each_class_says_what_it_uses():
@@ -51,6 +53,10 @@ def test_each_class_says_what_it_uses():
     car = load_experiment("synthetic_car").tracker
     pedestrian = load_experiment("synthetic_pedestrian").tracker
     assert car.calibration.enabled and not pedestrian.calibration.enabled
+    shipped_car = load_experiment("synthetic_car_mined").tracker  # stage 3: calibration off
+    assert shipped_car == dataclasses.replace(
+        car, calibration=dataclasses.replace(car.calibration, enabled=False)
+    )
     assert not car.empty_search.enabled and pedestrian.empty_search.enabled
     assert car.registration.compare_sparse and not pedestrian.registration.compare_sparse
     for tracker in (car, pedestrian):

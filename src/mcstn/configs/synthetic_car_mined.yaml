@@ -8,12 +8,19 @@
 #       --out data/mined_kitti00 --scan-files link
 #   mcstn train --config configs/synthetic_car_mined.yaml
 _base_: synthetic_car.yaml
+model:
+  reference_length: 3.9      # metres: size normalisation (design §1.1); the stage-2 weights
+                             # it starts from were trained without it (MODEL_CARD.md)
 real_pairs:
   root: data/mined_kitti00
   fraction: 0.5              # real share of each epoch's samples (chosen on validation:
                              # 0, 0.25, 0.5 and 1 tried, MODEL_CARD.md)
   val_objects: 0.3
   split_seed: 0
+tracker:
+  calibration:
+    enabled: false           # chosen again for these weights (docs/real-lidar.md): off gains
+                             # on the simulator's worlds and the real held-out cars together
 train:
   init_weights: runs/synthetic_car/best.pt   # stage 2
   out_dir: runs/synthetic_car_mined
