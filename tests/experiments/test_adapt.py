@@ -56,6 +56,8 @@ def test_adapt_writes_weights_with_the_starting_test_time_settings(adapted, caps
     _, shipped = load_network("synthetic-car")
     model, cfg = load_network(adapted)
     assert cfg.tracker == shipped.tracker  # the shipped defaults travel with the weights
+    # and so does what the network sees (size normalisation, design §1.1): fine-tuned with it
+    assert cfg.model.reference_length == shipped.model.reference_length > 0
     assert cfg.real_pairs.root is not None and cfg.train.validate_start
     assert cfg.real_pairs.fraction == 0.5 and meta["settings"]["simulated_scenes"] == 1
     tracker = Tracker.from_checkpoint(adapted)
