@@ -84,9 +84,9 @@ class TrackState:
     """What the tracker remembers about one object between frames (sensor frame, metres)."""
 
     first_box: np.ndarray  # (7,) the given first box; its size is kept for every prediction
-    first_template: np.ndarray  # (M, 3) canonical points of the first box ×scale
+    first_template: np.ndarray  # (M, 3) canonical points of the first box ×scale, as seen (§1.1)
     previous_box: np.ndarray  # (7,) last prediction
-    previous_template: np.ndarray  # (K, 3) canonical points of the last prediction ×scale
+    previous_template: np.ndarray  # (K, 3) the same of the last prediction
     rng: np.random.Generator  # the network's point sampling (the object's own generator)
     box_points: int  # first-scan points strictly inside the given box (every gate reads it)
     history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
