@@ -20,7 +20,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from mcstn.geometry.boxes import apply_offset, boxes_to_box_frame
-from mcstn.geometry.crops import crop_search_region, crop_template, sample_points, size_factor
+from mcstn.geometry.crops import (
+    CropSettings,
+    crop_search_region,
+    crop_template,
+    sample_points,
+    size_factor,
+)
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
 from mcstn.samples.offsets import draw_previous_offset, draw_search_offset
 from mcstn.samples.settings import SampleSettings
@@ -79,6 +85,21 @@ def shift_boxes(boxes: np.ndarray, rng: np.random.Generator, limit: float) -> np
     return out
 
 
+def pair_target(
+    gt: np.ndarray, reference: np.ndarray, crop: CropSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """What a pair teaches: the box ``gt`` (7,) in ``reference``'s canonical frame as
+    (x, y, z m, yaw rad) and its size (w, l, h m), both float32 and in the network's metres
+    (x, y, z and the size scaled by the reference's size factor, design §1.1)."""
+    local = boxes_to_box_frame(gt, reference)
+    target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
+    size = np.array([gt[3], gt[4], gt[5]], dtype=np.float32)
+    factor = size_factor(reference, crop)
+    target[:3] *= factor
+    size *= factor
+    return target, size
+
+
 def make_sample(
     frames: FrameSource,
     index: int,
@@ -116,12 +137,7 @@ def make_sample(
         if len(search) <= cfg.min_points or n_template <= cfg.min_points:
             continue
         template = np.concatenate([first_part, part], axis=0)
-        local = boxes_to_box_frame(gt, reference)
-        target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
-        size = np.array([gt[3], gt[4], gt[5]], dtype=np.float32)
-        factor = size_factor(reference, settings.crop)  # the crops are the network's (§1.1)
-        target[:3] *= factor
-        size *= factor
+        target, size = pair_target(gt, reference, settings.crop)
         if cfg.augment.enabled:
             aug = draw_augmentation(rng, cfg.augment)
             # the box bottoms: the GT's in the search frame, each crop's own in the template

@@ -32,19 +32,13 @@ from torch import nn
 from mcstn.config import ExperimentConfig
 from mcstn.config.schema import AdaptationConfig, AugmentConfig, ModelConfig
 from mcstn.errors import ConfigError
-from mcstn.geometry import (
-    CropSettings,
-    apply_offset,
-    crop_search_region,
-    sample_points,
-    size_factor,
-)
-from mcstn.geometry.boxes import boxes_to_box_frame
+from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.model.fastpath import from_pixels, pixels
 from mcstn.model.head import neighbourhood
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
 from mcstn.samples.cache import cache_region, crop_cylinder
 from mcstn.samples.offsets import draw_search_offset
+from mcstn.samples.pairs import pair_target
 from mcstn.samples.settings import SampleSettings
 from mcstn.tracking.heads import OutputHeads
 from mcstn.tracking.network import eager_network
@@ -99,9 +93,7 @@ def first_scan_pairs(
     template_points = np.concatenate([state.first_template, state.previous_template], 0)
     if len(template_points) <= samples.min_points:
         return None
-    factor = size_factor(box, settings)
     augment = pair_augmentation(cfg)
-    size = np.asarray(box[3:6], dtype=np.float32) * np.float32(factor)
     rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     for k in range(count):
         first = k % samples.candidates_per_frame == 0  # training's candidate 0
@@ -113,9 +105,7 @@ def first_scan_pairs(
                 break
         else:
             continue
-        local = boxes_to_box_frame(box, reference)
-        target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
-        target[:3] *= factor  # the crops are the network's (design §1.1)
+        target, size = pair_target(box, reference, settings)  # training's (§1.1)
         aug = draw_augmentation(rng, augment)
         search = shift_ground(search, float(target[2] - size[2] / 2), aug.ground_dz)
         template = shift_ground(template_points, float(-size[2] / 2), aug.ground_dz)
