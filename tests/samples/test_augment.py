@@ -96,3 +96,39 @@ def test_shift_ground_moves_only_points_below_the_box_bottom():
     shifts = np.array([draw_augmentation(rng, cfg).ground_dz for _ in range(2000)])
     assert shifts.min() >= -0.1 and shifts.max() <= 0.1 and shifts.std() > 0.05
     assert draw_augmentation(rng, AugmentConfig(enabled=True)).ground_dz == 0.0
+
+
+def test_views_are_drawn_with_their_probabilities_and_only_when_asked():
+    rng = np.random.default_rng(5)
+    cfg = AugmentConfig(enabled=True, half_turn=0.5, mirror=1.0)
+    draws = [draw_augmentation(rng, cfg) for _ in range(2000)]
+    assert abs(np.mean([d.half_turn for d in draws]) - 0.5) < 0.05
+    assert all(d.mirror for d in draws)
+    # without views the random stream is the one configs had before the views existed
+    a, b = np.random.default_rng(6), np.random.default_rng(6)
+    draw = draw_augmentation(a, AugmentConfig(enabled=True))
+    b.uniform(size=4)
+    assert not (draw.half_turn or draw.mirror) and a.random() == b.random()
+    with pytest.raises(ConfigError):
+        AugmentConfig(mirror=1.5).validate()
+
+
+def test_a_viewed_sample_turns_its_points_and_its_target_together():
+    from mcstn.geometry import points_in_box, view_offsets
+
+    def sample(**views):
+        cfg = ExperimentConfig()
+        cfg.samples.augment = AugmentConfig(enabled=True, jitter=0.0, **views)
+        settings = SampleSettings.from_config(cfg)
+        return make_sample(CarFrames(), 2, 1, np.random.default_rng(3), settings)[0]
+
+    plain = sample(half_turn=0.0, mirror=0.0)
+    for views in ((True, False), (False, True), (True, True)):
+        viewed = sample(half_turn=float(views[0]), mirror=float(views[1]))
+        np.testing.assert_allclose(viewed.reference, plain.reference)
+        np.testing.assert_allclose(viewed.gt, view_offsets(plain.gt, *views), atol=1e-6)
+        inside = [  # the target box still holds the car's points, as many as unturned
+            points_in_box(s.search, np.r_[s.gt[:3], s.box_size, s.gt[3]]).mean()
+            for s in (plain, viewed)
+        ]
+        assert min(inside) > 0.1 and abs(inside[0] - inside[1]) < 0.05

@@ -152,8 +152,14 @@ class AugmentConfig:
     # U(-ground_shift, ground_shift), so that the box height is read from the object, not
     # from where a labelling convention puts the road relative to the box
     ground_shift: float = 0.0
+    # probabilities that a sample is seen half a turn about its box's vertical axis, and
+    # mirrored left to right (design §1.2): the answer turns with it
+    half_turn: float = 0.0
+    mirror: float = 0.0
 
     def validate(self) -> None:
+        if not (0.0 <= self.half_turn <= 1.0 and 0.0 <= self.mirror <= 1.0):
+            raise ConfigError("augment.half_turn and augment.mirror are probabilities in [0, 1]")
         if not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"augment.dropout must be in [0, 1), got {self.dropout}")
         if self.jitter < 0 or not 0.0 <= self.scale < 0.5:

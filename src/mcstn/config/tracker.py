@@ -150,6 +150,24 @@ RENAMED_TRACKER_KEYS = {
 
 
 @dataclass
+class ViewsConfig:
+    """Symmetric views (design §3.10): every network step also runs on the step turned half a
+    turn about the reference box's vertical axis (``half_turn``) and/or mirrored left to right
+    (``mirror``; both: four views, one batched forward pass), and the answers, turned back,
+    that lie within ``agree_m`` metres (BEV) of the step's own are averaged. The score stays
+    the step's own."""
+
+    enabled: bool = False
+    half_turn: bool = True
+    mirror: bool = True
+    agree_m: float = 0.5  # metres
+
+    def validate(self) -> None:
+        if self.agree_m < 0:
+            raise ConfigError(f"views.agree_m must be >= 0 m, got {self.agree_m}")
+
+
+@dataclass
 class TrackerConfig:
     """Test-time behaviour (design §1, §3). The test-time methods are the stages of design
     §3.2, one section each, each off unless ``enabled``; ``network_only`` turns them all off."""
@@ -171,13 +189,14 @@ class TrackerConfig:
     # seconds between two scans at the nominal rate: with timestamps, the frames elapsed since
     # an object's last box (design §3.4: motion prior, deviation, height prior)
     frame_interval_s: float = 0.1
-    # the network alone: every stage below off, whatever its section says (diagnostics and the
-    # real-data tables)
+    # the network alone: every stage below and the symmetric views off, whatever their
+    # sections say (diagnostics and the real-data tables)
     network_only: bool = False
     # first-box points (the given box on the first scan) from which an object is dense:
     # refinement serves dense objects, registration's every-frame comparison sparse ones
     dense_points: int = 20
     lost: LostConfig = field(default_factory=LostConfig)
+    views: ViewsConfig = field(default_factory=ViewsConfig)
     empty_search: EmptySearchConfig = field(default_factory=EmptySearchConfig)
     adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)

@@ -30,9 +30,11 @@ from mcstn.geometry.crops import (
     template_half_extent,
 )
 from mcstn.geometry.iou import bev_iou, iou3d
+from mcstn.geometry.symmetry import VIEWS, view_offsets, view_points
 
 __all__ = [
     "BOX_FIELDS",
+    "VIEWS",
     "CropSettings",
     "apply_offset",
     "as_boxes",
@@ -59,4 +61,6 @@ __all__ = [
     "search_half_extent",
     "size_factor",
     "template_half_extent",
+    "view_offsets",
+    "view_points",
 ]

@@ -27,7 +27,7 @@ from mcstn.geometry.crops import (
     sample_points,
     size_factor,
 )
-from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
+from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground, view_sample
 from mcstn.samples.offsets import draw_previous_offset, draw_search_offset
 from mcstn.samples.settings import SampleSettings
 
@@ -147,6 +147,7 @@ def make_sample(
             template = augment_points(template, aug.keep_template, aug, rng)
             target[:3] *= aug.scale
             size *= aug.scale
+            template, search, target = view_sample(template, search, target, aug)
         search_xyz, _ = sample_points(search, settings.search_points, rng)
         template_xyz, _ = sample_points(template, settings.template_points, rng)
         return Sample(template_xyz, search_xyz, target, size, reference, attempts), attempts

@@ -11,6 +11,7 @@ from mcstn.geometry import apply_offset
 from mcstn.hardware import resolve_precision
 from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.state import StepInputs, crop_settings
+from mcstn.tracking.views import combine_views, configured_views, viewed_inputs
 
 
 def eager_network(model: torch.nn.Module) -> torch.nn.Module:
@@ -27,7 +28,23 @@ def predict_boxes(
     generator=None,
     heads: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
+    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs (the
+    arguments as :func:`predict_offsets`)."""
+    offsets, scores = predict_offsets(model, model_cfg, inputs, device, precision, generator, heads)
+    return apply_offset(np.stack([s.reference_box for s in inputs]), offsets), scores
+
+
+def predict_offsets(
+    model: torch.nn.Module,
+    model_cfg,
+    inputs: list[StepInputs],
+    device: torch.device,
+    precision: str = "fp32",
+    generator=None,
+    heads: list | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One batched forward pass: offsets (B, 4) = (dx, dy, dz m in the scan's metres,
+    dyaw rad) in each reference box's canonical frame, and scores (B,), for B step inputs.
     ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)
     where the hardware computes bf16 natively, float32 elsewhere (:mod:`mcstn.hardware`);
     ``"bf16-force"`` runs bf16 anyway. ``generator`` (CPU; one, or a list of one per input)
@@ -53,18 +70,18 @@ def predict_boxes(
                 predictions = model(template, search)[-1]
         head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
         decode = decode_peak if forward_peak else decode_predictions
-        references = np.stack([s.reference_box for s in inputs])
         factors = np.array([s.size_factor for s in inputs])  # (B,) size normalisation, §1
-        sizes = torch.from_numpy(references[:, 3:6] * factors[:, None])  # (B, 3) w, l, h m
+        sizes = np.stack([s.reference_box[3:6] for s in inputs]) * factors[:, None]
+        sizes = torch.from_numpy(sizes)  # (B, 3) w, l, h m
         offsets, scores = decode(head, model_cfg, generator, sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     offsets[:, :3] /= factors[:, None]  # metres as the network saw them -> the scan's
-    return apply_offset(references, offsets), scores.float().cpu().numpy()
+    return offsets, scores.float().cpu().numpy()
 
 
 class NetworkRunner:
     """A trained network with what its steps need: the config, the crop numbers, the device,
-    the arithmetic."""
+    the arithmetic and the symmetric views (design §3.10)."""
 
     def __init__(
         self, model: torch.nn.Module, cfg: ExperimentConfig, tracker: TrackerConfig, device
@@ -72,18 +89,22 @@ class NetworkRunner:
         self.model, self.cfg, self.tracker = model, cfg, tracker
         self.device = torch.device(device)
         self.settings = crop_settings(tracker, cfg.model)
+        self.views = configured_views(tracker)
 
     def predict(
         self, inputs: list[StepInputs], heads: list, generators
     ) -> tuple[np.ndarray, np.ndarray]:
         """Boxes (B, 7) and scores (B,) of B inputs, each with its object's head (None: the
-        shared one); ``generators``: the clamp noise's, one per input or one for all."""
-        return predict_boxes(
-            self.model,
-            self.cfg.model,
-            inputs,
-            self.device,
-            self.tracker.precision,
-            generators,
-            heads,
+        shared one); ``generators``: the clamp noise's, one per input or one for all. With
+        more than one view, one forward pass over every view of every input (design §3.10)."""
+        views, run = self.views, (self.cfg.model, self.device, self.tracker.precision)
+        if len(views) == 1:
+            return predict_boxes(self.model, run[0], inputs, *run[1:], generators, heads)
+        if isinstance(generators, list | tuple):
+            generators = list(generators) * len(views)
+        viewed = viewed_inputs(inputs, views)
+        offsets, scores = predict_offsets(
+            self.model, run[0], viewed, *run[1:], generators, list(heads) * len(views)
         )
+        offsets, scores = combine_views(offsets, scores, views, self.tracker.views.agree_m)
+        return apply_offset(np.stack([s.reference_box for s in inputs]), offsets), scores

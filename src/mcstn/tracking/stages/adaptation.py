@@ -35,7 +35,7 @@ from mcstn.errors import ConfigError
 from mcstn.geometry import CropSettings, apply_offset, crop_search_region, sample_points
 from mcstn.model.fastpath import from_pixels, pixels
 from mcstn.model.head import neighbourhood
-from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground
+from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground, view_sample
 from mcstn.samples.cache import cache_region, crop_cylinder
 from mcstn.samples.offsets import draw_search_offset
 from mcstn.samples.pairs import pair_target
@@ -112,6 +112,7 @@ def first_scan_pairs(
         search = augment_points(search, aug.keep_search, aug, rng)
         template = augment_points(template, aug.keep_template, aug, rng)
         target[:3] *= aug.scale
+        template, search, target = view_sample(template, search, target, aug)
         search, _ = sample_points(search, model_cfg.search_points, rng)
         template, _ = sample_points(template, model_cfg.template_points, rng)
         rows.append((template, search, target, size * aug.scale))
