@@ -160,3 +160,11 @@ def test_size_normalised_sample_sees_every_car_at_the_reference_length(world, se
         np.testing.assert_allclose(seen.gt[3], plain.gt[3], atol=1e-7)  # yaw is not scaled
         # the template: the car's points inside its box x1.25 as seen, 3.2 m long
         assert 3.2 * 1.25 / 2 * 0.9 < np.abs(seen.template[:, 0]).max() < 3.2 * 1.25 / 2 + 1e-4
+
+
+def test_a_negative_box_shift_is_refused_with_its_key():
+    from mcstn.config import from_dict
+    from mcstn.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="samples.*box_shift"):
+        from_dict(ExperimentConfig, {"samples": {"box_shift": -0.2}})

@@ -185,6 +185,10 @@ class SampleConfig:
     # width, so that where the box sits on the points is told by the template (design §4.7)
     box_shift: float = 0.0
 
+    def validate(self) -> None:
+        if self.box_shift < 0:
+            raise ConfigError(f"samples.box_shift must be >= 0 m, got {self.box_shift}")
+
 
 @dataclass
 class TrainConfig:
