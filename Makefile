@@ -39,7 +39,8 @@ format: $(DEVSTAMP)
 # generated streets labelled all around, a random LiDAR per scene). Then copy best.pt into
 # the package. KITTI_LABELS: a KITTI tracking label_02 folder (labels and calib only).
 # Stage 3 (Car): the parked cars mined from KITTI odometry 00 (real scans, poses; no labels)
-# mixed into stage 2's world (configs/synthetic_car_mined.yaml). KITTI_ODOMETRY: that sequence.
+# mixed into stage 2's world (configs/synthetic_car_mined.yaml), from stage 2b (stage 2 continued
+# with size normalisation, configs/synthetic_car_normalised.yaml). KITTI_ODOMETRY: that sequence.
 KITTI_LABELS ?= ../shared/data/kitti_tracking/label_02
 KITTI_ODOMETRY ?= ../shared/data/kitti_odometry_00
 MCSTN := $(VENV)/bin/mcstn
@@ -61,6 +62,7 @@ weights: $(STAMP)
 	wait
 	$(MCSTN) mine --scans $(KITTI_ODOMETRY)/scans --poses $(KITTI_ODOMETRY)/poses.txt \
 		--out data/mined_kitti00 --scan-files link --quiet
+	$(MCSTN) train --config configs/synthetic_car_normalised.yaml
 	$(MCSTN) train --config configs/synthetic_car_mined.yaml
 	$(PY) scripts/ship_weights.py runs/synthetic_car_mined/best.pt synthetic-car --config synthetic_car_mined
 	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian --config synthetic_pedestrian

@@ -1,4 +1,5 @@
-# Stage 3 of the shipped `synthetic-car` weights: stage 2 (synthetic_car.yaml) fine-tuned on
+# Stage 3 of the shipped `synthetic-car` weights: stage 2b (synthetic_car_normalised.yaml:
+# stage 2 continued with size normalisation) fine-tuned on
 # the realistic world's simulated pairs mixed with real pairs cut from the parked cars that
 # `mcstn mine` finds in KITTI odometry 00 (design §4.5). The mined objects are split by
 # object: 30 % are held out, and each epoch (the starting weights as epoch 0) is validated on
@@ -6,11 +7,11 @@
 # counted as one world. See MODEL_CARD.md.
 #   mcstn mine --scans KITTI_ODOMETRY_00/scans --poses KITTI_ODOMETRY_00/poses.txt \
 #       --out data/mined_kitti00 --scan-files link
+#   mcstn train --config configs/synthetic_car_normalised.yaml
 #   mcstn train --config configs/synthetic_car_mined.yaml
 _base_: synthetic_car.yaml
 model:
-  reference_length: 3.9      # metres: size normalisation (design §1.1); the stage-2 weights
-                             # it starts from were trained without it (MODEL_CARD.md)
+  reference_length: 3.9      # metres: size normalisation (design §1.1), as stage 2b
 real_pairs:
   root: data/mined_kitti00
   fraction: 0.5              # real share of each epoch's samples (chosen on validation:
@@ -22,7 +23,7 @@ tracker:
     enabled: false           # chosen again for these weights (docs/real-lidar.md): off gains
                              # on the simulator's worlds and the real held-out cars together
 train:
-  init_weights: runs/synthetic_car/best.pt   # stage 2
+  init_weights: runs/synthetic_car_normalised/best.pt   # stage 2b
   out_dir: runs/synthetic_car_mined
   epochs: 3
   lr: 1.0e-4
