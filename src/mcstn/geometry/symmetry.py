@@ -35,14 +35,9 @@ def view_points(points: np.ndarray, half_turn: bool, mirror: bool) -> np.ndarray
 
 def view_offsets(offsets: np.ndarray, half_turn: bool, mirror: bool) -> np.ndarray:
     """(..., 4) offsets or targets (dx, dy, dz m, dyaw rad; canonical frame) seen in the view:
-    the half turn negates dx and dy, the mirror dy and dyaw."""
-    if not (half_turn or mirror):
-        return offsets
-    out = np.array(offsets, copy=True)
-    if half_turn:
-        out[..., 0] = -out[..., 0]
-        out[..., 1] = -out[..., 1]
+    the centre moves as a point (the half turn negates dx and dy, the mirror dy), and the
+    mirror also negates dyaw."""
+    out = view_points(offsets, half_turn, mirror)
     if mirror:
-        out[..., 1] = -out[..., 1]
-        out[..., 3] = -out[..., 3]
+        out[..., 3] = -out[..., 3]  # a copy: view_points copies whenever a view moves points
     return out

@@ -7,7 +7,7 @@ import numpy as np
 import torch
 
 from mcstn.config import ExperimentConfig, TrackerConfig
-from mcstn.geometry import apply_offset
+from mcstn.geometry import apply_offset, box_offset
 from mcstn.hardware import resolve_precision
 from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.state import StepInputs, crop_settings
@@ -28,23 +28,7 @@ def predict_boxes(
     generator=None,
     heads: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs (the
-    arguments as :func:`predict_offsets`)."""
-    offsets, scores = predict_offsets(model, model_cfg, inputs, device, precision, generator, heads)
-    return apply_offset(np.stack([s.reference_box for s in inputs]), offsets), scores
-
-
-def predict_offsets(
-    model: torch.nn.Module,
-    model_cfg,
-    inputs: list[StepInputs],
-    device: torch.device,
-    precision: str = "fp32",
-    generator=None,
-    heads: list | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """One batched forward pass: offsets (B, 4) = (dx, dy, dz m in the scan's metres,
-    dyaw rad) in each reference box's canonical frame, and scores (B,), for B step inputs.
+    """One batched forward pass: new boxes (B, 7) and scores (B,) for B step inputs.
     ``precision="bf16"`` runs the network under bfloat16 autocast (decoding stays float32)
     where the hardware computes bf16 natively, float32 elsewhere (:mod:`mcstn.hardware`);
     ``"bf16-force"`` runs bf16 anyway. ``generator`` (CPU; one, or a list of one per input)
@@ -70,13 +54,13 @@ def predict_offsets(
                 predictions = model(template, search)[-1]
         head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
         decode = decode_peak if forward_peak else decode_predictions
+        references = np.stack([s.reference_box for s in inputs])
         factors = np.array([s.size_factor for s in inputs])  # (B,) size normalisation, §1
-        sizes = np.stack([s.reference_box[3:6] for s in inputs]) * factors[:, None]
-        sizes = torch.from_numpy(sizes)  # (B, 3) w, l, h m
+        sizes = torch.from_numpy(references[:, 3:6] * factors[:, None])  # (B, 3) w, l, h m
         offsets, scores = decode(head, model_cfg, generator, sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
     offsets[:, :3] /= factors[:, None]  # metres as the network saw them -> the scan's
-    return offsets, scores.float().cpu().numpy()
+    return apply_offset(references, offsets), scores.float().cpu().numpy()
 
 
 class NetworkRunner:
@@ -103,8 +87,10 @@ class NetworkRunner:
         if isinstance(generators, list | tuple):
             generators = list(generators) * len(views)
         viewed = viewed_inputs(inputs, views)
-        offsets, scores = predict_offsets(
+        boxes, scores = predict_boxes(
             self.model, run[0], viewed, *run[1:], generators, list(heads) * len(views)
         )
+        references = np.stack([s.reference_box for s in viewed])
+        offsets = box_offset(boxes, references)  # (K*B, 4), each in its view's frame
         offsets, scores = combine_views(offsets, scores, views, self.tracker.views.agree_m)
-        return apply_offset(np.stack([s.reference_box for s in inputs]), offsets), scores
+        return apply_offset(references[: len(inputs)], offsets), scores
