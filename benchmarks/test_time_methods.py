@@ -5,7 +5,8 @@ against the same tracker without the height prior (design §3.9,
 ``tracker.height_prior.enabled=false``), then also without refinement by the first scan's
 points (design §3.7, ``tracker.refinement.enabled=false``), then also without registration
 beside the network (design §3.6, ``tracker.registration.enabled=false``), then the network
-alone (``tracker.network_only=true``: calibration off too), single-object ``Tracker``
+alone (``tracker.network_only=true``: calibration off too), and the defaults with the four
+symmetric views (design §3.10, ``tracker.views.enabled=true``), single-object ``Tracker``
 steps on real scans (PandaSet Car tracklets of ``../shared/data/pandaset_kitti``, held in
 memory). The variants take turns tracklet by tracklet (the order reversed every other
 tracklet and round), so a slow spell of a shared machine falls on all of them alike. Prints,
@@ -53,6 +54,10 @@ def tracker_variants(defaults) -> dict:
             defaults, "height_prior", "refinement", "registration"
         ),
         "network alone": replace(defaults, network_only=True),
+        # the symmetric views (design §3.10, off by default): the defaults with all four
+        "shipped defaults + four views": replace(
+            defaults, views=replace(defaults.views, enabled=True)
+        ),
     }
 
 

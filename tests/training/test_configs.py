@@ -15,7 +15,7 @@ EXPECTED = {
     "nuscenes_car", "nuscenes_pedestrian", "nuscenes_truck", "nuscenes_bicycle",
     "waymo_vehicle", "waymo_pedestrian", "synthetic_car", "synthetic_pedestrian",
     "synthetic_car_base", "synthetic_pedestrian_base", "synthetic_stage2",
-    "synthetic_car_mined",
+    "synthetic_car_mined", "synthetic_car_normalised",
 }  # fmt: skip
 
 
@@ -31,12 +31,18 @@ def test_config_loads(path):
     assert cfg.train.batch_size == 32
     # stage 2 of the shipped weights fine-tunes stage 1 at a lower rate; all else: design §4
     # (synthetic_stage2: the recipe both classes' stage-2 files build on, without weights)
-    # stage 3 (synthetic_car_mined) fine-tunes stage 2 on real mined pairs at a lower one still
+    # stage 2b (synthetic_car_normalised) continues stage 2 under size normalisation and
+    # stage 3 (synthetic_car_mined) fine-tunes it on real mined pairs, both at a lower one still
     mined = path.stem == "synthetic_car_mined"
-    finetune = mined or path.stem in ("synthetic_car", "synthetic_pedestrian", "synthetic_stage2")
-    assert cfg.train.lr == (1e-4 if mined else 3e-4 if finetune else 1e-3)
+    normalised = mined or path.stem == "synthetic_car_normalised"
+    finetune = normalised or path.stem in (
+        "synthetic_car", "synthetic_pedestrian", "synthetic_stage2"
+    )  # fmt: skip
+    assert cfg.train.lr == (1e-4 if normalised else 3e-4 if finetune else 1e-3)
     assert bool(cfg.train.init_weights) == (finetune and path.stem != "synthetic_stage2")
-    assert bool(cfg.real_pairs.root) == mined == cfg.train.validate_start
+    assert bool(cfg.real_pairs.root) == mined
+    assert cfg.train.validate_start == normalised  # the starting weights are epoch 0
+    assert cfg.model.reference_length == (3.9 if normalised else 0.0)  # design §1.1
     # point augmentation is for the simulator's worlds only: the paper's recipes stay as they are
     assert cfg.samples.augment.enabled == finetune
     if path.stem.startswith("kitti_"):
