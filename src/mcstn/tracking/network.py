@@ -81,16 +81,24 @@ class NetworkRunner:
         """Boxes (B, 7) and scores (B,) of B inputs, each with its object's head (None: the
         shared one); ``generators``: the clamp noise's, one per input or one for all. With
         more than one view, one forward pass over every view of every input (design §3.10)."""
-        views, run = self.views, (self.cfg.model, self.device, self.tracker.precision)
-        if len(views) == 1:
-            return predict_boxes(self.model, run[0], inputs, *run[1:], generators, heads)
-        if isinstance(generators, list | tuple):
-            generators = list(generators) * len(views)
-        viewed = viewed_inputs(inputs, views)
+        views = self.views
+        batch = inputs
+        if len(views) > 1:  # view k of input b is row k * B + b
+            batch, heads = viewed_inputs(inputs, views), list(heads) * len(views)
+            if isinstance(generators, list | tuple):
+                generators = list(generators) * len(views)
         boxes, scores = predict_boxes(
-            self.model, run[0], viewed, *run[1:], generators, list(heads) * len(views)
+            self.model,
+            self.cfg.model,
+            batch,
+            self.device,
+            self.tracker.precision,
+            generators,
+            heads,
         )
-        references = np.stack([s.reference_box for s in viewed])
+        if len(views) == 1:
+            return boxes, scores
+        references = np.stack([s.reference_box for s in batch])
         offsets = box_offset(boxes, references)  # (K*B, 4), each in its view's frame
         offsets, scores = combine_views(offsets, scores, views, self.tracker.views.agree_m)
         return apply_offset(references[: len(inputs)], offsets), scores
