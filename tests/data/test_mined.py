@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from mcstn.data.mined import split_by_object, track_objects
+from mcstn.data.mined import observed_lengths, split_by_object, track_objects
 from mcstn.errors import DataError
 
 
@@ -29,6 +29,18 @@ def test_track_objects_errors_name_what_to_do(tmp_path):
     (tmp_path / "mined.json").write_text("{not json")
     with pytest.raises(DataError, match="unreadable"):
         track_objects(tmp_path)
+
+
+def test_observed_lengths_read_each_objects_length_before_completion(tmp_path):
+    objects = [
+        {"index": 0, "observed_length_width": [3.6, 1.7]},
+        {"index": 1, "observed_length_width": [2.4, 0.9]},
+    ]
+    (tmp_path / "mined.json").write_text(json.dumps({"objects": objects}))
+    assert observed_lengths(tmp_path) == {0: 3.6, 1: 2.4}
+    (tmp_path / "mined.json").write_text(json.dumps({"objects": [{"index": 0}]}))
+    with pytest.raises(DataError, match="observed_length_width"):
+        observed_lengths(tmp_path)
 
 
 def test_split_keeps_every_run_of_an_object_on_one_side():

@@ -117,3 +117,20 @@ def test_lockstep_equals_one_by_one_with_refinement(toy_dataset, tiny_config):
         for a, b in zip(plain.runs, refined.runs)
     ]
     assert any(moved)  # the refinement changed boxes
+
+
+def test_more_starts_keep_the_one_that_fits_best(rng):
+    """From a box farther off than the allowed move ICP cannot reach the car; from a second
+    start near it, it does, and that start's result fits best."""
+    first, second, truth = _scans(rng)
+    refiner = FirstScanRefiner(first, BOX, RefinementSettings(max_shift=0.35))
+    far = apply_offset(truth, np.array([0.5, 0.0, 0.0, 0.0]))
+    near = apply_offset(truth, np.array([-0.25, 0.1, 0.0, 0.0]))
+    alone = refiner.refine(second, far)
+    assert np.hypot(*(alone[:2] - truth[:2])) > 0.15
+    best = refiner.refine(second, far, starts=np.stack([far, near]))
+    assert np.hypot(*(best[:2] - truth[:2])) < 0.05
+    np.testing.assert_array_equal(best[3:6], far[3:6])
+    # starts that are the box itself change nothing
+    same = refiner.refine(second, near, starts=near[None])
+    np.testing.assert_allclose(same, refiner.refine(second, near), atol=1e-9)

@@ -78,3 +78,35 @@ def test_with_every_view_a_box_and_its_half_turn_track_alike(toy_dataset, tiny_c
             assert gap < 1e-4 and yaw_gap < 1e-5
         else:  # one view: an untrained network reads front and back differently
             assert gap > 1e-3
+
+
+def test_refinement_starts_from_each_view_that_agrees(toy_dataset, tiny_config, monkeypatch):
+    """With ``views.refine_each`` the refiner gets the own view's box and the other agreeing
+    views' boxes as starts (three more with all four views); without it, their mean alone."""
+    from mcstn.tracking.stages.refinement import FirstScanRefiner
+
+    calls = []
+    plain = FirstScanRefiner.refine
+
+    def recording(self, points, box, window=None, starts=None):
+        calls.append((np.array(box), None if starts is None else np.array(starts)))
+        return plain(self, points, box, window, starts)
+
+    monkeypatch.setattr(FirstScanRefiner, "refine", recording)
+    tracklet = toy_dataset.tracklets[0]
+    on = ("tracker.views.enabled=true", "tracker.views.agree_m=50")
+    refined = ("tracker.refinement.enabled=true", "tracker.dense_points=1")
+    boxes = {}
+    for each in (False, True):
+        cfg = configured(tiny_config, *on, *refined, f"tracker.views.refine_each={each}")
+        tracker = Tracker(seeded_model(cfg), cfg)
+        tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0], seed=0)
+        calls.clear()
+        boxes[each] = tracker.track(toy_dataset.load_points(tracklet, 1)).box
+        ((start, starts),) = calls
+        if each:
+            assert starts is not None and starts.shape == (3, 7)
+            assert not np.allclose(start[:2], starts[:, :2].mean(0))  # the own view, not a mean
+        else:
+            assert starts is None
+    assert not np.allclose(boxes[False], boxes[True])

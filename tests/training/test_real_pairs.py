@@ -71,12 +71,36 @@ def test_real_pairs_errors_say_what_is_wrong(make_config, mined_tree, kitti_worl
         Trainer(make_config(tmp_path, *real_overrides(mined_tree), "data.category=Pedestrian"))
 
 
+def test_objects_seen_too_short_are_not_trained_on(make_config, tmp_path_factory):
+    """``real_pairs.min_observed_length`` leaves out training objects whose ends mining had to
+    guess; the held-out objects stay; none left is an error that says what to lower."""
+    from mcstn.training.real_pairs import open_real_pairs
+
+    root = write_line_world(tmp_path_factory.mktemp("seen"), scenes=1, seed=7)
+    objects = [{"index": k, "observed_length_width": [2.5 + k, 1.8]} for k in (0, 1)]
+    summary = {"track_objects": {"0": 0, "1": 1}, "objects": objects}
+    (root / "mined.json").write_text(json.dumps(summary))
+    out = tmp_path_factory.mktemp("out")
+    every = open_real_pairs(make_config(out, *real_overrides(root)))
+    (held,) = every.val
+    (trained,) = every.train
+    seen = 2.5 + every.track_objects[int(trained.track_id)]
+    kept = open_real_pairs(
+        make_config(out, *real_overrides(root), f"real_pairs.min_observed_length={seen}")
+    )
+    assert [t.id for t in kept.train] == [trained.id] and [t.id for t in kept.val] == [held.id]
+    too_long = f"real_pairs.min_observed_length={seen + 0.1}"
+    with pytest.raises(DataError, match="leaves no mined training object"):
+        open_real_pairs(make_config(out, *real_overrides(root), too_long))
+
+
 @pytest.mark.parametrize(
     ("key", "value", "match"),
     [
         ("fraction", 1.5, "real_pairs.fraction"),
         ("val_objects", 1.0, "real_pairs.val_objects"),
         ("box_shift", -0.1, "real_pairs.box_shift"),
+        ("min_observed_length", -1.0, "real_pairs.min_observed_length"),
     ],
 )
 def test_real_pairs_config_rejects_impossible_values(key, value, match):

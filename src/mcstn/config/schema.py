@@ -243,10 +243,18 @@ class RealPairsConfig:
     split_seed: int = 0  # which objects are held out
     # metres: samples.box_shift of the real pairs (a mined box's convention, design §4.7)
     box_shift: float = 0.0
+    # metres: training objects whose length seen before mining completed the box to its prior
+    # is shorter are not trained on (their centre along the length is a guess, docs/mining.md);
+    # the held-out objects are kept as they are. 0: every object trains
+    min_observed_length: float = 0.0
 
     def validate(self) -> None:
         if self.box_shift < 0:
             raise ConfigError(f"real_pairs.box_shift must be >= 0 m, got {self.box_shift}")
+        if self.min_observed_length < 0:
+            raise ConfigError(
+                f"real_pairs.min_observed_length must be >= 0 m, got {self.min_observed_length}"
+            )
         if not 0.0 <= self.fraction <= 1.0:
             raise ConfigError(f"real_pairs.fraction must be in [0, 1], got {self.fraction}")
         if not 0.0 <= self.val_objects < 1.0:

@@ -155,12 +155,14 @@ class ViewsConfig:
     turn about the reference box's vertical axis (``half_turn``) and/or mirrored left to right
     (``mirror``; both: four views, one batched forward pass), and the answers, turned back,
     that lie within ``agree_m`` metres (BEV) of the step's own are averaged. The score stays
-    the step's own."""
+    the step's own. ``refine_each``: refinement (§3.7) starts from each of those views' own
+    boxes instead of their mean and keeps the start whose first-scan points fit best."""
 
     enabled: bool = False
     half_turn: bool = True
     mirror: bool = True
     agree_m: float = 0.5  # metres
+    refine_each: bool = False
 
     def validate(self) -> None:
         if self.agree_m < 0:

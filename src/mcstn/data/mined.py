@@ -17,22 +17,37 @@ import numpy as np
 from mcstn.errors import DataError
 
 
-def track_objects(root: str | Path) -> dict[int, int]:
-    """Track id -> object index of the mined tree ``root`` (scene 0, as ``mcstn mine``
-    writes it), from ``root/mined.json``."""
+def _summary(root: str | Path) -> dict[str, Any]:
     path = Path(root) / "mined.json"
     if not path.is_file():
         raise DataError(f"{root}: no mined.json; real pairs come from a tree `mcstn mine` wrote")
     try:
-        summary = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise DataError(f"{path}: unreadable ({exc})") from None
+
+
+def track_objects(root: str | Path) -> dict[int, int]:
+    """Track id -> object index of the mined tree ``root`` (scene 0, as ``mcstn mine``
+    writes it), from ``root/mined.json``."""
+    summary = _summary(root)
+    path = Path(root) / "mined.json"
     mapping = summary.get("track_objects")
     if mapping is None:
         raise DataError(
             f"{path} has no track_objects (written by an earlier release): run `mcstn mine` again"
         )
     return {int(track): int(obj) for track, obj in mapping.items()}
+
+
+def observed_lengths(root: str | Path) -> dict[int, float]:
+    """Object index -> the length (m) its points spanned before mining completed its box to
+    the prior length (``observed_length_width`` of ``root/mined.json``)."""
+    objects = _summary(root).get("objects", [])
+    try:
+        return {int(o["index"]): float(o["observed_length_width"][0]) for o in objects}
+    except (KeyError, TypeError, IndexError, ValueError):
+        raise DataError(f"{root}/mined.json: an object without observed_length_width") from None
 
 
 def split_by_object(

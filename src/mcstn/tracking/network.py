@@ -11,7 +11,13 @@ from mcstn.geometry import apply_offset, box_offset
 from mcstn.hardware import resolve_precision
 from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.state import StepInputs, crop_settings
-from mcstn.tracking.views import combine_views, configured_views, viewed_inputs
+from mcstn.tracking.views import (
+    agreeing,
+    combine_views,
+    configured_views,
+    turned_back,
+    viewed_inputs,
+)
 
 
 def eager_network(model: torch.nn.Module) -> torch.nn.Module:
@@ -81,6 +87,14 @@ class NetworkRunner:
         """Boxes (B, 7) and scores (B,) of B inputs, each with its object's head (None: the
         shared one); ``generators``: the clamp noise's, one per input or one for all. With
         more than one view, one forward pass over every view of every input (design §3.10)."""
+        boxes, scores, _ = self.predict_views(inputs, heads, generators)
+        return boxes, scores
+
+    def predict_views(
+        self, inputs: list[StepInputs], heads: list, generators
+    ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray] | None]:
+        """:meth:`predict`, and each input's boxes (K_b, 7) of its views that agree with its
+        own (the own view's first; design §3.10), or None with one view."""
         views = self.views
         batch = inputs
         if len(views) > 1:  # view k of input b is row k * B + b
@@ -97,8 +111,12 @@ class NetworkRunner:
             heads,
         )
         if len(views) == 1:
-            return boxes, scores
+            return boxes, scores, None
         references = np.stack([s.reference_box for s in batch])
         offsets = box_offset(boxes, references)  # (K*B, 4), each in its view's frame
-        offsets, scores = combine_views(offsets, scores, views, self.tracker.views.agree_m)
-        return apply_offset(references[: len(inputs)], offsets), scores
+        mean, scores = combine_views(offsets, scores, views, self.tracker.views.agree_m)
+        own = references[: len(inputs)]
+        back = turned_back(offsets, views)  # (K, B, 4), the steps' frames
+        near = agreeing(back, self.tracker.views.agree_m)  # (K, B)
+        each = [apply_offset(own[b], back[near[:, b], b]) for b in range(len(inputs))]
+        return apply_offset(own, mean), scores, each

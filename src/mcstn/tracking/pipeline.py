@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from mcstn.config import ExperimentConfig, TrackerConfig
+from mcstn.geometry import box_offset
 from mcstn.tracking.motion import (
     elapsed_frames,
     motion_deviation,
@@ -118,12 +119,13 @@ class Pipeline:
             inputs = list(map_objects(self._inputs, chosen, *columns))
             self._count("inputs", began)
             began = time.perf_counter()
-            boxes, scores = self.network.predict(
+            boxes, scores, views = self.network.predict_views(
                 inputs, [s.head for s in chosen], [s.clamp_generator for s in chosen]
             )
             self._count("network", began)
-            for k, step, box, score in zip(by_network, inputs, boxes, scores):
-                candidates[k] = self._network_candidate(step, box, float(score))
+            views = views or [None] * len(inputs)
+            for k, step, box, score, each in zip(by_network, inputs, boxes, scores, views):
+                candidates[k] = self._network_candidate(step, box, float(score), each)
                 contexts[k] = replace(contexts[k], window=step.window)
         for k, state in enumerate(states):
             if candidates[k] is None:
@@ -147,14 +149,16 @@ class Pipeline:
             state, points, reference, self.settings, self.cfg.model, self.tracker.min_points
         )
 
-    def _network_candidate(self, step: StepInputs, box, score: float) -> Candidate:
+    def _network_candidate(self, step: StepInputs, box, score: float, views) -> Candidate:
+        box = np.asarray(box, dtype=np.float64)
         return Candidate(
-            box=np.asarray(box, dtype=np.float64),
+            box=box,
             score=score,
             source=NETWORK,
             source_lost=score < self.tracker.lost.min_score,
             search_points=step.search_count,
             no_points=step.no_points,
+            view_offsets=None if views is None else box_offset(views, box),
         )
 
     def _finish(self, state: TrackState, candidate: Candidate, context: StepContext):

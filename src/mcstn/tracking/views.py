@@ -51,6 +51,21 @@ def viewed_inputs(inputs: list[StepInputs], views: list[View]) -> list[StepInput
     ]
 
 
+def turned_back(offsets: np.ndarray, views: list[View]) -> np.ndarray:
+    """``offsets`` (K*B, 4) of :func:`viewed_inputs`' rows, each in its view's frame -> (K, B, 4)
+    in the steps' own frames."""
+    b = len(offsets) // len(views)
+    return np.stack(
+        [view_offsets(offsets[i * b : (i + 1) * b], *view) for i, view in enumerate(views)]
+    )
+
+
+def agreeing(back: np.ndarray, agree_m: float) -> np.ndarray:
+    """(K, B) bool: the views of :func:`turned_back` whose BEV centre lies within ``agree_m``
+    metres of the step's own view's (row 0, always True)."""
+    return np.linalg.norm(back[:, :, :2] - back[0][None, :, :2], axis=2) <= agree_m
+
+
 def combine_views(
     offsets: np.ndarray, scores: np.ndarray, views: list[View], agree_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -59,14 +74,9 @@ def combine_views(
     scores. Each step's answer is the mean of its views whose centre lies within ``agree_m``
     metres (BEV) of its own view's (so a view that found another peak is left out); yaw is a
     circular mean. The score is the step's own view's, so the lost threshold keeps its meaning."""
-    k = len(views)
-    b = len(offsets) // k
-    back = np.stack(
-        [view_offsets(offsets[i * b : (i + 1) * b], *view) for i, view in enumerate(views)]
-    )  # (K, B, 4) in the steps' frames
-    own = back[0]
-    near = np.linalg.norm(back[:, :, :2] - own[None, :, :2], axis=2) <= agree_m  # (K, B)
-    weight = near.astype(np.float64)
+    back = turned_back(offsets, views)  # (K, B, 4) in the steps' frames
+    b = back.shape[1]
+    weight = agreeing(back, agree_m).astype(np.float64)
     weight /= weight.sum(axis=0, keepdims=True)  # the own view is always near
     mean = np.einsum("kb,kbd->bd", weight, back[:, :, :3])
     yaw = np.arctan2(

@@ -12,7 +12,7 @@ from typing import Any
 import torch
 
 from mcstn.config.schema import ExperimentConfig
-from mcstn.data.mined import split_by_object, track_objects
+from mcstn.data.mined import observed_lengths, split_by_object, track_objects
 from mcstn.errors import DataError
 from mcstn.samples.dataset import SampleDataset
 from mcstn.samples.mixed import MixedSamples
@@ -59,6 +59,14 @@ def open_real_pairs(cfg: ExperimentConfig) -> RealPairs | None:
         )
     objects = track_objects(rp.root)
     train, val = split_by_object(tracklets, objects, rp.val_objects, rp.split_seed)
+    if rp.min_observed_length > 0:
+        seen = observed_lengths(rp.root)
+        train = [t for t in train if seen[objects[int(t.track_id)]] >= rp.min_observed_length]
+        if not train:
+            raise DataError(
+                f"real_pairs.min_observed_length {rp.min_observed_length} m leaves no mined "
+                f"training object in {rp.root} (lower it)"
+            )
     return RealPairs(dataset, train, val, objects)
 
 

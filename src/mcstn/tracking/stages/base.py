@@ -38,6 +38,10 @@ class Candidate:
     source_lost: bool  # the answering source's own evidence that it lost the object (§3.4)
     search_points: int  # points in the region the source searched
     no_points: bool  # that region held too few points
+    # (K, 4) dx, dy, dz (m), dyaw (rad): where the network's symmetric views that agree put
+    # the box, its own view first, as offsets from ``box`` in its frame (design §3.10), so
+    # that they move with it; None with one view
+    view_offsets: np.ndarray | None = None
 
     def replaced(self, **changes) -> Candidate:
         return dataclasses.replace(self, **changes)

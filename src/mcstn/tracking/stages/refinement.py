@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mcstn.geometry import boxes_from_box_frame, crop_box
+from mcstn.geometry import apply_offset, box_offset, boxes_from_box_frame, crop_box
 from mcstn.tracking.registration import IcpSettings, fits_of_poses, register_points, voxel_thin
 from mcstn.tracking.stages.base import NETWORK, Candidate, FirstScan, Stage, StepContext
 
@@ -64,23 +64,47 @@ class FirstScanRefiner:
     def usable(self) -> bool:
         return len(self.object_points) >= self.settings.min_points
 
-    def refine(self, points: np.ndarray, box: np.ndarray, window=None) -> np.ndarray:
+    def refine(
+        self, points: np.ndarray, box: np.ndarray, window=None, starts: np.ndarray | None = None
+    ) -> np.ndarray:
         """``box`` (7,), moved (x, y, z, yaw) to where the first-scan points fit ``points``
         (N, 3) better, or unchanged when they do not fit clearly better or moved too far.
-        ``window``: a :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same result)."""
+        ``window``: a :class:`~mcstn.geometry.crops.ScanWindow` of ``points`` (same result).
+        ``starts`` (K, 7): more boxes to start from (the symmetric views' own answers, design
+        §3.10), over the same scan crop: the result of the start whose first-scan points fit
+        the scan best (ties: the earliest, ``box`` first)."""
         s = self.settings
         if not self.usable:
             return box
         target = voxel_thin(self._crop(points, box, s.search_margin, window), s.scan_voxel)
         if len(target) < s.min_points:
             return box
-        result = register_points(self.object_points, target, np.zeros(4), s.icp)
-        pose = result.pose  # x, y, z (m), yaw (rad) in the frame of ``box``
-        if np.hypot(pose[0], pose[1]) > s.max_shift or abs(pose[3]) > s.max_turn:
-            return box
+        if starts is None or len(starts) == 0:
+            return self._box(self._from(target, np.zeros(4), scored=False)[0], box)
+        inits = [np.zeros(4), *box_offset(np.asarray(starts), box)]  # (x, y, z, yaw), box frame
+        results = [self._from(target, init, scored=True) for init in inits]
+        best = max(range(len(results)), key=lambda k: (results[k][1], -k))
+        return self._box(results[best][0], box)
+
+    def _from(self, target: np.ndarray, init: np.ndarray, scored: bool) -> tuple[np.ndarray, int]:
+        """The pose (x, y, z m, yaw rad; frame of the crop's box) ICP reaches from ``init``, or
+        ``init`` where it moved too far or does not fit more first-scan points, and how many
+        fit there (-1 unless ``scored``, or where the pose was refused unscored)."""
+        s = self.settings
+        pose = register_points(self.object_points, target, init, s.icp).pose
+        moved = pose - init
         gate = s.icp.gate_end
-        before, after = fits_of_poses(self.object_points, target, [np.zeros(4), pose], gate)
+        if np.hypot(moved[0], moved[1]) > s.max_shift or abs(moved[3]) > s.max_turn:
+            fit = fits_of_poses(self.object_points, target, [init], gate)[0] if scored else -1
+            return init, fit
+        before, after = fits_of_poses(self.object_points, target, [init, pose], gate)
         if after <= before + s.fit_margin:
+            return init, before
+        return pose, after
+
+    @staticmethod
+    def _box(pose: np.ndarray, box: np.ndarray) -> np.ndarray:
+        if not np.any(pose):
             return box
         local = np.zeros(7)
         local[[0, 1, 2, 6]] = pose
@@ -95,8 +119,9 @@ class RefinementStage(Stage):
 
     name = "refinement"
 
-    def __init__(self, refiner: FirstScanRefiner) -> None:
+    def __init__(self, refiner: FirstScanRefiner, from_views: bool = False) -> None:
         self.refiner = refiner
+        self.from_views = from_views  # start from each view's own box too (design §3.10)
 
     @classmethod
     def start(cls, first: FirstScan) -> RefinementStage | None:
@@ -109,11 +134,14 @@ class RefinementStage(Stage):
             ground_clearance=config.clearance_m,
         )
         refiner = FirstScanRefiner(first.points, first.box, settings)
-        return cls(refiner) if refiner.usable else None
+        return cls(refiner, first.tracker.views.refine_each) if refiner.usable else None
 
     def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
         if candidate.source != NETWORK:
             return candidate
-        return candidate.replaced(
-            box=self.refiner.refine(context.points, candidate.box, context.window)
-        )
+        if self.from_views and candidate.view_offsets is not None:
+            own, *others = apply_offset(candidate.box, candidate.view_offsets)
+            box = self.refiner.refine(context.points, own, context.window, starts=others)
+        else:
+            box = self.refiner.refine(context.points, candidate.box, context.window)
+        return candidate.replaced(box=box)
