@@ -5,11 +5,13 @@
 links to the mined tree's. ``--move M`` moves every box of each object by one draw of
 U(-M, M) m along its own length and width (one draw per object, from ``--move-seed``): the
 same cars labelled with another convention, which a tracker that follows its first box keeps
-and one that learnt the miner's convention loses (design §4.7). Run:
+and one that learnt the miner's convention loses (design §4.7). ``--min-observed-length L``
+keeps only the objects whose points spanned at least L m along their length before mining
+completed the box (their ends seen, so their centre is not a guess; design §4.5). Run:
 
     python scripts/held_out_tree.py data/mined_kitti00 data/mined_kitti00_val \
         [--val-objects 0.3] [--seed 0] [--category Car] [--side held_out|train] \
-        [--move 0.3 --move-seed 0]
+        [--move 0.3 --move-seed 0] [--min-observed-length 3.3]
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.kitti import KittiTracking
 from mcstn.data.labels import KittiLabel, label_from_box, read_labels, write_labels
-from mcstn.data.mined import split_by_object, track_objects
+from mcstn.data.mined import observed_lengths, split_by_object, track_objects
 from mcstn.samples.pairs import shift_boxes
 
 
@@ -63,12 +65,16 @@ def main(argv=None) -> int:
     parser.add_argument("--side", choices=("held_out", "train"), default="held_out")
     parser.add_argument("--move", type=float, default=0.0, help="m, see above (0: unmoved)")
     parser.add_argument("--move-seed", type=int, default=0)
+    parser.add_argument("--min-observed-length", type=float, default=0.0, help="m (0: all)")
     args = parser.parse_args(argv)
     data = KittiTracking(args.tree, split="all", category=args.category)
     tracklets = [t for t in data.tracklets if len(t.frames) >= 2]
     mapping = track_objects(args.tree)
     train, val = split_by_object(tracklets, mapping, args.val_objects, args.seed)
     chosen = val if args.side == "held_out" else train
+    if args.min_observed_length > 0:
+        seen = observed_lengths(args.tree)
+        chosen = [t for t in chosen if seen[mapping[int(t.track_id)]] >= args.min_observed_length]
     keep = {(int(t.scene), int(t.track_id)) for t in chosen}
     args.out.mkdir(parents=True, exist_ok=True)
     for name in ("velodyne", "calib", "poses"):
@@ -84,6 +90,7 @@ def main(argv=None) -> int:
         write_labels(args.out / "label_02" / path.name, rows)
     summary = {"from": str(args.tree), "side": args.side, "seed": args.seed,
                "move_m": args.move, "move_seed": args.move_seed,
+               "min_observed_length": args.min_observed_length,
                "track_objects": {str(t): mapping[t] for _, t in sorted(keep)}}  # fmt: skip
     (args.out / "mined.json").write_text(json.dumps(summary, indent=1) + "\n")
     frames = sum(len(t.frames) for t in chosen)

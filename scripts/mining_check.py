@@ -25,6 +25,7 @@ import numpy as np
 
 from mcstn.data.poses import read_poses
 from mcstn.data.scans import list_scans, read_scan
+from mcstn.geometry.boxes import boxes_to_box_frame
 from mcstn.mining.mine import MiningSettings
 from mcstn.mining.pipeline import mine_folder
 from mcstn.mining.score import match_objects, visible_counts
@@ -54,6 +55,24 @@ def still_boxes(scene, still: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
     return np.array(out).reshape(-1, 7), np.array(parked, dtype=bool)
 
 
+def along_length_by_seen(mined, truth, seen, pairs, split: float = 3.3) -> dict:
+    """Mean |centre error| (m) along the true box's length of the matched pairs whose mined
+    object's points spanned less than / at least ``split`` m along its length (the box
+    completed to the prior length, or its ends seen), with their counts."""
+    out = {}
+    for name, short in ((f"seen_under_{split}", True), (f"seen_{split}_or_more", False)):
+        errors = [
+            abs(float(boxes_to_box_frame(mined[i], truth[j])[0]))
+            for i, j in pairs
+            if (seen[i] < split) == short
+        ]
+        out[name] = {
+            "objects": len(errors),
+            "mean_m": round(float(np.mean(errors)), 3) if errors else None,
+        }
+    return out
+
+
 def check_simulator(out: Path, frames: int, seed: int, columns: int, settings) -> dict:
     sensor = LidarSensor(n_azimuth=columns)
     world = WorldSettings(parking="rows")
@@ -73,7 +92,9 @@ def check_simulator(out: Path, frames: int, seed: int, columns: int, settings) -
     eligible = parked & ((counts >= 50).sum(1) >= 10)
     mined = np.array([o.box for o in result.objects]).reshape(-1, 7)
     score = match_objects(mined, truth, eligible, sensor_path=poses[:, :3, 3])
-    score.pop("pairs")
+    seen = np.array([o.fit.observed[0] for o in result.objects])
+    pairs = [(i, j) for i, j in score.pop("pairs") if eligible[j]]
+    score["along_length_by_seen"] = along_length_by_seen(mined, truth, seen, pairs)
     return {
         "sequence": f"simulator parked rows, seed {seed}, {frames} frames, {columns} columns",
         "parked_vehicles": int(parked.sum()),

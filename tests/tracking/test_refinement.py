@@ -1,6 +1,7 @@
 """Refinement by the first scan's points (design §3.7)."""
 
 import numpy as np
+import pytest
 
 from mcstn.geometry import apply_offset, box_offset
 from mcstn.tracking import Tracker
@@ -134,3 +135,43 @@ def test_more_starts_keep_the_one_that_fits_best(rng):
     # starts that are the box itself change nothing
     same = refiner.refine(second, near, starts=near[None])
     np.testing.assert_allclose(same, refiner.refine(second, near), atol=1e-9)
+
+
+def _jump_step(rng, tiny_config, monkeypatch, jump_m: float, car_moved: bool):
+    """One step whose network answers a box 3 m to the side: the car stayed at BOX and a
+    sparse object stands there (or the car itself moved there, ``car_moved``)."""
+    from .runs import answering
+
+    first = scene(rng, BOX, car_points(rng))
+    aside = apply_offset(BOX, np.array([0.0, 3.0, 0.0, 0.0]))
+    if car_moved:
+        second = scene(rng, aside, car_points(rng))
+    else:
+        sparse = car_points(rng)[::6] * np.array([0.6, 0.8, 1.0])  # a smaller thing
+        second = np.concatenate([scene(rng, BOX, car_points(rng)), scene(rng, aside, sparse, 0)])
+    cfg = configured(_refined(tiny_config, 10), f"tracker.refinement.jump_m={jump_m}")
+    tracker = Tracker(seeded_model(cfg), cfg)
+    tracker.init(first, BOX)
+    answering(monkeypatch, aside)
+    return tracker.track(second).box, aside
+
+
+def test_the_jump_check_keeps_the_car_where_it_stood(rng, tiny_config, monkeypatch):
+    box, aside = _jump_step(rng, tiny_config, monkeypatch, 0.0, car_moved=False)
+    assert np.hypot(*(box[:2] - aside[:2])) < 0.7  # off: the network's box (refined) stays
+    box, _ = _jump_step(rng, tiny_config, monkeypatch, 0.5, car_moved=False)
+    assert np.hypot(*(box[:2] - BOX[:2])) < 0.05  # on: the car where it stood
+
+
+def test_the_jump_check_follows_a_car_that_moved(rng, tiny_config, monkeypatch):
+    box, aside = _jump_step(rng, tiny_config, monkeypatch, 0.5, car_moved=True)
+    assert np.hypot(*(box[:2] - aside[:2])) < 0.05
+
+
+def test_the_jump_check_refuses_impossible_settings():
+    from mcstn.config.tracker import RefinementConfig
+    from mcstn.errors import ConfigError
+
+    for jump_m, ratio in ((-0.1, 1.2), (0.5, 0.9)):
+        with pytest.raises(ConfigError, match="jump"):
+            RefinementConfig(jump_m=jump_m, jump_ratio=ratio).validate()

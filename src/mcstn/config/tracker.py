@@ -82,6 +82,18 @@ class RefinementConfig:
     # first-scan and scan points lower than this above the box bottom are left out (metres):
     # the road for a car; a pedestrian's moving legs too when higher
     clearance_m: float = 0.25
+    # the jump check (design §3.7): a refined box farther than ``jump_m`` metres (BEV) from the
+    # constant-velocity prediction gives way to the prediction, refined too, where the
+    # first-scan points fit there more than ``jump_ratio`` times as many. 0: off
+    jump_m: float = 0.0
+    jump_ratio: float = 1.2
+
+    def validate(self) -> None:
+        if self.jump_m < 0 or self.jump_ratio < 1.0:
+            raise ConfigError(
+                f"refinement.jump_m must be >= 0 m and jump_ratio >= 1 "
+                f"(got {self.jump_m}, {self.jump_ratio})"
+            )
 
 
 @dataclass

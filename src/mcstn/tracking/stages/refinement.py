@@ -73,18 +73,26 @@ class FirstScanRefiner:
         ``starts`` (K, 7): more boxes to start from (the symmetric views' own answers, design
         §3.10), over the same scan crop: the result of the start whose first-scan points fit
         the scan best (ties: the earliest, ``box`` first)."""
+        return self.refine_scored(points, box, window, starts, scored=False)[0]
+
+    def refine_scored(
+        self, points, box: np.ndarray, window=None, starts=None, scored: bool = True
+    ) -> tuple[np.ndarray, int]:
+        """:meth:`refine`, and how many first-scan points fit the scan at the result (within
+        the ICP's final gate; 0 where there is nothing to fit; -1 where not ``scored``)."""
         s = self.settings
         if not self.usable:
-            return box
+            return box, 0 if scored else -1
         target = voxel_thin(self._crop(points, box, s.search_margin, window), s.scan_voxel)
         if len(target) < s.min_points:
-            return box
+            return box, 0 if scored else -1
         if starts is None or len(starts) == 0:
-            return self._box(self._from(target, np.zeros(4), scored=False)[0], box)
+            pose, fit = self._from(target, np.zeros(4), scored)
+            return self._box(pose, box), fit
         inits = [np.zeros(4), *box_offset(np.asarray(starts), box)]  # (x, y, z, yaw), box frame
         results = [self._from(target, init, scored=True) for init in inits]
         best = max(range(len(results)), key=lambda k: (results[k][1], -k))
-        return self._box(results[best][0], box)
+        return self._box(results[best][0], box), results[best][1]
 
     def _from(self, target: np.ndarray, init: np.ndarray, scored: bool) -> tuple[np.ndarray, int]:
         """The pose (x, y, z m, yaw rad; frame of the crop's box) ICP reaches from ``init``, or
@@ -119,9 +127,16 @@ class RefinementStage(Stage):
 
     name = "refinement"
 
-    def __init__(self, refiner: FirstScanRefiner, from_views: bool = False) -> None:
+    def __init__(
+        self,
+        refiner: FirstScanRefiner,
+        from_views: bool = False,
+        jump_m: float = 0.0,
+        jump_ratio: float = 1.2,
+    ) -> None:
         self.refiner = refiner
         self.from_views = from_views  # start from each view's own box too (design §3.10)
+        self.jump_m, self.jump_ratio = jump_m, jump_ratio  # the jump check (0 m: off)
 
     @classmethod
     def start(cls, first: FirstScan) -> RefinementStage | None:
@@ -134,14 +149,34 @@ class RefinementStage(Stage):
             ground_clearance=config.clearance_m,
         )
         refiner = FirstScanRefiner(first.points, first.box, settings)
-        return cls(refiner, first.tracker.views.refine_each) if refiner.usable else None
+        if not refiner.usable:
+            return None
+        views = first.tracker.views.refine_each
+        return cls(refiner, views, config.jump_m, config.jump_ratio)
 
     def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
         if candidate.source != NETWORK:
             return candidate
+        scored = self.jump_m > 0
+        points, window = context.points, context.window
         if self.from_views and candidate.view_offsets is not None:
             own, *others = apply_offset(candidate.box, candidate.view_offsets)
-            box = self.refiner.refine(context.points, own, context.window, starts=others)
+            box, fit = self.refiner.refine_scored(points, own, window, others, scored)
         else:
-            box = self.refiner.refine(context.points, candidate.box, context.window)
+            box, fit = self.refiner.refine_scored(points, candidate.box, window, scored=scored)
+        if scored:
+            box = self._checked_jump(box, fit, context)
         return candidate.replaced(box=box)
+
+    def _checked_jump(self, box: np.ndarray, fit: int, context: StepContext) -> np.ndarray:
+        """The jump check (design §3.7): a box farther than ``jump_m`` (BEV) from the
+        constant-velocity prediction is replaced by the prediction, refined, where the
+        first-scan points fit there more than ``jump_ratio`` times as many (a passing vehicle
+        or a neighbour took the network's peak; the object is where it was heading)."""
+        predicted = np.array(context.previous_box, dtype=np.float64)
+        predicted[:2] += context.velocity[:2] * context.elapsed
+        if np.hypot(*(box[:2] - predicted[:2])) <= self.jump_m:
+            return box
+        held, held_fit = self.refiner.refine_scored(context.points, predicted)  # whole scan
+        enough = held_fit >= self.refiner.settings.min_points
+        return held if enough and held_fit > self.jump_ratio * max(fit, 0) else box
