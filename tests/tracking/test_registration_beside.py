@@ -231,17 +231,33 @@ def test_compared_sparse_still_objects_take_the_registered_box(toy_dataset, tiny
     """An untrained network wanders off still, sparse objects; compared every frame,
     registration's box (still, better fit) holds them; above the threshold nothing changes."""
     dataset, model = StillObjects(toy_dataset), seeded_model(tiny_config)
-    tracklets = dataset.tracklets
 
     def centre_errors(cfg):
-        runs = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False).runs
-        return np.concatenate(
-            [np.hypot(*(np.stack(r.boxes)[:, :2] - r.tracklet.boxes[:, :2]).T) for r in runs]
-        )
+        return _centre_errors(model, cfg, dataset)
 
     plain, compared = centre_errors(tiny_config), centre_errors(_compared(tiny_config, 40))
     assert plain.mean() > 0.3 and compared.mean() < 0.05
     np.testing.assert_array_equal(centre_errors(_compared(tiny_config, 5)), plain)  # none < 5
+
+
+def _centre_errors(model, cfg, dataset) -> np.ndarray:
+    """BEV centre errors (m) of every frame of ``dataset``'s tracklets, tracked one by one."""
+    tracklets = dataset.tracklets
+    runs = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False).runs
+    return np.concatenate(
+        [np.hypot(*(np.stack(r.boxes)[:, :2] - r.tracklet.boxes[:, :2]).T) for r in runs]
+    )
+
+
+def test_a_sparse_objects_jump_takes_registrations_still_box(toy_dataset, tiny_config):
+    """``registration.jump_m``: where registration never fits clearly better, a network box
+    that jumps away from the prediction still gives way to registration's still box."""
+    dataset, model = StillObjects(toy_dataset), seeded_model(tiny_config)
+    never_better = "tracker.registration.fit_margin=100000"
+    off = _centre_errors(model, _compared(tiny_config, 40, never_better), dataset)
+    jump = "tracker.registration.jump_m=0.05"
+    on = _centre_errors(model, _compared(tiny_config, 40, never_better, jump), dataset)
+    assert off.mean() > 0.3 and on.mean() < 0.1
 
 
 def test_compared_lockstep_equals_one_by_one(toy_dataset, tiny_config):

@@ -110,6 +110,13 @@ class RegistrationConfig:
     compare_sparse: bool = False
     still_m: float = 0.3  # metres
     fit_margin: int = 2  # object points
+    # metres, BEV; 0: off. A sparse object's network box farther than this from the
+    # constant-velocity prediction takes registration's still box even without a better fit
+    jump_m: float = 0.0
+
+    def validate(self) -> None:
+        if self.jump_m < 0:
+            raise ConfigError(f"registration.jump_m must be >= 0 m, got {self.jump_m}")
 
 
 @dataclass

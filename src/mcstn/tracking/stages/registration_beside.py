@@ -94,7 +94,7 @@ class RegistrationBesideStage(FollowingRegistration):
                 compared = registration.track_compared(
                     context.points, candidate.box, context.window
                 )
-                if not self._accepts(compared, before):
+                if not self._accepts(compared, before, self._jumped(candidate.box, context)):
                     return candidate
                 result = compared.result
                 answer = candidate.replaced(box=result.box, source=REGISTRATION, source_lost=False)
@@ -103,8 +103,17 @@ class RegistrationBesideStage(FollowingRegistration):
         finally:
             registration.restore(before)
 
-    def _accepts(self, compared, before: RegistrationSnapshot) -> bool:
-        """Registration's box leaves the object still and fits clearly better."""
+    def _jumped(self, box: np.ndarray, context: StepContext) -> bool:
+        """The network's box lies farther than ``jump_m`` from the constant-velocity
+        prediction (never with ``jump_m`` 0)."""
+        if self.settings.jump_m <= 0:
+            return False
+        predicted = np.asarray(context.previous_box[:2]) + context.velocity[:2] * context.elapsed
+        return float(np.hypot(*(box[:2] - predicted))) > self.settings.jump_m
+
+    def _accepts(self, compared, before: RegistrationSnapshot, jumped: bool = False) -> bool:
+        """Registration's box leaves the object still and fits clearly better (or the
+        network's box jumped away from the prediction)."""
         moved = float(np.hypot(*(compared.result.box[:2] - before.box[:2])))
         better = compared.own_fit > compared.other_fit + self.settings.fit_margin
-        return not compared.result.lost and better and moved < self.settings.still_m
+        return not compared.result.lost and (better or jumped) and moved < self.settings.still_m
