@@ -86,13 +86,13 @@ def test_refinement_starts_from_each_view_that_agrees(toy_dataset, tiny_config, 
     from mcstn.tracking.stages.refinement import FirstScanRefiner
 
     calls = []
-    plain = FirstScanRefiner.refine
+    plain = FirstScanRefiner.refine_scored
 
-    def recording(self, points, box, window=None, starts=None):
+    def recording(self, points, box, window=None, starts=None, scored=True):
         calls.append((np.array(box), None if starts is None else np.array(starts)))
-        return plain(self, points, box, window, starts)
+        return plain(self, points, box, window, starts, scored)
 
-    monkeypatch.setattr(FirstScanRefiner, "refine", recording)
+    monkeypatch.setattr(FirstScanRefiner, "refine_scored", recording)
     tracklet = toy_dataset.tracklets[0]
     on = ("tracker.views.enabled=true", "tracker.views.agree_m=50")
     refined = ("tracker.refinement.enabled=true", "tracker.dense_points=1")
