@@ -56,6 +56,12 @@ def search_reference(
     return reference
 
 
+def predicted_centre(last_box: np.ndarray, velocity: np.ndarray, elapsed: float) -> np.ndarray:
+    """(2,) x, y (m): the constant-velocity prediction ``elapsed`` frames on from
+    ``last_box`` at ``velocity`` (per frame, :func:`velocity_per_frame`)."""
+    return np.asarray(last_box[:2], dtype=np.float64) + np.asarray(velocity[:2]) * elapsed
+
+
 def motion_deviation(
     state: TrackState, box: np.ndarray, elapsed: float, velocity: np.ndarray
 ) -> float:
@@ -63,5 +69,5 @@ def motion_deviation(
     prediction ``elapsed`` frames on from the last box; 0 with fewer than two boxes."""
     if len(state.history) < 2:
         return 0.0
-    predicted = state.history[-1][:2] + velocity[:2] * elapsed
+    predicted = predicted_centre(state.history[-1], velocity, elapsed)
     return float(np.hypot(*(np.asarray(box[:2]) - predicted))) / max(elapsed, 1.0)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.tracking.motion import predicted_centre
 from mcstn.tracking.registration_tracker import RegistrationSnapshot, RegistrationTracker
 from mcstn.tracking.stages.base import (
     NETWORK,
@@ -108,7 +109,7 @@ class RegistrationBesideStage(FollowingRegistration):
         prediction (never with ``jump_m`` 0)."""
         if self.settings.jump_m <= 0:
             return False
-        predicted = np.asarray(context.previous_box[:2]) + context.velocity[:2] * context.elapsed
+        predicted = predicted_centre(context.previous_box, context.velocity, context.elapsed)
         return float(np.hypot(*(box[:2] - predicted))) > self.settings.jump_m
 
     def _accepts(self, compared, before: RegistrationSnapshot, jumped: bool = False) -> bool:
