@@ -47,16 +47,21 @@ def test_a_run_overrides_the_shipped_settings():
 
 
 def test_each_class_says_what_it_uses():
-    """Cars: calibration, refinement of dense cars, registration beside (low scores, sparse
-    cars compared), the height prior. Pedestrians: no calibration, the last box on empty
-    regions, refinement hips and up, registration on low scores only, the height prior."""
+    """Cars: calibration, refinement of dense cars (the shipped stage 3 with its jump check),
+    registration beside (low scores, sparse cars compared), the height prior. Pedestrians: no
+    calibration, the last box on empty regions, refinement hips and up, registration on low
+    scores only, the height prior."""
     car = load_experiment("synthetic_car").tracker
     pedestrian = load_experiment("synthetic_pedestrian").tracker
     assert car.calibration.enabled and not pedestrian.calibration.enabled
-    shipped_car = load_experiment("synthetic_car_mined").tracker  # stage 3: calibration off
+    # stage 3: calibration off, refinement's jump check on (design §3.7)
+    shipped_car = load_experiment("synthetic_car_mined").tracker
     assert shipped_car == dataclasses.replace(
-        car, calibration=dataclasses.replace(car.calibration, enabled=False)
+        car,
+        calibration=dataclasses.replace(car.calibration, enabled=False),
+        refinement=dataclasses.replace(car.refinement, jump_m=0.3, jump_ratio=1.05),
     )
+    assert pedestrian.refinement.jump_m == 0.0  # no gain on the pedestrians' worlds
     assert not car.empty_search.enabled and pedestrian.empty_search.enabled
     assert car.registration.compare_sparse and not pedestrian.registration.compare_sparse
     for tracker in (car, pedestrian):
