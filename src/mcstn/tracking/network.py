@@ -13,8 +13,8 @@ from mcstn.tracking.heads import peaks_with_heads
 from mcstn.tracking.state import StepInputs, crop_settings
 from mcstn.tracking.views import (
     agreeing,
-    combine_views,
     configured_views,
+    mean_of_agreeing,
     turned_back,
     viewed_inputs,
 )
@@ -94,7 +94,8 @@ class NetworkRunner:
         self, inputs: list[StepInputs], heads: list, generators
     ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray] | None]:
         """:meth:`predict`, and each input's boxes (K_b, 7) of its views that agree with its
-        own (the own view's first; design §3.10), or None with one view."""
+        own (the own view's first; design §3.10), or None with one view or without
+        ``tracker.views.refine_each``."""
         views = self.views
         batch = inputs
         if len(views) > 1:  # view k of input b is row k * B + b
@@ -114,9 +115,10 @@ class NetworkRunner:
             return boxes, scores, None
         references = np.stack([s.reference_box for s in batch])
         offsets = box_offset(boxes, references)  # (K*B, 4), each in its view's frame
-        mean, scores = combine_views(offsets, scores, views, self.tracker.views.agree_m)
-        own = references[: len(inputs)]
         back = turned_back(offsets, views)  # (K, B, 4), the steps' frames
         near = agreeing(back, self.tracker.views.agree_m)  # (K, B)
-        each = [apply_offset(own[b], back[near[:, b], b]) for b in range(len(inputs))]
-        return apply_offset(own, mean), scores, each
+        own = references[: len(inputs)]
+        each = None
+        if self.tracker.views.refine_each:  # only refinement from each view reads them
+            each = [apply_offset(own[b], back[near[:, b], b]) for b in range(len(inputs))]
+        return apply_offset(own, mean_of_agreeing(back, near)), scores[: len(inputs)], each

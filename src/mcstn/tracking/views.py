@@ -75,12 +75,17 @@ def combine_views(
     metres (BEV) of its own view's (so a view that found another peak is left out); yaw is a
     circular mean. The score is the step's own view's, so the lost threshold keeps its meaning."""
     back = turned_back(offsets, views)  # (K, B, 4) in the steps' frames
-    b = back.shape[1]
-    weight = agreeing(back, agree_m).astype(np.float64)
+    return mean_of_agreeing(back, agreeing(back, agree_m)), scores[: back.shape[1]]
+
+
+def mean_of_agreeing(back: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """(B, 4): each step's mean of its views of :func:`turned_back` that :func:`agreeing` keeps
+    (``near`` (K, B)); yaw a circular mean."""
+    weight = near.astype(np.float64)
     weight /= weight.sum(axis=0, keepdims=True)  # the own view is always near
     mean = np.einsum("kb,kbd->bd", weight, back[:, :, :3])
     yaw = np.arctan2(
         np.einsum("kb,kb->b", weight, np.sin(back[:, :, 3])),
         np.einsum("kb,kb->b", weight, np.cos(back[:, :, 3])),
     )
-    return np.concatenate([mean, normalize_angle(yaw)[:, None]], axis=1), scores[:b]
+    return np.concatenate([mean, normalize_angle(yaw)[:, None]], axis=1)
