@@ -49,3 +49,13 @@ def test_a_bad_ego_speed_is_refused_with_its_flag_named(tmp_path, capsys, value)
     assert rc != 0
     assert "--ego-speed" in capsys.readouterr().err
     assert not (tmp_path / "w" / "velodyne").exists()
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--through-traffic", "-1"), ("--passing-speed", "50")]
+)
+def test_bad_traffic_settings_are_refused_with_their_flag_named(tmp_path, capsys, flag, value):
+    rc = main(["synth", "--out", str(tmp_path / "w"), "--frames", "2", flag, value])
+    assert rc != 0
+    assert flag in capsys.readouterr().err
+    assert not (tmp_path / "w" / "velodyne").exists()

@@ -188,3 +188,23 @@ def test_ego_speed_sets_how_far_the_sensor_moves_per_frame():
     assert np.median(step["fast"]) > 0.4
     with pytest.raises(ValueError, match="ego_speed"):
         WorldSettings(ego_speed=(0.0, 1.0))
+
+
+def test_passing_speed_lets_town_traffic_overtake_a_creeping_ego():
+    """``passing_speed=8``: the vehicles overtaking a creeping ego (0.5-1 m/s) drive at 8-10
+    m/s and reach it; without it they creep at 1.2-1.5 times the ego and hardly come into
+    range (they start 90 m behind)."""
+
+    def overtaking_speeds(**knobs) -> np.ndarray:
+        settings = WorldSettings(ego_speed=(0.5, 1.0), behind_per_s=2.0, **knobs)
+        scene = generate_scene(np.random.default_rng([5, 0]), 60, ("Car",), settings)
+        moving = [a.speed[np.isfinite(a.boxes[:, 0])] for a in scene.agents if a.kind == "behind"]
+        return np.array([s.max() for s in moving if len(s)])
+
+    creeping, town = overtaking_speeds(), overtaking_speeds(passing_speed=8.0)
+    assert len(town) >= 3 > len(creeping)
+    assert np.all(creeping < 1.5 * 1.15 * 1.0 + 1e-6)  # cruise changes up to x1.15
+    assert np.median(town) > 7.0
+    for bad in ({"passing_speed": -1.0}, {"oncoming_per_s": 9.0}, {"behind_per_s": -0.1}):
+        with pytest.raises(ValueError, match="passing_speed|per_s"):
+            WorldSettings(**bad)

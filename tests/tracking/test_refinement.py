@@ -172,6 +172,6 @@ def test_the_jump_check_refuses_impossible_settings():
     from mcstn.config.tracker import RefinementConfig
     from mcstn.errors import ConfigError
 
-    for jump_m, ratio in ((-0.1, 1.2), (0.5, 0.9)):
+    for jump_m, ratio in ((-0.1, 1.2), (0.5, 0.4), (0.5, float("nan"))):
         with pytest.raises(ConfigError, match="jump"):
             RefinementConfig(jump_m=jump_m, jump_ratio=ratio).validate()

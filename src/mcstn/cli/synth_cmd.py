@@ -109,6 +109,23 @@ def _add_street_options(p) -> None:
         help="generated streets: the ego's cruise speed (m/s), drawn per scene from U(LO, HI) "
         "(default 6,11); the vehicles near it follow it",
     )
+    p.add_argument(
+        "--through-traffic",
+        type=float,
+        default=None,
+        metavar="PER_S",
+        help="generated streets: oncoming vehicles entering per second (default 0.18); "
+        "a third as many overtake the ego from behind",
+    )
+    p.add_argument(
+        "--passing-speed",
+        type=float,
+        default=None,
+        metavar="M_S",
+        help="generated streets: the least speed (m/s) of the vehicles overtaking the ego, "
+        "times U(1, 1.25) (default: 1.2-1.5 times the ego's speed only), so that a creeping "
+        "ego's parked neighbours get passed close by at town speed",
+    )
 
 
 def parse_sequences(text: str | None) -> list[int] | None:
@@ -124,13 +141,33 @@ def parse_sequences(text: str | None) -> list[int] | None:
         raise DataError(f"--sequences: {exc}") from None
 
 
-def world_settings(parking: str, road_below: str | None, ego_speed: str | None = None):
+def world_settings(
+    parking: str,
+    road_below: str | None,
+    ego_speed: str | None = None,
+    through_traffic: float | None = None,
+    passing_speed: float | None = None,
+):
     """The generator's :class:`~mcstn.simulator.WorldSettings` from the command line
-    (``road_below`` ``"LO,HI"`` metres, ``ego_speed`` ``"LO,HI"`` m/s; None: the default);
-    DataError naming the flag for a malformed or out-of-range range."""
+    (``road_below`` ``"LO,HI"`` metres, ``ego_speed`` ``"LO,HI"`` m/s, ``through_traffic``
+    oncoming vehicles per second, a third as many from behind, ``passing_speed`` m/s; None:
+    the default); DataError naming the flag for a malformed or out-of-range value."""
     from mcstn.simulator import WorldSettings
 
-    ranges = {}  # only the ranges typed: the others keep WorldSettings' defaults
+    ranges: dict = {}  # only the values typed: the others keep WorldSettings' defaults
+    for flag, values in (
+        ("--through-traffic", {"oncoming_per_s": through_traffic, "behind_per_s": None}),
+        ("--passing-speed", {"passing_speed": passing_speed}),
+    ):
+        if next(iter(values.values())) is None:
+            continue
+        if "behind_per_s" in values:
+            values["behind_per_s"] = through_traffic / 3.0
+        try:
+            WorldSettings(**values)
+        except ValueError as exc:
+            raise DataError(f"{flag}: out of range ({exc})") from None
+        ranges.update(values)
     for name, flag, text in (
         ("road_below", "--road-below", road_below),
         ("ego_speed", "--ego-speed", ego_speed),
@@ -170,7 +207,9 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise DataError(str(exc)) from None
     frames = args.frames if args.frames is not None or args.trajectories else 100
-    settings = world_settings(args.parking, args.road_below, args.ego_speed)
+    settings = world_settings(
+        args.parking, args.road_below, args.ego_speed, args.through_traffic, args.passing_speed
+    )
     start = time.perf_counter()
 
     def progress(scene: int, frame: int, total: int) -> None:

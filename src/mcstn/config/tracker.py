@@ -84,14 +84,15 @@ class RefinementConfig:
     clearance_m: float = 0.25
     # the jump check (design §3.7): a refined box farther than ``jump_m`` metres (BEV) from the
     # constant-velocity prediction gives way to the prediction, refined too, where the
-    # first-scan points fit there more than ``jump_ratio`` times as many. 0: off
+    # first-scan points fit there more than ``jump_ratio`` times as many (below 1: the
+    # prediction wins a near tie). 0 m: off
     jump_m: float = 0.0
     jump_ratio: float = 1.2
 
     def validate(self) -> None:
-        if self.jump_m < 0 or self.jump_ratio < 1.0:
+        if self.jump_m < 0 or not self.jump_ratio >= 0.5:
             raise ConfigError(
-                f"refinement.jump_m must be >= 0 m and jump_ratio >= 1 "
+                f"refinement.jump_m must be >= 0 m and jump_ratio >= 0.5 "
                 f"(got {self.jump_m}, {self.jump_ratio})"
             )
 

@@ -73,7 +73,11 @@ class WorldSettings:
     empty stretches, so that neighbours hide each other's ends, as on real city streets.
     ``road_below``: range (m) of the road's depth below the label boxes' bottoms (negative:
     above), drawn per scene (:func:`~mcstn.simulator.scene.below_labels`). ``ego_speed``:
-    range (m/s) of the ego's cruise speed, drawn per scene (the vehicles near it follow)."""
+    range (m/s) of the ego's cruise speed, drawn per scene (the vehicles near it follow).
+    ``oncoming_per_s`` / ``behind_per_s``: through traffic entering per second, oncoming and
+    overtaking the ego. ``passing_speed``: the least speed (m/s) of the overtaking traffic,
+    times U(1, 1.25) (0: only 1.2-1.5 times the ego's speed, so a creeping ego is overtaken at
+    a creep; set, as in a town, parked cars get passed close by at town speed)."""
 
     sensor_height: float = 1.73
     parking: str = "spaced"
@@ -89,6 +93,7 @@ class WorldSettings:
     van_fraction: float = 0.18
     road_below: tuple[float, float] = ROAD_BELOW
     ego_speed: tuple[float, float] = (6.0, 11.0)
+    passing_speed: float = 0.0
 
     def __post_init__(self) -> None:
         if self.parking not in PARKING:
@@ -102,6 +107,13 @@ class WorldSettings:
         if not 0.1 <= lo <= hi <= 30.0:
             raise ValueError(
                 f"ego_speed must be (lo, hi) m/s with 0.1 <= lo <= hi <= 30, got {self.ego_speed}"
+            )
+        if not 0.0 <= self.passing_speed <= 30.0:
+            raise ValueError(f"passing_speed must be 0-30 m/s, got {self.passing_speed}")
+        if not (0.0 <= self.oncoming_per_s <= 5.0 and 0.0 <= self.behind_per_s <= 5.0):
+            raise ValueError(
+                "oncoming_per_s and behind_per_s must be 0-5 vehicles a second, got "
+                f"{self.oncoming_per_s}, {self.behind_per_s}"
             )
 
 
@@ -228,7 +240,9 @@ def _through_traffic(
     for t in poisson_times(rng, cfg.behind_per_s, duration):
         cls = book.vehicle_cls()
         if cls:
-            book.add(cls, road.fwd_out, -90.0, t, v_ego * rng.uniform(1.2, 1.5), "behind", True)
+            gain = rng.uniform(1.2, 1.5)  # one draw either way: the default scenes stay
+            speed = max(v_ego * gain, cfg.passing_speed * gain / 1.2)
+            book.add(cls, road.fwd_out, -90.0, t, speed, "behind", True)
 
 
 def _cross_traffic(
