@@ -26,8 +26,9 @@ from mcstn.data.mined import split_by_object, track_objects
 from mcstn.data.poses import read_poses
 from mcstn.data.scans import list_scans, read_scan, write_bin
 from mcstn.geometry.boxes import points_in_box
+from mcstn.geometry.occlusion import SeenShape, with_shapes
 from mcstn.mining.mine import box_in_scan
-from mcstn.mining.passing import CarShape, passing_path, with_passers
+from mcstn.mining.passing import passing_path
 from mcstn.progress import Progress
 
 
@@ -36,7 +37,7 @@ def world_box(box: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return box_in_scan(box, np.linalg.inv(pose))
 
 
-def densest_shapes(source: KittiTracking, train: list, count: int) -> list[CarShape]:
+def densest_shapes(source: KittiTracking, train: list, count: int) -> list[SeenShape]:
     """The ``count`` training tracklets' densest views (up to 8 frames looked at each)."""
     views = []
     for t in train:
@@ -47,7 +48,7 @@ def densest_shapes(source: KittiTracking, train: list, count: int) -> list[CarSh
         )  # fmt: skip
         views.append((best[0], t, best[1]))
     views.sort(key=lambda v: -v[0])
-    return [CarShape.from_scan(source.load_points(t, i), t.boxes[i]) for _, t, i in views[:count]]
+    return [SeenShape.from_scan(source.load_points(t, i), t.boxes[i]) for _, t, i in views[:count]]
 
 
 def free_of_points(scans: dict[int, np.ndarray], poses: np.ndarray, most: int = 50):
@@ -92,7 +93,7 @@ def write_copy(out: Path, tree: Path, scene: int, scans, poses, by_frame, passed
     bar = Progress(len(scans), f"scene {scene:04d}", unit="scans")
     for frame, scan in scans.items():
         here = [(box_in_scan(b, poses[frame]), s) for b, s in by_frame.get(frame, [])]
-        points = with_passers(scan, here) if here else scan
+        points = with_shapes(scan, here) if here else scan
         write_bin(out / "velodyne" / f"{scene:04d}" / f"{frame:06d}.bin", points)
         bar.update()
     bar.close()

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mcstn.geometry.occlusion import SeenShape
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 KITTI_SHARED = SHARED / "data" / "kitti_tracking"
@@ -26,3 +28,14 @@ def kitti_shared_root() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)
+
+
+@pytest.fixture
+def seen_car() -> SeenShape:
+    """A car's points seen from its +y side: its +y face and roof, in its box frame."""
+    rng = np.random.default_rng(7)
+    n = 300
+    side = np.column_stack([rng.uniform(-2, 2, n), np.full(n, 0.85), rng.uniform(-0.5, 0.7, n)])
+    roof = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-0.8, 0.8, n), np.full(n, 0.7)])
+    points = np.column_stack([np.vstack([side, roof]), np.full(2 * n, 0.2)]).astype(np.float32)
+    return SeenShape(points, np.array([1.8, 4.2, 1.5]), sensor_side=(1.0, 1.0))

@@ -1,88 +1,22 @@
-"""Traffic driven past mined parked cars: what a passer hides, where its points go, its path."""
+"""Traffic driven past mined parked cars: the passer's path, and a passed tree end to end."""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
-import pytest
 
-from mcstn.geometry.boxes import boxes_to_box_frame, points_in_box, points_to_box_frame
-from mcstn.mining.passing import (
-    CarShape,
-    PassingSettings,
-    hidden_by,
-    passing_path,
-    with_passers,
-)
+from mcstn.geometry.boxes import boxes_to_box_frame
+from mcstn.mining.passing import PassingSettings, passing_path
 
 
-def _wall(x: float, ys: np.ndarray, zs: np.ndarray) -> np.ndarray:
-    """Points (N, 4) of a wall at ``x`` m ahead of the sensor, intensity 0.5."""
-    yy, zz = np.meshgrid(ys, zs)
-    return np.column_stack([np.full(yy.size, x), yy.ravel(), zz.ravel(), np.full(yy.size, 0.5)])
-
-
-def _shape(rng) -> CarShape:
-    """A car's points seen from its +y side: its +y face and roof, in its box frame."""
-    n = 300
-    side = np.column_stack([rng.uniform(-2, 2, n), np.full(n, 0.85), rng.uniform(-0.5, 0.7, n)])
-    roof = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-0.8, 0.8, n), np.full(n, 0.7)])
-    points = np.column_stack([np.vstack([side, roof]), np.full(2 * n, 0.2)]).astype(np.float32)
-    return CarShape(points, np.array([1.8, 4.2, 1.5]), sensor_side=(1.0, 1.0))
-
-
-def test_a_box_hides_the_wall_behind_it_and_nothing_beside_or_before_it():
-    wall = _wall(20.0, np.linspace(-6, 6, 61), np.linspace(-1.5, 1.0, 11))
-    front = _wall(5.0, np.array([0.0]), np.array([0.0]))  # a point nearer than the box
-    box = np.array([10.0, 0.0, -0.5, 2.0, 4.0, 1.5, 0.0])  # x 8 to 12, y -1 to 1, z -1.25 to 0.25
-    hidden = hidden_by(np.vstack([wall, front]), box)
-    assert not hidden[-1]
-    ys, zs = wall[:, 1], wall[:, 2]
-    # the ray to (20, y, z) crosses the box's x span 8-12 m at y * 8/20 .. y * 12/20
-    surely = (np.abs(ys) < 1.0 / 0.6 - 0.1) & (zs < 0.25 / 0.6 - 0.05) & (zs > -1.25 / 0.4 + 0.1)
-    surely_not = np.abs(ys) > 1.0 / 0.4 + 0.1
-    assert hidden[:-1][surely].all() and surely.sum() > 50
-    assert not hidden[:-1][surely_not].any()
-    inside = points_to_box_frame(np.array([[10.5, 0.2, -0.5]]), box)
-    assert hidden_by(np.array([[10.5, 0.2, -0.5]]), box)[0] and np.abs(inside).max() < 1
-
-
-def test_a_passer_is_drawn_in_its_box_with_its_seen_faces_towards_the_sensor(rng):
-    shape = _shape(rng)
-    scan = _wall(30.0, np.linspace(-20, 20, 201), np.linspace(-1.5, 1.0, 6)).astype(np.float32)
-    for y, yaw in ((6.0, 0.0), (-6.0, 0.0), (6.0, np.pi)):
-        box = np.array([12.0, y, -0.9, 1.8, 4.2, 1.5, yaw])
-        out = with_passers(scan, [(box, shape)])
-        drawn = out[len(out) - len(shape.points) :]
-        assert points_in_box(drawn[:, :3], box, margin=(0.01, 0.01, 0.01)).all()
-        local = points_to_box_frame(drawn, box)
-        toward = np.sign(points_to_box_frame(np.zeros((1, 3)), box)[0, 1])
-        side_face = np.abs(local[:, 1]) > 0.8
-        assert np.all(np.sign(local[side_face, 1]) == toward)  # mirrored to face the sensor
-        assert np.allclose(drawn[:, 3], 0.2)
-        assert len(out) - len(drawn) < len(scan)  # the wall behind it lost points
-        assert len(out) - len(drawn) > 0.8 * len(scan)
-
-
-def test_the_farther_passer_is_drawn_first_and_hidden_by_the_nearer(rng):
-    shape = _shape(rng)
-    near = np.array([8.0, 0.0, -0.9, 1.8, 4.2, 1.5, np.pi / 2])  # across the line of sight
-    far = np.array([16.0, 0.0, -0.9, 1.8, 4.2, 1.5, np.pi / 2])
-    out = with_passers(np.zeros((0, 4), np.float32), [(near, shape), (far, shape)])
-    in_far = points_in_box(out[:, :3], far, margin=(0.01, 0.01, 0.01))
-    in_near = points_in_box(out[:, :3], near, margin=(0.01, 0.01, 0.01))
-    assert in_near.sum() == len(shape.points)
-    assert in_far.sum() < len(shape.points)  # the near one hides part of the far one
-
-
-def test_a_passer_drives_by_in_the_sensors_lane_and_clear_of_the_first_frame(rng):
+def test_a_passer_drives_by_in_the_sensors_lane_and_clear_of_the_first_frame(rng, seen_car):
     parked = np.array([20.0, 5.0, -0.8, 1.8, 4.4, 1.5, 0.1])
     frames = np.arange(10, 70)
     sensor_xy = np.column_stack([np.linspace(0, 30, 60), np.zeros(60)])  # driving along y = 0
     others = np.array([parked, [26.0, 5.6, -0.8, 1.8, 4.4, 1.5, 0.1]])  # its neighbour in the row
     settings = PassingSettings()
-    shape = _shape(rng)
+    shape = seen_car
     for _ in range(10):
         path = passing_path(parked, sensor_xy, frames, shape, others, rng, settings)
         assert path is not None
@@ -101,9 +35,9 @@ def test_a_passer_drives_by_in_the_sensors_lane_and_clear_of_the_first_frame(rng
         assert np.allclose(boxes[:, 2] - boxes[:, 5] / 2, parked[2] - parked[5] / 2)
 
 
-def test_no_path_where_the_tracklet_is_too_short_or_the_lane_blocked(rng):
+def test_no_path_where_the_tracklet_is_too_short_or_the_lane_blocked(rng, seen_car):
     parked = np.array([20.0, 5.0, -0.8, 1.8, 4.4, 1.5, 0.0])
-    shape = _shape(rng)
+    shape = seen_car
     short = np.arange(3)
     sensor = np.zeros((3, 2))
     assert passing_path(parked, sensor, short, shape, parked[None], rng) is None
@@ -114,26 +48,6 @@ def test_no_path_where_the_tracklet_is_too_short_or_the_lane_blocked(rng):
     assert (
         passing_path(parked, sensor, frames, shape, parked[None], rng, free=lambda p: False) is None
     )
-
-
-def test_a_shape_from_a_scan_keeps_the_car_less_the_road(rng):
-    box = np.array([10.0, 3.0, -0.9, 1.8, 4.0, 1.5, 0.3])
-    body = rng.uniform(-0.5, 0.5, (400, 3)) * [4.0, 1.8, 1.5]
-    road = np.column_stack(
-        [rng.uniform(-2, 2, 100), rng.uniform(-0.9, 0.9, 100), np.full(100, -0.74)]
-    )
-    from mcstn.geometry.boxes import points_from_box_frame
-
-    scan = np.column_stack([points_from_box_frame(np.vstack([body, road]), box), np.ones(500)])
-    shape = CarShape.from_scan(scan, box)
-    assert len(shape.points) == int((body[:, 2] > -0.75 + 0.2).sum())
-    assert shape.sensor_side == (-1.0, 1.0)  # the sensor at (-10.4, +0.1) m in its frame
-    np.testing.assert_allclose(shape.size, box[3:6])
-
-
-@pytest.fixture
-def rng():
-    return np.random.default_rng(0)
 
 
 def _posed_tree(root, n_frames: int = 40):

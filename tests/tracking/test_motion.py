@@ -12,7 +12,9 @@ from mcstn.tracking import Tracker
 from mcstn.tracking import network as network_module
 from mcstn.tracking.motion import (
     elapsed_frames,
+    jump_reference,
     motion_deviation,
+    predicted_centre,
     search_reference,
     velocity_per_frame,
 )
@@ -79,6 +81,54 @@ def test_the_deviation_counts_nominal_frames_not_the_previous_gap():
     assert elapsed_frames(timed, 0.3, 0.1) == pytest.approx(1.0)
     np.testing.assert_allclose(velocity_per_frame(timed, 0.1), [0.5, 0, 0, 0])
     assert _deviation(timed, _moved(1.5), 0.3) == pytest.approx(0.0)
+
+
+def _jump(state, timestamp, alpha=1.0, beta=1.0):
+    elapsed = elapsed_frames(state, timestamp, 0.1)
+    velocity = velocity_per_frame(state, 0.1)
+    return jump_reference(state, elapsed, velocity, 0.1, alpha, beta)
+
+
+def test_the_jump_reference_is_the_constant_velocity_prediction_at_unit_gains():
+    rng = np.random.default_rng(2)
+    boxes = [_moved(dx) for dx in np.cumsum(rng.uniform(0.5, 1.5, 12))]
+    state = _state(boxes, [0.1 * k for k in range(12)])
+    expected = predicted_centre(state.previous_box, velocity_per_frame(state, 0.1), 2.0)
+    np.testing.assert_array_equal(_jump(state, 1.3), expected)  # the same arithmetic
+    # a filter of any gains: exact on a constant velocity, from its first two boxes on
+    steady = _state([_moved(0.8 * k) for k in range(8)])
+    np.testing.assert_allclose(_jump(steady, None, 0.3, 0.05), [0.8 * 8 + 10.0, 0.0])
+    np.testing.assert_allclose(_jump(_state([BOX, _moved(0.8)]), None, 0.3, 0.05), [11.6, 0.0])
+    np.testing.assert_allclose(_jump(_state([BOX]), None, 0.3, 0.05), BOX[:2])
+
+
+def test_a_filtered_jump_reference_is_not_dragged_along_by_a_drifting_box():
+    """A car passing 1 m a frame; then its box slides 0.35 m a frame sideways (a passer took
+    the network's peak). Against the last-two-boxes prediction only the first slide is a
+    surprise (it carries the slide on); against the filter's, every one is."""
+    boxes = [_moved(k) for k in range(11)]
+    for k in (11, 12, 13):
+        slid = _moved(k)
+        slid[1] = 0.35 * (k - 10)
+        boxes.append(slid)
+    surprises = {"plain": [], "filtered": []}
+    for k in (11, 12, 13):
+        state = _state(boxes[:k])
+        for name, gains in (("plain", (1.0, 1.0)), ("filtered", (0.5, 0.1))):
+            expected = _jump(state, None, *gains)
+            surprises[name].append(float(np.hypot(*(boxes[k][:2] - expected))))
+    np.testing.assert_allclose(surprises["plain"], [0.35, 0.0, 0.0], atol=1e-9)
+    assert surprises["filtered"][0] == pytest.approx(0.35)
+    assert min(surprises["filtered"][1:]) > 0.45
+
+
+def test_jump_prediction_gains_must_lie_in_zero_to_one():
+    from mcstn.config.tracker import JumpPredictionConfig
+    from mcstn.errors import ConfigError
+
+    for bad in ({"alpha": 0.0}, {"beta": 1.5}, {"window": 1}):
+        with pytest.raises(ConfigError, match="jump_prediction"):
+            JumpPredictionConfig(**bad).validate()
 
 
 def test_one_scan_without_a_timestamp_is_one_frame_for_every_reader():

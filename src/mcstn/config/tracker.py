@@ -114,10 +114,37 @@ class RegistrationConfig:
     # metres, BEV; 0: off. A sparse object's network box farther than this from the
     # constant-velocity prediction takes registration's still box even without a better fit
     jump_m: float = 0.0
+    # where registration's box must stay within ``still_m`` of for a jumped network box:
+    # "last", the last box (a slow sensor), or "expected", where the jump checks expect the
+    # object (tracker.jump_prediction; a moving sensor, past which a parked car moves)
+    jump_still_from: str = "last"
 
     def validate(self) -> None:
         if self.jump_m < 0:
             raise ConfigError(f"registration.jump_m must be >= 0 m, got {self.jump_m}")
+        if self.jump_still_from not in ("last", "expected"):
+            raise ConfigError(
+                "registration.jump_still_from must be last or expected, got "
+                f"{self.jump_still_from!r}"
+            )
+
+
+@dataclass
+class JumpPredictionConfig:
+    """Where the jump checks (design §3.6, §3.7) expect an object (design §3.4): the
+    constant-velocity prediction of the last two boxes (``alpha`` = ``beta`` = 1), or of an
+    alpha-beta filter over the last ``window`` boxes (gains below 1: slower to follow)."""
+
+    alpha: float = 1.0
+    beta: float = 1.0
+    window: int = 20  # boxes
+
+    def validate(self) -> None:
+        if not (0.0 < self.alpha <= 1.0 and 0.0 < self.beta <= 1.0 and self.window >= 2):
+            raise ConfigError(
+                "jump_prediction.alpha and beta must be in (0, 1] and window >= 2 boxes, got "
+                f"{self.alpha}, {self.beta}, {self.window}"
+            )
 
 
 @dataclass
@@ -225,6 +252,7 @@ class TrackerConfig:
     refinement: RefinementConfig = field(default_factory=RefinementConfig)
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     registration_alone: RegistrationAloneConfig = field(default_factory=RegistrationAloneConfig)
+    jump_prediction: JumpPredictionConfig = field(default_factory=JumpPredictionConfig)
     height_prior: HeightPriorConfig = field(default_factory=HeightPriorConfig)
 
     def validate(self) -> None:

@@ -62,6 +62,43 @@ def predicted_centre(last_box: np.ndarray, velocity: np.ndarray, elapsed: float)
     return np.asarray(last_box[:2], dtype=np.float64) + np.asarray(velocity[:2]) * elapsed
 
 
+def jump_reference(
+    state: TrackState,
+    elapsed: float,
+    velocity: np.ndarray,
+    frame_interval_s: float,
+    alpha: float = 1.0,
+    beta: float = 1.0,
+    window: int = 20,
+) -> np.ndarray:
+    """(2,) x, y (m): where the jump checks expect the object ``elapsed`` frames on (design
+    §3.4). With ``alpha`` = ``beta`` = 1, the constant-velocity prediction of the last two
+    boxes (:func:`predicted_centre` at ``velocity``); below 1, that of an alpha-beta filter run
+    over the last ``window`` boxes (started on the first two of them: their position and
+    velocity), whose position and velocity follow each later box only by
+    ``alpha`` and ``beta`` of the surprise, so that a box dragged off a few decimetres a frame
+    (a passing car taking the network's peak) does not drag the prediction along with it."""
+    if alpha >= 1.0 and beta >= 1.0:
+        return predicted_centre(state.previous_box, velocity, elapsed)
+    boxes = [np.asarray(b[:2], dtype=np.float64) for b in state.history[-window:]]
+    times = state.timestamps[-window:]
+    if len(boxes) < 2:
+        return predicted_centre(state.previous_box, velocity, elapsed)
+
+    def gap(k: int) -> float:  # nominal frames between boxes k - 1 and k
+        if times[k] is None or times[k - 1] is None:
+            return 1.0
+        return max((times[k] - times[k - 1]) / frame_interval_s, 1e-6)
+
+    position, rate = boxes[1], (boxes[1] - boxes[0]) / gap(1)  # started on its first two boxes
+    for k in range(2, len(boxes)):
+        expected = position + rate * gap(k)
+        surprise = boxes[k] - expected
+        position = expected + alpha * surprise
+        rate = rate + beta * surprise / gap(k)
+    return position + rate * elapsed
+
+
 def motion_deviation(
     state: TrackState, box: np.ndarray, elapsed: float, velocity: np.ndarray
 ) -> float:

@@ -22,6 +22,7 @@ from mcstn.config import ExperimentConfig, TrackerConfig
 from mcstn.geometry import box_offset
 from mcstn.tracking.motion import (
     elapsed_frames,
+    jump_reference,
     motion_deviation,
     search_reference,
     velocity_per_frame,
@@ -134,13 +135,19 @@ class Pipeline:
 
     def _context(self, state: TrackState, points, timestamp) -> StepContext:
         interval = self.tracker.frame_interval_s
+        elapsed = elapsed_frames(state, timestamp, interval)
+        velocity = velocity_per_frame(state, interval)
+        jump = self.tracker.jump_prediction
         return StepContext(
             points=points,
             window=None,
             timestamp=timestamp,
-            elapsed=elapsed_frames(state, timestamp, interval),
-            velocity=velocity_per_frame(state, interval),
+            elapsed=elapsed,
+            velocity=velocity,
             previous_box=state.previous_box,
+            jump_reference=jump_reference(
+                state, elapsed, velocity, interval, jump.alpha, jump.beta, jump.window
+            ),
         )
 
     def _inputs(self, state: TrackState, points, context: StepContext) -> StepInputs:

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mcstn.geometry import apply_offset, box_offset, boxes_from_box_frame, crop_box
-from mcstn.tracking.motion import predicted_centre
 from mcstn.tracking.registration import IcpSettings, fits_of_poses, register_points, voxel_thin
 from mcstn.tracking.stages.base import NETWORK, Candidate, FirstScan, Stage, StepContext
 
@@ -175,7 +174,7 @@ class RefinementStage(Stage):
         first-scan points fit there more than ``jump_ratio`` times as many (a passing vehicle
         or a neighbour took the network's peak; the object is where it was heading)."""
         predicted = np.array(context.previous_box, dtype=np.float64)
-        predicted[:2] = predicted_centre(predicted, context.velocity, context.elapsed)
+        predicted[:2] = context.expected_centre()
         if np.hypot(*(box[:2] - predicted[:2])) <= self.jump_m:
             return box
         held, held_fit = self.refiner.refine_scored(context.points, predicted)  # whole scan

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcstn.tracking.motion import predicted_centre
 from mcstn.tracking.registration_tracker import RegistrationSnapshot, RegistrationTracker
 from mcstn.tracking.stages.base import (
     NETWORK,
@@ -95,7 +94,10 @@ class RegistrationBesideStage(FollowingRegistration):
                 compared = registration.track_compared(
                     context.points, candidate.box, context.window
                 )
-                if not self._accepts(compared, before, self._jumped(candidate.box, context)):
+                jumped = self._jumped(candidate.box, context)
+                if not self._accepts(
+                    compared, self._still_reference(before, context, jumped), jumped
+                ):
                     return candidate
                 result = compared.result
                 answer = candidate.replaced(box=result.box, source=REGISTRATION, source_lost=False)
@@ -109,12 +111,22 @@ class RegistrationBesideStage(FollowingRegistration):
         prediction (never with ``jump_m`` 0)."""
         if self.settings.jump_m <= 0:
             return False
-        predicted = predicted_centre(context.previous_box, context.velocity, context.elapsed)
+        predicted = context.expected_centre()
         return float(np.hypot(*(box[:2] - predicted))) > self.settings.jump_m
 
-    def _accepts(self, compared, before: RegistrationSnapshot, jumped: bool = False) -> bool:
-        """Registration's box leaves the object still and fits clearly better (or the
-        network's box jumped away from the prediction)."""
-        moved = float(np.hypot(*(compared.result.box[:2] - before.box[:2])))
+    def _still_reference(
+        self, before: RegistrationSnapshot, context: StepContext, jumped: bool
+    ) -> np.ndarray:
+        """(2,) x, y (m) that registration's box must stay near: its last box, or where the
+        jump checks expect the object when the network's box jumped and
+        ``jump_still_from`` is "expected"."""
+        if jumped and self.settings.jump_still_from == "expected":
+            return context.expected_centre()
+        return np.asarray(before.box[:2], dtype=np.float64)
+
+    def _accepts(self, compared, still_at: np.ndarray, jumped: bool = False) -> bool:
+        """Registration's box stays within ``still_m`` of ``still_at`` and fits clearly better
+        (or the network's box jumped away from the prediction)."""
+        moved = float(np.hypot(*(compared.result.box[:2] - still_at)))
         better = compared.own_fit > compared.other_fit + self.settings.fit_margin
         return not compared.result.lost and (better or jumped) and moved < self.settings.still_m

@@ -1,0 +1,93 @@
+"""What a solid object hides from the sensor, and an object's seen points drawn into a scan
+elsewhere (design §4.8): the pieces with which traffic is driven past mined cars and a passing
+car is drawn into a training pair.
+
+Frames: scan points and boxes in the scan's sensor frame, the sensor at the origin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcstn.geometry.boxes import (
+    H,
+    as_boxes,
+    box_half_extent,
+    points_from_box_frame,
+    points_in_box,
+    points_to_box_frame,
+)
+
+
+@dataclass(frozen=True)
+class SeenShape:
+    """An object's points as seen once: ``points`` (M, 4) x, y, z in its box's frame and
+    intensity; ``size`` (w, l, h) metres, in the box order; ``sensor_side`` the signs (x, y)
+    of the sensor's position in that frame when seen (which faces have points)."""
+
+    points: np.ndarray
+    size: np.ndarray
+    sensor_side: tuple[float, float]
+
+    @classmethod
+    def from_scan(cls, scan: np.ndarray, box: np.ndarray, ground_m: float = 0.2) -> SeenShape:
+        """The points of ``box`` (7,) in ``scan`` (N, >=4), less those within ``ground_m`` of
+        its bottom (the road)."""
+        box = as_boxes(box)
+        inside = points_in_box(scan[:, :3], box, margin=(0.1, 0.1, 0.0))
+        local = points_to_box_frame(scan[inside], box)
+        keep = local[:, 2] > -box[H] / 2 + ground_m
+        intensity = scan[inside][keep, 3] if scan.shape[1] > 3 else np.zeros(int(keep.sum()))
+        points = np.column_stack([local[keep], intensity]).astype(np.float32)
+        sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
+        side = (float(np.sign(sensor[0]) or 1.0), float(np.sign(sensor[1]) or 1.0))
+        return cls(points, box[3:6].copy(), side)
+
+    def placed(self, box: np.ndarray) -> np.ndarray:
+        """The points (M, 4) in the sensor frame of a scan where the object is at ``box`` (7,),
+        mirrored so that its seen faces face the sensor at the origin."""
+        sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
+        local = self.points.copy()
+        for axis in (0, 1):
+            if np.sign(sensor[axis]) * self.sensor_side[axis] < 0:
+                local[:, axis] = -local[:, axis]
+        return np.column_stack([points_from_box_frame(local, box), local[:, 3]])
+
+
+def hidden_by(points: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Boolean mask (N,) of the points (N, >=3; sensor at the origin) inside ``box`` (7,) or
+    whose ray from the sensor passes through it (a slab test in the box's frame)."""
+    box = as_boxes(box)
+    half = box_half_extent(box)
+    end = points_to_box_frame(points, box).astype(np.float64)  # (N, 3)
+    start = points_to_box_frame(np.zeros((1, 3)), box)[0].astype(np.float64)
+    step = end - start  # the ray start + t * step, t in [0, 1]
+    t_lo, t_hi = np.zeros(len(end)), np.ones(len(end))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(3):
+            a = (-half[axis] - start[axis]) / step[:, axis]
+            b = (half[axis] - start[axis]) / step[:, axis]
+            near, far = np.minimum(a, b), np.maximum(a, b)
+            parallel = np.abs(step[:, axis]) < 1e-12
+            outside = parallel & (np.abs(start[axis]) > half[axis])
+            near = np.where(parallel, -np.inf, near)
+            far = np.where(parallel, np.where(outside, -np.inf, np.inf), far)
+            t_lo, t_hi = np.maximum(t_lo, near), np.minimum(t_hi, far)
+    return t_lo <= t_hi
+
+
+def with_shapes(scan: np.ndarray, shapes: list[tuple[np.ndarray, SeenShape]]) -> np.ndarray:
+    """``scan`` (N, 4) with each shape (its box (7,) in this scan's frame, its shape) drawn
+    in, farthest first, and the points each hides (shapes drawn before it included) left
+    out."""
+    order = sorted(shapes, key=lambda p: -float(np.hypot(*as_boxes(p[0])[:2])))
+    out = np.asarray(scan, dtype=np.float32)[:, :4]
+    for box, shape in order:
+        kept = out[~hidden_by(out, box)]
+        out = np.concatenate([kept, shape.placed(box).astype(np.float32)])
+    return out
+
+
+__all__ = ["SeenShape", "hidden_by", "with_shapes"]
