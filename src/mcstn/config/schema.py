@@ -184,10 +184,15 @@ class SampleConfig:
     # metres: every box of a sample moved by one U(±box_shift) draw along its own length and
     # width, so that where the box sits on the points is told by the template (design §4.7)
     box_shift: float = 0.0
+    # share of samples whose search scan gets a real car driven past the object (design §4.9;
+    # the shapes come with the real pairs, real_pairs.passers)
+    passers: float = 0.0
 
     def validate(self) -> None:
         if self.box_shift < 0:
             raise ConfigError(f"samples.box_shift must be >= 0 m, got {self.box_shift}")
+        if not 0.0 <= self.passers <= 1.0:
+            raise ConfigError(f"samples.passers must be in [0, 1], got {self.passers}")
 
 
 @dataclass
@@ -247,10 +252,15 @@ class RealPairsConfig:
     # is shorter are not trained on (their centre along the length is a guess, docs/mining.md);
     # the held-out objects are kept as they are. 0: every object trains
     min_observed_length: float = 0.0
+    # share of the real pairs whose search scan gets one of the 3 densest training cars
+    # driven past the object (design §4.9); 0: none
+    passers: float = 0.0
 
     def validate(self) -> None:
         if self.box_shift < 0:
             raise ConfigError(f"real_pairs.box_shift must be >= 0 m, got {self.box_shift}")
+        if not 0.0 <= self.passers <= 1.0:
+            raise ConfigError(f"real_pairs.passers must be in [0, 1], got {self.passers}")
         if self.min_observed_length < 0:
             raise ConfigError(
                 f"real_pairs.min_observed_length must be >= 0 m, got {self.min_observed_length}"

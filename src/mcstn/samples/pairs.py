@@ -28,6 +28,7 @@ from mcstn.geometry.crops import (
     size_factor,
 )
 from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground, view_sample
+from mcstn.samples.distractors import with_passer_beside
 from mcstn.samples.offsets import draw_previous_offset, draw_search_offset
 from mcstn.samples.settings import SampleSettings
 
@@ -121,6 +122,8 @@ def make_sample(
     gt, prev_gt, first_gt = boxes[index], boxes[previous], boxes[0]
     sigma = cfg.first_sigma if candidate == 0 else cfg.other_sigma
     scan, prev_scan = frames.points(index), frames.points(previous)
+    if cfg.passers > 0 and settings.passer_shapes and rng.random() < cfg.passers:
+        scan = with_passer_beside(scan, gt, settings.passer_shapes, rng)  # design §4.9
     first_part = crop_template(frames.points(0), first_gt, settings.crop)
     prev_part = crop_template(prev_scan, prev_gt, settings.crop) if candidate == 0 else None
     attempts = 0

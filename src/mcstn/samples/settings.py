@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from mcstn.config.schema import ExperimentConfig, ModelConfig, SampleConfig, TrackerConfig
 from mcstn.geometry.crops import CropSettings
+from mcstn.geometry.occlusion import SeenShape
 
 
 def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSettings:
@@ -32,6 +33,7 @@ class SampleSettings:
     crop: CropSettings
     search_points: int = 1024
     template_points: int = 512
+    passer_shapes: tuple[SeenShape, ...] = ()  # cars to drive past (samples.passers, §4.9)
 
     @classmethod
     def from_config(cls, cfg: ExperimentConfig) -> SampleSettings:

@@ -15,6 +15,7 @@ from mcstn.config.schema import ExperimentConfig
 from mcstn.data.mined import observed_lengths, split_by_object, track_objects
 from mcstn.errors import DataError
 from mcstn.samples.dataset import SampleDataset
+from mcstn.samples.distractors import densest_views
 from mcstn.samples.mixed import MixedSamples
 from mcstn.samples.settings import SampleSettings
 from mcstn.training.distributed import DistInfo
@@ -80,10 +81,13 @@ def mix_real_pairs(
     log: Callable[[str], None],
 ) -> MixedSamples:
     """The training samples: ``simulated`` and the real training tracklets' samples (their own
-    crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift``),
+    crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift``; ``real_pairs.passers``
+    of them with one of the 3 densest training cars driven past, design §4.9),
     ``real_pairs.fraction`` of each epoch real."""
-    samples = replace(settings.samples, box_shift=cfg.real_pairs.box_shift)
-    settings = replace(settings, samples=samples)
+    rp = cfg.real_pairs
+    samples = replace(settings.samples, box_shift=rp.box_shift, passers=rp.passers)
+    shapes = densest_views(real.dataset, real.train, 3) if rp.passers > 0 else ()
+    settings = replace(settings, samples=samples, passer_shapes=shapes)
     directory = cache_directory(cfg, out_dir) / "real"
     namespace = f"real|{Path(cfg.real_pairs.root).resolve()}"
     sources = [(real.dataset, real.train, "real")]
