@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mcstn.geometry.boxes import points_from_box_frame, points_in_box, points_to_box_frame
 from mcstn.geometry.occlusion import SeenShape, hidden_by, with_shapes
@@ -70,3 +71,15 @@ def test_a_shape_from_a_scan_keeps_the_car_less_the_road(rng):
     assert len(shape.points) == int((body[:, 2] > -0.75 + 0.2).sum())
     assert shape.sensor_side == (-1.0, 1.0)  # the sensor at (-10.4, +0.1) m in its frame
     np.testing.assert_allclose(shape.size, box[3:6])
+
+
+def test_a_shape_placed_farther_than_seen_thins_out_by_the_square_of_the_range(seen_car, rng):
+    from dataclasses import replace
+
+    shape = replace(seen_car, points=np.repeat(seen_car.points, 20, axis=0), seen_range=10.0)
+    far = np.array([20.0, 0.0, -0.9, 1.8, 4.2, 1.5, 0.0])
+    near = np.array([6.0, 0.0, -0.9, 1.8, 4.2, 1.5, 0.0])
+    n = len(shape.points)
+    assert len(shape.placed(far)) == n  # no generator: every point
+    assert len(shape.placed(far, rng)) == pytest.approx(n / 4, rel=0.1)
+    assert len(shape.placed(near, rng)) == n  # nearer than seen: none can be added

@@ -30,6 +30,7 @@ class SeenShape:
     points: np.ndarray
     size: np.ndarray
     sensor_side: tuple[float, float]
+    seen_range: float = 0.0  # metres, BEV, from the sensor to the box centre when seen
 
     @classmethod
     def from_scan(cls, scan: np.ndarray, box: np.ndarray, ground_m: float = 0.2) -> SeenShape:
@@ -43,13 +44,18 @@ class SeenShape:
         points = np.column_stack([local[keep], intensity]).astype(np.float32)
         sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
         side = (float(np.sign(sensor[0]) or 1.0), float(np.sign(sensor[1]) or 1.0))
-        return cls(points, box[3:6].copy(), side)
+        return cls(points, box[3:6].copy(), side, float(np.hypot(box[0], box[1])))
 
-    def placed(self, box: np.ndarray) -> np.ndarray:
+    def placed(self, box: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """The points (M, 4) in the sensor frame of a scan where the object is at ``box`` (7,),
-        mirrored so that its seen faces face the sensor at the origin."""
+        mirrored so that its seen faces face the sensor at the origin. With ``rng``, farther
+        than it was seen, each point is kept with chance (seen range / range)^2, as a scanning
+        sensor's points thin out with range (nearer, all are kept: none can be added)."""
         sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
         local = self.points.copy()
+        distance = float(np.hypot(box[0], box[1]))
+        if rng is not None and self.seen_range > 0 and distance > self.seen_range:
+            local = local[rng.random(len(local)) < (self.seen_range / distance) ** 2]
         for axis in (0, 1):
             if np.sign(sensor[axis]) * self.sensor_side[axis] < 0:
                 local[:, axis] = -local[:, axis]
@@ -78,15 +84,19 @@ def hidden_by(points: np.ndarray, box: np.ndarray) -> np.ndarray:
     return t_lo <= t_hi
 
 
-def with_shapes(scan: np.ndarray, shapes: list[tuple[np.ndarray, SeenShape]]) -> np.ndarray:
+def with_shapes(
+    scan: np.ndarray,
+    shapes: list[tuple[np.ndarray, SeenShape]],
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
     """``scan`` (N, 4) with each shape (its box (7,) in this scan's frame, its shape) drawn
     in, farthest first, and the points each hides (shapes drawn before it included) left
-    out."""
+    out; with ``rng`` thinned by range (:meth:`SeenShape.placed`)."""
     order = sorted(shapes, key=lambda p: -float(np.hypot(*as_boxes(p[0])[:2])))
     out = np.asarray(scan, dtype=np.float32)[:, :4]
     for box, shape in order:
         kept = out[~hidden_by(out, box)]
-        out = np.concatenate([kept, shape.placed(box).astype(np.float32)])
+        out = np.concatenate([kept, shape.placed(box, rng).astype(np.float32)])
     return out
 
 

@@ -53,10 +53,12 @@ def with_passer_beside(
     shapes: Sequence[SeenShape],
     rng: np.random.Generator,
     tries: int = 3,
+    thin: bool = True,
 ) -> np.ndarray:
-    """``scan`` (N, >=3) with one of ``shapes`` drawn in beside ``box`` (7,), or the scan as
-    it is when ``tries`` draws all land on something solid (more than ``BLOCKED_POINTS``
-    points above 0.3 m in the passer's box)."""
+    """``scan`` (N, >=3) with one of ``shapes`` drawn in beside ``box`` (7,), thinned by range
+    where farther than it was seen (``thin``), or the scan as it is when ``tries`` draws all
+    land on something solid (more than ``BLOCKED_POINTS`` points above 0.3 m in the passer's
+    box)."""
     shape = shapes[int(rng.integers(len(shapes)))]
     points = np.asarray(scan, dtype=np.float32)
     if points.shape[1] < 4:
@@ -66,7 +68,7 @@ def with_passer_beside(
         inside = points_in_box(points[:, :3], passer)
         solid = inside & (points[:, 2] > passer[2] - passer[H] / 2 + 0.3)
         if solid.sum() <= BLOCKED_POINTS:
-            return with_shapes(points, [(passer, shape)])
+            return with_shapes(points, [(passer, shape)], rng if thin else None)
     return points
 
 
