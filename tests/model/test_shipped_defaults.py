@@ -59,7 +59,7 @@ def test_each_class_says_what_it_uses():
     assert shipped_car == dataclasses.replace(
         car,
         calibration=dataclasses.replace(car.calibration, enabled=False),
-        refinement=dataclasses.replace(car.refinement, jump_m=0.3, jump_ratio=1.05),
+        refinement=dataclasses.replace(car.refinement, jump_m=0.5, jump_ratio=1.05),
     )
     assert pedestrian.refinement.jump_m == 0.0  # no gain on the pedestrians' worlds
     assert not car.empty_search.enabled and pedestrian.empty_search.enabled

@@ -22,10 +22,11 @@ tracker:
   calibration:
     enabled: false           # chosen again for these weights (docs/real-lidar.md): off gains
                              # on the simulator's worlds and the real held-out cars together
-  refinement:                # the jump check (design §3.7): a refined box more than 0.3 m
-    jump_m: 0.3              # from the constant-velocity prediction gives way to the
+  refinement:                # the jump check (design §3.7): a refined box more than 0.5 m
+    jump_m: 0.5              # from the constant-velocity prediction gives way to the
     jump_ratio: 1.05         # prediction, refined, where 1.05 times as many first-scan points
-                             # fit (chosen on the same worlds, docs/real-lidar.md)
+                             # fit (chosen on the same worlds and the passed real cars,
+                             # docs/real-lidar.md)
 train:
   init_weights: runs/synthetic_car_normalised/best.pt   # stage 2b
   out_dir: runs/synthetic_car_mined
