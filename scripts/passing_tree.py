@@ -26,29 +26,16 @@ from mcstn.data.mined import split_by_object, track_objects
 from mcstn.data.poses import read_poses
 from mcstn.data.scans import list_scans, read_scan, write_bin
 from mcstn.geometry.boxes import points_in_box
-from mcstn.geometry.occlusion import SeenShape, with_shapes
+from mcstn.geometry.occlusion import with_shapes
 from mcstn.mining.mine import box_in_scan
 from mcstn.mining.passing import passing_path
 from mcstn.progress import Progress
+from mcstn.samples.distractors import densest_views
 
 
 def world_box(box: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """A box (7,) of a scan's frame in scan 0's frame (``pose``: that scan into scan 0's)."""
     return box_in_scan(box, np.linalg.inv(pose))
-
-
-def densest_shapes(source: KittiTracking, train: list, count: int) -> list[SeenShape]:
-    """The ``count`` training tracklets' densest views (up to 8 frames looked at each)."""
-    views = []
-    for t in train:
-        picks = np.unique(np.linspace(0, len(t) - 1, min(8, len(t))).round().astype(int))
-        best = max(
-            (int(points_in_box(source.load_points(t, i)[:, :3], t.boxes[i]).sum()), i)
-             for i in picks
-        )  # fmt: skip
-        views.append((best[0], t, best[1]))
-    views.sort(key=lambda v: -v[0])
-    return [SeenShape.from_scan(source.load_points(t, i), t.boxes[i]) for _, t, i in views[:count]]
 
 
 def free_of_points(scans: dict[int, np.ndarray], poses: np.ndarray, most: int = 50):
@@ -123,7 +110,7 @@ def main(argv=None) -> int:
     mapping = track_objects(args.source)
     cars = [t for t in source.tracklets if t.category == "Car" and len(t) >= 2]
     train, _ = split_by_object(cars, mapping, args.val_objects, args.split_seed)
-    shapes = densest_shapes(source, train, args.shapes)
+    shapes = densest_views(source, train, args.shapes)
     poses = read_poses(args.source / "poses" / "0000.txt")
     others = np.array([world_box(t.boxes[0], poses[t.frames[0]]) for t in source.tracklets])
     scans = {int(p.stem): read_scan(p) for p in list_scans(args.source / "velodyne" / "0000")}
