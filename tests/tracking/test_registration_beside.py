@@ -3,6 +3,7 @@
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import torch
 
 from mcstn.geometry import points_in_box
@@ -294,3 +295,35 @@ def test_a_stage_that_changes_no_box_leaves_every_box_bit_equal(toy_dataset, tin
     stage = tracker.state.stage("registration")
     fresh = tracker.state.streams.stage("registration").bit_generator.state
     assert stage.compares and stage.registration.rng.bit_generator.state != fresh  # it drew
+
+
+def test_a_jumped_box_may_measure_registrations_stillness_from_the_expected_position():
+    """``jump_still_from``: "last" measures from registration's last box, "expected" (for a
+    jumped network box only) from where the jump checks expect the object."""
+    from types import SimpleNamespace
+
+    from mcstn.config.tracker import RegistrationConfig
+    from mcstn.errors import ConfigError
+    from mcstn.tracking.stages.base import StepContext
+    from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
+
+    last = np.array([10.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.0])
+    context = StepContext(
+        points=np.zeros((0, 3), np.float32),
+        window=None,
+        timestamp=None,
+        elapsed=1.0,
+        velocity=np.array([-1.0, 0.0, 0.0, 0.0]),  # a parked car behind a moving sensor
+        previous_box=last,
+    )
+    before = SimpleNamespace(box=last)
+    reference = RegistrationBesideStage._still_reference
+    for still_from, jumped, expected in (
+        ("last", True, [10.0, 2.0]),
+        ("expected", False, [10.0, 2.0]),
+        ("expected", True, [9.0, 2.0]),  # the last box moved on by the velocity
+    ):
+        stage = SimpleNamespace(settings=RegistrationConfig(jump_still_from=still_from))
+        np.testing.assert_allclose(reference(stage, before, context, jumped), expected)
+    with pytest.raises(ConfigError, match="jump_still_from"):
+        RegistrationConfig(jump_still_from="first").validate()
