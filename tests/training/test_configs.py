@@ -44,7 +44,7 @@ def test_config_loads(path):
     assert cfg.train.validate_start == normalised  # the starting weights are epoch 0
     assert cfg.model.reference_length == (3.9 if normalised else 0.0)  # design §1.1
     # the jump check (design §3.7) is the shipped car weights' only: chosen on their worlds
-    assert cfg.tracker.refinement.jump_m == (0.3 if mined else 0.0)
+    assert cfg.tracker.refinement.jump_m == (0.5 if mined else 0.0)
     # point augmentation is for the simulator's worlds only: the paper's recipes stay as they are
     assert cfg.samples.augment.enabled == finetune
     if path.stem.startswith("kitti_"):
