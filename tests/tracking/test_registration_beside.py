@@ -315,6 +315,7 @@ def test_a_jumped_box_may_measure_registrations_stillness_from_the_expected_posi
         elapsed=1.0,
         velocity=np.array([-1.0, 0.0, 0.0, 0.0]),  # a parked car behind a moving sensor
         previous_box=last,
+        expected_centre=np.array([9.0, 2.0]),  # the last box moved on by the velocity
     )
     before = SimpleNamespace(box=last)
     reference = RegistrationBesideStage._still_reference

@@ -145,7 +145,7 @@ class Pipeline:
             elapsed=elapsed,
             velocity=velocity,
             previous_box=state.previous_box,
-            jump_reference=jump_reference(
+            expected_centre=jump_reference(
                 state, elapsed, velocity, interval, jump.alpha, jump.beta, jump.window
             ),
         )

@@ -19,7 +19,6 @@ import numpy as np
 
 from mcstn.config import ExperimentConfig, TrackerConfig
 from mcstn.geometry.crops import CropSettings, ScanWindow
-from mcstn.tracking.motion import predicted_centre
 from mcstn.tracking.network import NetworkRunner
 from mcstn.tracking.state import TrackState
 
@@ -58,15 +57,9 @@ class StepContext:
     elapsed: float  # nominal frames since the object's last box (design §3.4)
     velocity: np.ndarray  # (4,) x, y, z (m), yaw (rad) per nominal frame, last two boxes
     previous_box: np.ndarray  # (7,) the object's last box
-    # (2,) x, y (m): where the jump checks expect the object (tracker.jump_prediction);
-    # None: the constant-velocity prediction of ``velocity``
-    jump_reference: np.ndarray | None = None
-
-    def expected_centre(self) -> np.ndarray:
-        """(2,) x, y (m): where the jump checks expect the object this step."""
-        if self.jump_reference is not None:
-            return np.asarray(self.jump_reference, dtype=np.float64)
-        return predicted_centre(self.previous_box, self.velocity, self.elapsed)
+    # (2,) x, y (m): where the jump checks expect the object (tracker.jump_prediction,
+    # motion.jump_reference; design §3.4)
+    expected_centre: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -169,12 +169,12 @@ class RefinementStage(Stage):
         return candidate.replaced(box=box)
 
     def _checked_jump(self, box: np.ndarray, fit: int, context: StepContext) -> np.ndarray:
-        """The jump check (design §3.7): a box farther than ``jump_m`` (BEV) from the
-        constant-velocity prediction is replaced by the prediction, refined, where the
+        """The jump check (design §3.7): a box farther than ``jump_m`` (BEV) from where the
+        object is expected (design §3.4) is replaced by that prediction, refined, where the
         first-scan points fit there more than ``jump_ratio`` times as many (a passing vehicle
         or a neighbour took the network's peak; the object is where it was heading)."""
         predicted = np.array(context.previous_box, dtype=np.float64)
-        predicted[:2] = context.expected_centre()
+        predicted[:2] = context.expected_centre
         if np.hypot(*(box[:2] - predicted[:2])) <= self.jump_m:
             return box
         held, held_fit = self.refiner.refine_scored(context.points, predicted)  # whole scan

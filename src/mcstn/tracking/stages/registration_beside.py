@@ -107,12 +107,11 @@ class RegistrationBesideStage(FollowingRegistration):
             registration.restore(before)
 
     def _jumped(self, box: np.ndarray, context: StepContext) -> bool:
-        """The network's box lies farther than ``jump_m`` from the constant-velocity
-        prediction (never with ``jump_m`` 0)."""
+        """The network's box lies farther than ``jump_m`` from where the jump checks expect
+        the object (design §3.4; never with ``jump_m`` 0)."""
         if self.settings.jump_m <= 0:
             return False
-        predicted = context.expected_centre()
-        return float(np.hypot(*(box[:2] - predicted))) > self.settings.jump_m
+        return float(np.hypot(*(box[:2] - context.expected_centre))) > self.settings.jump_m
 
     def _still_reference(
         self, before: RegistrationSnapshot, context: StepContext, jumped: bool
@@ -121,7 +120,7 @@ class RegistrationBesideStage(FollowingRegistration):
         jump checks expect the object when the network's box jumped and
         ``jump_still_from`` is "expected"."""
         if jumped and self.settings.jump_still_from == "expected":
-            return context.expected_centre()
+            return np.asarray(context.expected_centre, dtype=np.float64)
         return np.asarray(before.box[:2], dtype=np.float64)
 
     def _accepts(self, compared, still_at: np.ndarray, jumped: bool = False) -> bool:
