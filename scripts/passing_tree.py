@@ -25,8 +25,7 @@ from mcstn.data.labels import read_labels, write_labels
 from mcstn.data.mined import split_by_object, track_objects
 from mcstn.data.poses import read_poses
 from mcstn.data.scans import list_scans, read_scan, write_bin
-from mcstn.geometry.boxes import points_in_box
-from mcstn.geometry.occlusion import with_shapes
+from mcstn.geometry.occlusion import solid_points_in, with_shapes
 from mcstn.mining.mine import box_in_scan
 from mcstn.mining.passing import passing_path
 from mcstn.progress import Progress
@@ -44,13 +43,10 @@ def free_of_points(scans: dict[int, np.ndarray], poses: np.ndarray, most: int = 
     or a sign holds fewer)."""
 
     def free(path: dict[int, np.ndarray]) -> bool:
-        for frame in list(path)[::3]:
-            box = box_in_scan(path[frame], poses[frame])
-            points = scans[frame][:, :3]
-            inside = points_in_box(points, box)
-            if (inside & (points[:, 2] > box[2] - box[5] / 2 + 0.3)).sum() > most:
-                return False
-        return True
+        return all(
+            solid_points_in(scans[frame], box_in_scan(path[frame], poses[frame])) <= most
+            for frame in list(path)[::3]
+        )
 
     return free
 

@@ -13,12 +13,51 @@ import numpy as np
 
 from mcstn.geometry.boxes import (
     H,
+    W,
     as_boxes,
     box_half_extent,
+    boxes_from_box_frame,
     points_from_box_frame,
     points_in_box,
     points_to_box_frame,
 )
+
+
+def sensor_in_box_frame(box: np.ndarray) -> np.ndarray:
+    """(3,) the sensor (the origin) in the frame of ``box`` (7,), metres."""
+    return points_to_box_frame(np.zeros((1, 3)), box)[0]
+
+
+def boxes_beside(
+    reference: np.ndarray,
+    size: np.ndarray,
+    along: np.ndarray,
+    gap: float,
+    side: float,
+    reverse: bool = False,
+) -> np.ndarray:
+    """Boxes (T, 7) of ``size`` (w, l, h) beside ``reference`` (7,): centres ``along`` (T,)
+    metres along its length, on its ``side`` (+1 its left, -1 its right) with ``gap`` metres
+    between their sides, bottoms level with its bottom, headed as it (``reverse``: the other
+    way)."""
+    reference = as_boxes(reference)
+    along = np.atleast_1d(np.asarray(along, dtype=np.float64))
+    local = np.zeros((len(along), 7))
+    local[:, 0] = along
+    local[:, 1] = side * (reference[W] / 2 + gap + size[0] / 2)
+    local[:, 2] = (size[2] - reference[H]) / 2  # the bottoms level
+    local[:, 3:6] = size
+    local[:, 6] = np.pi if reverse else 0.0
+    return boxes_from_box_frame(local, reference)
+
+
+def solid_points_in(points: np.ndarray, box: np.ndarray, above_m: float = 0.3) -> int:
+    """How many of ``points`` (N, >=3) lie inside ``box`` (7,) higher than ``above_m`` over
+    its bottom: something standing there (a wall, a hedge, a car), the road left out."""
+    box = as_boxes(box)
+    xyz = np.asarray(points)[:, :3]
+    inside = points_in_box(xyz, box)
+    return int((inside & (xyz[:, 2] > box[2] - box[H] / 2 + above_m)).sum())
 
 
 @dataclass(frozen=True)
@@ -42,7 +81,7 @@ class SeenShape:
         keep = local[:, 2] > -box[H] / 2 + ground_m
         intensity = scan[inside][keep, 3] if scan.shape[1] > 3 else np.zeros(int(keep.sum()))
         points = np.column_stack([local[keep], intensity]).astype(np.float32)
-        sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
+        sensor = sensor_in_box_frame(box)
         side = (float(np.sign(sensor[0]) or 1.0), float(np.sign(sensor[1]) or 1.0))
         return cls(points, box[3:6].copy(), side, float(np.hypot(box[0], box[1])))
 
@@ -51,7 +90,7 @@ class SeenShape:
         mirrored so that its seen faces face the sensor at the origin. With ``rng``, farther
         than it was seen, each point is kept with chance (seen range / range)^2, as a scanning
         sensor's points thin out with range (nearer, all are kept: none can be added)."""
-        sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
+        sensor = sensor_in_box_frame(box)
         local = self.points.copy()
         distance = float(np.hypot(box[0], box[1]))
         if rng is not None and self.seen_range > 0 and distance > self.seen_range:
@@ -68,7 +107,7 @@ def hidden_by(points: np.ndarray, box: np.ndarray) -> np.ndarray:
     box = as_boxes(box)
     half = box_half_extent(box)
     end = points_to_box_frame(points, box).astype(np.float64)  # (N, 3)
-    start = points_to_box_frame(np.zeros((1, 3)), box)[0].astype(np.float64)
+    start = sensor_in_box_frame(box).astype(np.float64)
     step = end - start  # the ray start + t * step, t in [0, 1]
     t_lo, t_hi = np.zeros(len(end)), np.ones(len(end))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -100,4 +139,11 @@ def with_shapes(
     return out
 
 
-__all__ = ["SeenShape", "hidden_by", "with_shapes"]
+__all__ = [
+    "SeenShape",
+    "boxes_beside",
+    "hidden_by",
+    "sensor_in_box_frame",
+    "solid_points_in",
+    "with_shapes",
+]

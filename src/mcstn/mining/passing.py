@@ -15,16 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcstn.geometry.boxes import (
-    H,
-    W,
-    as_boxes,
-    bev_corners,
-    boxes_from_box_frame,
-    boxes_to_box_frame,
-    points_in_box,
-)
-from mcstn.geometry.occlusion import SeenShape
+from mcstn.geometry.boxes import as_boxes, bev_corners, boxes_to_box_frame, points_in_box
+from mcstn.geometry.occlusion import SeenShape, boxes_beside
 
 FRAME_PERIOD_S = 0.1  # 10 Hz scans
 
@@ -66,20 +58,16 @@ def passing_path(
     side = 1.0 if np.mean(sensor_local[:, 1]) >= 0 else -1.0
     for _ in range(10):
         speed = rng.uniform(*cfg.speed) * (1.0 if rng.random() < 0.5 else -1.0)
-        lateral = side * (parked[W] / 2 + rng.uniform(*cfg.gap) + shape.size[0] / 2)
+        gap = rng.uniform(*cfg.gap)
         level = int(rng.choice(frames))
         lead = (frames[0] - level) * FRAME_PERIOD_S * speed  # along the lane, at the first frame
-        if np.hypot(lead, lateral) < cfg.first_frame_clear_m:
+        first = boxes_beside(parked, shape.size, lead, gap, side)[0]
+        if np.hypot(*(first[:2] - parked[:2])) < cfg.first_frame_clear_m:
             continue
         span = np.arange(frames[0], frames[-1] + 1)
         along = (span - level) * FRAME_PERIOD_S * speed
         near = np.abs(along) <= cfg.reach_m
-        local = np.zeros((int(near.sum()), 7))
-        local[:, 0], local[:, 1] = along[near], lateral
-        local[:, 2] = (shape.size[2] - parked[H]) / 2  # on the parked car's road
-        local[:, 3:6] = shape.size
-        local[:, 6] = 0.0 if speed > 0 else np.pi
-        boxes = boxes_from_box_frame(local, parked)
+        boxes = boxes_beside(parked, shape.size, along[near], gap, side, reverse=speed < 0)
         if not _clear(boxes, others, cfg.clearance_m):
             continue
         path = {int(f): b for f, b in zip(span[near], boxes, strict=True)}

@@ -17,15 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from mcstn.geometry.boxes import (
-    H,
-    W,
-    as_boxes,
-    boxes_from_box_frame,
-    points_in_box,
-    points_to_box_frame,
+from mcstn.geometry.boxes import as_boxes, points_in_box
+from mcstn.geometry.occlusion import (
+    SeenShape,
+    boxes_beside,
+    sensor_in_box_frame,
+    solid_points_in,
+    with_shapes,
 )
-from mcstn.geometry.occlusion import SeenShape, with_shapes
 
 GAP_M = (0.3, 1.2)  # side-to-side clearance to the object, U(lo, hi)
 ALONG_M = 6.0  # the passer's centre U(-ALONG_M, ALONG_M) along the object's length
@@ -36,15 +35,11 @@ def passer_beside(box: np.ndarray, shape: SeenShape, rng: np.random.Generator) -
     """A passer's box (7,) beside ``box`` (7,) on the sensor's side, on its road, along its
     length or the other way round."""
     box = as_boxes(box)
-    sensor = points_to_box_frame(np.zeros((1, 3)), box)[0]
-    side = 1.0 if sensor[1] >= 0 else -1.0
-    local = np.zeros(7)
-    local[0] = rng.uniform(-ALONG_M, ALONG_M)
-    local[1] = side * (box[W] / 2 + rng.uniform(*GAP_M) + shape.size[0] / 2)
-    local[2] = (shape.size[2] - box[H]) / 2  # the bottoms level
-    local[3:6] = shape.size
-    local[6] = 0.0 if rng.random() < 0.5 else np.pi
-    return boxes_from_box_frame(local, box)
+    side = 1.0 if sensor_in_box_frame(box)[1] >= 0 else -1.0
+    along = rng.uniform(-ALONG_M, ALONG_M)
+    gap = rng.uniform(*GAP_M)
+    reverse = rng.random() >= 0.5
+    return boxes_beside(box, shape.size, along, gap, side, reverse)[0]
 
 
 def with_passer_beside(
@@ -65,9 +60,7 @@ def with_passer_beside(
         points = np.column_stack([points[:, :3], np.zeros(len(points), np.float32)])
     for _ in range(tries):
         passer = passer_beside(box, shape, rng)
-        inside = points_in_box(points[:, :3], passer)
-        solid = inside & (points[:, 2] > passer[2] - passer[H] / 2 + 0.3)
-        if solid.sum() <= BLOCKED_POINTS:
+        if solid_points_in(points, passer) <= BLOCKED_POINTS:
             return with_shapes(points, [(passer, shape)], rng if thin else None)
     return points
 
