@@ -155,16 +155,17 @@ def world_settings(
     from mcstn.simulator import WorldSettings
 
     ranges: dict = {}  # only the values typed: the others keep WorldSettings' defaults
-    for flag, values in (
-        ("--through-traffic", {"oncoming_per_s": through_traffic, "behind_per_s": None}),
-        ("--passing-speed", {"passing_speed": passing_speed}),
-    ):
-        if next(iter(values.values())) is None:
-            continue
-        if "behind_per_s" in values:
-            values["behind_per_s"] = through_traffic / 3.0
+    typed: dict[str, dict] = {}  # flag -> the settings it sets
+    if through_traffic is not None:
+        typed["--through-traffic"] = {
+            "oncoming_per_s": through_traffic,
+            "behind_per_s": through_traffic / 3.0,
+        }
+    if passing_speed is not None:
+        typed["--passing-speed"] = {"passing_speed": passing_speed}
+    for flag, values in typed.items():
         try:
-            WorldSettings(**values)
+            WorldSettings(**values)  # its range checks, named by the flag
         except ValueError as exc:
             raise DataError(f"{flag}: out of range ({exc})") from None
         ranges.update(values)

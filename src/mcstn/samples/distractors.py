@@ -48,10 +48,9 @@ def with_passer_beside(
     shapes: Sequence[SeenShape],
     rng: np.random.Generator,
     tries: int = 3,
-    thin: bool = True,
 ) -> np.ndarray:
     """``scan`` (N, >=3) with one of ``shapes`` drawn in beside ``box`` (7,), thinned by range
-    where farther than it was seen (``thin``), or the scan as it is when ``tries`` draws all
+    where farther than it was seen, or the scan as it is when ``tries`` draws all
     land on something solid (more than ``BLOCKED_POINTS`` points above 0.3 m in the passer's
     box)."""
     shape = shapes[int(rng.integers(len(shapes)))]
@@ -61,7 +60,7 @@ def with_passer_beside(
     for _ in range(tries):
         passer = passer_beside(box, shape, rng)
         if solid_points_in(points, passer) <= BLOCKED_POINTS:
-            return with_shapes(points, [(passer, shape)], rng if thin else None)
+            return with_shapes(points, [(passer, shape)], rng)
     return points
 
 
