@@ -47,20 +47,23 @@ def test_a_run_overrides_the_shipped_settings():
 
 
 def test_each_class_says_what_it_uses():
-    """Cars: calibration, refinement of dense cars (the shipped stage 3 with its jump check),
+    """Cars: calibration, refinement of dense cars (the shipped stage 3 with its jump check and
+    the hold),
     registration beside (low scores, sparse cars compared), the height prior. Pedestrians: no
     calibration, the last box on empty regions, refinement hips and up, registration on low
     scores only, the height prior."""
     car = load_experiment("synthetic_car").tracker
     pedestrian = load_experiment("synthetic_pedestrian").tracker
     assert car.calibration.enabled and not pedestrian.calibration.enabled
-    # stage 3: calibration off, refinement's jump check on (design §3.7)
+    # stage 3: calibration off, refinement's jump check on (design §3.7), the hold (§3.11)
     shipped_car = load_experiment("synthetic_car_mined").tracker
     assert shipped_car == dataclasses.replace(
         car,
         calibration=dataclasses.replace(car.calibration, enabled=False),
         refinement=dataclasses.replace(car.refinement, jump_m=0.5, jump_ratio=1.05),
+        hold=dataclasses.replace(car.hold, enabled=True),
     )
+    assert not car.hold.enabled and not pedestrian.hold.enabled
     assert pedestrian.refinement.jump_m == 0.0  # no gain on the pedestrians' worlds
     assert not car.empty_search.enabled and pedestrian.empty_search.enabled
     assert car.registration.compare_sparse and not pedestrian.registration.compare_sparse
@@ -72,7 +75,7 @@ def test_each_class_says_what_it_uses():
     assert pedestrian.refinement.clearance_m == 0.6
     for name in ("synthetic_car", "synthetic_pedestrian"):  # every stage named in the file
         text = (REPO / "configs" / f"{name}.yaml").read_text()
-        for stage in ("registration_alone", "empty_search", "adaptation", "calibration"):
+        for stage in ("registration_alone", "empty_search", "adaptation", "hold", "calibration"):
             assert f"  {stage}:" in text
         for stage in ("refinement", "registration", "height_prior"):
             assert f"  {stage}:" in text

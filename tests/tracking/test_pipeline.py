@@ -22,6 +22,7 @@ def test_the_stage_list_is_ordered_and_network_only_turns_every_stage_off(tiny_c
         "registration_alone",
         "empty_search",
         "adaptation",
+        "hold",
         "calibration",
         "refinement",
         "registration",

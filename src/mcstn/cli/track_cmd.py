@@ -64,6 +64,15 @@ def _add_input_options(p) -> None:
         help="a folder's scan times: one line per scan, TIME or NAME TIME, in seconds (they "
         "reach the motion prior; recordings carry their own)",
     )
+    p.add_argument(
+        "--poses",
+        metavar="FILE|estimate|none",
+        default="auto",
+        help="the scans' sensor poses, for the hold of objects still in the world "
+        "(tracker.hold): a KITTI odometry poses file (one 3x4 row-major line per scan, scan i "
+        "into scan 0), estimate (KISS-ICP scan by scan, the odometry extra) or none (default: "
+        "estimated where kiss-icp is installed)",
+    )
 
 
 def _add_tracker_options(p) -> None:
@@ -169,19 +178,22 @@ def run(args: argparse.Namespace) -> int:
         scans.use_timestamps(args.timestamps)
         check_times(scans.timestamps, args.timestamps, args.force)
     skip = check_scans(scans, args.skip_bad_scans)
+    from mcstn.data.scene_poses import StreamPoses
+
+    poses = StreamPoses(args.poses, len(scans))  # a bad poses file stops before tracking
     import torch
 
     before = torch.get_num_threads()
     threads = default_threads(args.threads, free_cores())
     try:
-        _track(args, scans, targets, checkpoints, skip, single, threads)
+        _track(args, scans, targets, checkpoints, skip, single, threads, poses)
     finally:
         if args.threads is None:  # the default is this run's: callers in-process keep theirs
             torch.set_num_threads(before)
     return 0
 
 
-def _track(args, scans, targets, checkpoints, skip, single: bool, threads: int) -> None:
+def _track(args, scans, targets, checkpoints, skip, single: bool, threads: int, poses) -> None:
     from mcstn.cli.track_run import track_objects, write_configs, write_outputs
     from mcstn.cli.track_setup import TrackerFactory
 
@@ -197,6 +209,7 @@ def _track(args, scans, targets, checkpoints, skip, single: bool, threads: int) 
         skip_bad=args.skip_bad_scans,
         single=single,
         progress=not args.quiet,
+        poses=poses,
     )
     meta = {"scans": str(scans.source), "method": args.method}
     json_path, csv_path = write_outputs(run, args.out, meta, args.rerun)

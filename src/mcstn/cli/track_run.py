@@ -126,12 +126,15 @@ def track_objects(
     skip_bad: bool = False,
     single: bool | None = None,
     progress: bool = True,
+    poses=None,
 ) -> TrackRun:
     """Track ``targets`` through ``scans`` (a ScanSequence) with trackers of ``factory``
     (:class:`mcstn.cli.track_setup.TrackerFactory`). ``skip``: {frame: why} of scans found
     unreadable before tracking (skipped; an error without ``skip_bad``, which also skips
-    those that fail to read during the run). The first boxes are checked before any network
-    is loaded."""
+    those that fail to read during the run). ``poses``: the scans' sensor poses
+    (:class:`mcstn.data.scene_poses.StreamPoses`; None: none), asked only where a tracker's
+    stage reads them (design §3.11). The first boxes are checked before any network is
+    loaded."""
     skip = dict(skip or {})
     if skip and not skip_bad:
         frame = min(skip)
@@ -151,7 +154,7 @@ def track_objects(
                 if points is None:
                     raise ScanError(f"{problem}: the first boxes are given in this first scan")
                 options = (allow_empty_start, min_points, single, bool(skip))
-                _begin(run, scans, points, targets, factory, trackers, *options)
+                posed = _begin(run, scans, points, targets, factory, trackers, *options, poses)
                 began = time.perf_counter()
             elif points is None:
                 run.skipped.append({"frame": frame, "file": name, "error": problem})
@@ -160,8 +163,9 @@ def track_objects(
                         _row(frame, name, stamp, None, None, None, skipped=True)
                     )
             else:
+                pose = poses.pose(frame, points) if posed else None
                 for k, (tracker, times) in trackers.items():
-                    result = _step(factory, tracker, points, times[frame])
+                    result = _step(factory, tracker, points, times[frame], pose)
                     reason = lost_reason(factory.method, result)
                     values = (result.box, result.score, result.lost, result.search_points)
                     run.series[k].rows.append(_row(frame, name, stamp, *values, reason))
@@ -177,8 +181,20 @@ def track_objects(
     return run
 
 
-def _begin(run, scans, points, targets, factory, trackers, allow_empty, minimum, single, gaps):
-    """Frame 0: which objects start, their trackers and first rows."""
+NO_POSES = (
+    "the hold of objects still in the world (tracker.hold) needs the scans' poses: give "
+    "--poses FILE, or install kiss-icp (pip install 'mcstn[odometry]') to estimate them; "
+    "tracking without it"
+)
+
+
+def _begin(
+    run, scans, points, targets, factory, trackers, allow_empty, minimum, single, gaps, poses
+) -> bool:
+    """Frame 0: which objects start, their trackers and first rows; whether the scans' poses
+    are to be found (a started tracker reads them, and they can come)."""
+    posed, warned = False, False
+    can_pose = poses is not None and poses.available
     counts, starts = _start(points, targets, allow_empty, minimum, single)
     name, stamp = scans.names[0], scans.timestamps[0]
     for k, (target, count, started) in enumerate(zip(targets, counts, starts)):
@@ -191,16 +207,23 @@ def _begin(run, scans, points, targets, factory, trackers, allow_empty, minimum,
         interval = factory.frame_interval(tracker)
         times = _times(scans, gaps, interval)
         when = {"timestamp": times[0]} if factory.method == "mcstn" else {}
+        if factory.method == "mcstn" and tracker.pipeline.uses_poses:  # design §3.11
+            if can_pose:
+                posed, when["pose"] = True, poses.pose(0, points)
+            elif not warned and getattr(poses, "source", None) != "none":
+                warned = True
+                warn(NO_POSES)
         tracker.init(points, target.box, seed=factory.seed, **when)
         trackers[k] = (tracker, times)
         track.rows.append(_row(0, name, stamp, target.box, 1.0, False))
+    return posed
 
 
-def _step(factory, tracker, points, when: float | None):
-    """One tracking step; MCSTN gets the scan's time (its motion prior, design §3.4), the
-    registration tracker scores its fit."""
+def _step(factory, tracker, points, when: float | None, pose=None):
+    """One tracking step; MCSTN gets the scan's time (its motion prior, design §3.4) and pose
+    (design §3.11), the registration tracker scores its fit."""
     if factory.method == "mcstn":
-        return tracker.track(points, timestamp=when)
+        return tracker.track(points, timestamp=when, pose=pose)
     if factory.method == "registration":
         return registration_step(tracker, points)
     return tracker.track(points)

@@ -148,6 +148,35 @@ class JumpPredictionConfig:
 
 
 @dataclass
+class HoldConfig:
+    """The hold for objects still in the world (design §3.11). With each scan's pose (the
+    sensor's ego motion), the last ``window`` boxes are carried into the current scan; where at
+    least ``min_boxes`` of them lie within ``still_m`` of each other (metres, BEV, largest
+    extent), the object is still: the jump checks expect it at their median, and a box more
+    than ``hold_m`` from it is put back there. Without poses the stage does nothing."""
+
+    enabled: bool = False
+    window: int = 10  # boxes
+    min_boxes: int = 5
+    still_m: float = 0.4  # metres
+    hold_m: float = 0.2  # metres
+    # frames held in a row after which the hold lets go until the object has moved (a car
+    # driving off from rest); 0: never
+    max_held: int = 0
+
+    def validate(self) -> None:
+        if self.max_held < 0:
+            raise ConfigError(f"hold.max_held must be >= 0 frames, got {self.max_held}")
+        if not (2 <= self.min_boxes <= self.window):
+            raise ConfigError(
+                f"hold.min_boxes must be in [2, hold.window], got {self.min_boxes} "
+                f"(window {self.window})"
+            )
+        if self.still_m <= 0 or self.hold_m < 0:
+            raise ConfigError("hold.still_m must be > 0 and hold.hold_m >= 0 (metres)")
+
+
+@dataclass
 class RegistrationAloneConfig:
     """An object whose given box holds fewer than ``below_points`` first-scan points is followed
     by the registration tracker alone; the network never runs for it (design §3.6)."""
@@ -254,6 +283,7 @@ class TrackerConfig:
     registration_alone: RegistrationAloneConfig = field(default_factory=RegistrationAloneConfig)
     jump_prediction: JumpPredictionConfig = field(default_factory=JumpPredictionConfig)
     height_prior: HeightPriorConfig = field(default_factory=HeightPriorConfig)
+    hold: HoldConfig = field(default_factory=HoldConfig)
 
     def validate(self) -> None:
         if self.frame_interval_s <= 0:

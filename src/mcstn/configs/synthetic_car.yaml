@@ -23,6 +23,8 @@ tracker:
     enabled: false          # an empty search region keeps the network's box
   adaptation:
     enabled: false          # opt-in (design §3.5)
+  hold:                     # objects still in the world, from the scans' poses (design
+    enabled: false          # §3.11): on in the shipped stage 3 (synthetic_car_mined.yaml)
   calibration:              # first-frame calibration of cars with >= 40 first-box points
     enabled: true
     min_points: 40

@@ -27,6 +27,10 @@ tracker:
     jump_ratio: 1.05         # prediction, refined, where 1.05 times as many first-scan points
                              # fit (chosen on the same worlds and the passed real cars,
                              # docs/real-lidar.md)
+  hold:                      # objects still in the world held where they stand (design
+    enabled: true            # §3.11), from the scans' poses (data.poses: the tree's poses
+                             # file, else KISS-ICP): chosen on the same six worlds with
+                             # KISS-ICP's poses, seeds 0 and 1 (docs/real-lidar.md)
 train:
   init_weights: runs/synthetic_car_normalised/best.pt   # stage 2b
   out_dir: runs/synthetic_car_mined

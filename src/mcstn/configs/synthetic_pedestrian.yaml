@@ -22,6 +22,8 @@ tracker:
     fallback: keep
   adaptation:
     enabled: false          # opt-in (design §3.5)
+  hold:                     # objects still in the world, from the scans' poses (design
+    enabled: false          # §3.11): not measured for pedestrians
   calibration:
     enabled: false          # it lowers pedestrians' Success on the validation worlds
   refinement:               # by the first scan's points (design §3.7): hips and up only

@@ -12,6 +12,7 @@ import numpy as np
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.labels import KITTI_CLASSES, KittiLabel, labels_to_boxes, read_labels
 from mcstn.data.scans import SCAN_SUFFIXES, ScanCache, read_scan
+from mcstn.data.scene_poses import ScenePoses
 from mcstn.data.tracklets import Tracklet, TrackletSummaries, select_classes
 from mcstn.errors import DataError, LabelError
 
@@ -85,8 +86,10 @@ class KittiTracking(TrackletSummaries):
         scan_cache_size: int = 8,
         missing: str = "error",
         max_tracklets: int | None = None,
+        poses: str = "auto",
     ) -> None:
         self.root = Path(root)
+        self.poses = ScenePoses(self.root, poses)
         self.split = split
         if not (self.root / "label_02").is_dir():
             raise DataError(f"{self.root}: not a KITTI tracking tree (no label_02/ folder)")
@@ -123,6 +126,7 @@ class KittiTracking(TrackletSummaries):
             legacy_calibration=config.legacy_calibration,
             scan_cache_size=config.scan_cache_size,
             max_tracklets=config.max_tracklets,
+            poses=config.poses,
         )
         options.update(kwargs)
         return cls(config.root, split=chosen, **options)
@@ -166,6 +170,11 @@ class KittiTracking(TrackletSummaries):
     def load_points(self, tracklet: Tracklet, index: int) -> np.ndarray:
         """Points (N, 4) float32 of frame ``tracklet.frames[index]`` in its velodyne frame."""
         return self.load_scan(int(tracklet.scene), tracklet.frames[index])
+
+    def scan_pose(self, tracklet: Tracklet, index: int) -> np.ndarray | None:
+        """(4, 4) the sensor pose of frame ``tracklet.frames[index]`` (into the scene's first
+        scan's frame; ``data.poses``, :mod:`mcstn.data.scene_poses`), or None."""
+        return self.poses.pose(int(tracklet.scene), tracklet.frames[index])
 
     # ------------------------------------------------------------------ summaries
     def stats(self) -> dict[str, dict[str, int]]:

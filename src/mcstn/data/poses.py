@@ -5,8 +5,9 @@ takes a point from scan i's sensor frame into scan 0's sensor frame (metres), so
 identity. In memory poses are (T, 4, 4) float64 homogeneous matrices of the same meaning:
 ``p_0 = poses[i] @ [p_i, 1]``.
 
-:func:`estimate_poses` registers the scans with KISS-ICP (the optional ``kiss-icp`` package,
-``pip install 'mcstn[odometry]'``), imported only when called.
+:func:`estimate_poses` (and :class:`OnlineOdometry`, scan by scan) registers the scans with
+KISS-ICP (the optional ``kiss-icp`` package, ``pip install 'mcstn[odometry]'``), imported only
+when called.
 """
 
 from __future__ import annotations
@@ -114,6 +115,40 @@ def path_length(poses: np.ndarray) -> float:
     return float(np.linalg.norm(steps, axis=1).sum()) if len(steps) else 0.0
 
 
+class OnlineOdometry:
+    """Scan-by-scan KISS-ICP (default settings, ``voxel_size`` m voxels, no deskewing): each
+    ``register(scan)`` returns that scan's pose (4, 4) in the first registered scan's frame,
+    from that scan and the ones before it only. :class:`DataError` naming the extra when
+    ``kiss-icp`` is not installed."""
+
+    def __init__(
+        self, max_range: float = 100.0, min_range: float = 0.0, voxel_size: float = 1.0
+    ) -> None:
+        try:
+            from kiss_icp.config import load_config
+            from kiss_icp.kiss_icp import KissICP
+        except ImportError:
+            raise DataError(
+                "estimating poses needs the kiss-icp package: pip install 'mcstn[odometry]' "
+                "(or pip install kiss-icp), or give the poses file (--poses)"
+            ) from None
+        config = load_config(None)
+        config.data.max_range, config.data.min_range = float(max_range), float(min_range)
+        config.data.deskew = False
+        config.mapping.voxel_size = float(voxel_size)
+        self._odometry = KissICP(config)
+        self._first_inverse: np.ndarray | None = None
+
+    def register(self, scan: np.ndarray) -> np.ndarray:
+        """The pose (4, 4) float64 of ``scan`` ((N, >=3), its sensor frame, metres)."""
+        xyz = np.ascontiguousarray(np.asarray(scan)[:, :3], dtype=np.float64)
+        self._odometry.register_frame(xyz, np.empty(0))
+        pose = np.array(self._odometry.last_pose, dtype=np.float64)
+        if self._first_inverse is None:
+            self._first_inverse = np.linalg.inv(pose)
+        return self._first_inverse @ pose
+
+
 def estimate_poses(
     scans: Iterable[np.ndarray],
     max_range: float = 100.0,
@@ -122,32 +157,18 @@ def estimate_poses(
     progress=None,
 ) -> np.ndarray:
     """Poses (T, 4, 4) of the scans (each (N, >=3), its sensor frame, metres) estimated by
-    KISS-ICP (default settings, ``voxel_size`` m voxels, no deskewing), in the first scan's
-    frame. ``progress(i)`` is called after each scan. :class:`DataError` naming the extra when
-    ``kiss-icp`` is not installed."""
-    try:
-        from kiss_icp.config import load_config
-        from kiss_icp.kiss_icp import KissICP
-    except ImportError:
-        raise DataError(
-            "estimating poses needs the kiss-icp package: pip install 'mcstn[odometry]' "
-            "(or pip install kiss-icp), or give the poses file (--poses)"
-        ) from None
-    config = load_config(None)
-    config.data.max_range, config.data.min_range = float(max_range), float(min_range)
-    config.data.deskew = False
-    config.mapping.voxel_size = float(voxel_size)
-    odometry = KissICP(config)
+    KISS-ICP (:class:`OnlineOdometry`), in the first scan's frame. ``progress(i)`` is called
+    after each scan. :class:`DataError` naming the extra when ``kiss-icp`` is not
+    installed."""
+    odometry = OnlineOdometry(max_range, min_range, voxel_size)
     poses = []
     for i, scan in enumerate(scans):
-        xyz = np.ascontiguousarray(np.asarray(scan)[:, :3], dtype=np.float64)
-        odometry.register_frame(xyz, np.empty(0))
-        poses.append(np.array(odometry.last_pose, dtype=np.float64))
+        poses.append(odometry.register(scan))
         if progress is not None:
             progress(i)
     if not poses:
         raise DataError("no scans to estimate poses from")
-    return relative_to_first(np.stack(poses))
+    return np.stack(poses)
 
 
 def yaw_of(pose: np.ndarray) -> float:
@@ -157,6 +178,7 @@ def yaw_of(pose: np.ndarray) -> float:
 
 __all__ = [
     "EXTRA",
+    "OnlineOdometry",
     "estimate_poses",
     "path_length",
     "planar_poses",

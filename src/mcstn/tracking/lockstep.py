@@ -68,6 +68,13 @@ def scan_time(dataset, tracklet, index: int) -> float | None:
     return None if timer is None else timer(tracklet, index)
 
 
+def scan_pose(dataset, tracklet, index: int) -> np.ndarray | None:
+    """The sensor pose (4, 4) of ``tracklet``'s ``index``-th scan where the dataset has one
+    (an optional ``scan_pose(tracklet, index)`` method, design §3.11), else None."""
+    poser = getattr(dataset, "scan_pose", None)
+    return None if poser is None else poser(tracklet, index)
+
+
 def _load(dataset, tracklet, index: int) -> tuple[np.ndarray, bool]:
     points = dataset.load_points(tracklet, index)
     points = check_points(points) if len(points) else np.zeros((0, 3), np.float32)
@@ -99,9 +106,14 @@ class _LockstepSteps:
         points, missing = _load(self.dataset, tracklet, 0)
         seed = tracklet_seed(cfg.tracker.seed, tracklet.id)
         when = scan_time(self.dataset, tracklet, 0)
-        state = self.pipeline.start([points], [tracklet.boxes[0]], [seed], [when])[0]
+        pose = self._pose(tracklet, 0)
+        state = self.pipeline.start([points], [tracklet.boxes[0]], [seed], [when], [pose])[0]
         run.add(tracklet.boxes[0], 1.0, 0, False, missing)
         return run, state
+
+    def _pose(self, tracklet, index: int) -> np.ndarray | None:
+        """The scan's sensor pose where a stage reads poses (none is looked for otherwise)."""
+        return scan_pose(self.dataset, tracklet, index) if self.pipeline.uses_poses else None
 
     def _load_many(self, items: Iterable[tuple]) -> list[tuple[np.ndarray, bool]]:
         jobs = [(self.dataset, t, i) for t, i in items]
@@ -121,7 +133,8 @@ class _LockstepSteps:
         states = [state for _, state in active]
         scans = [scan for scan, _ in loaded]
         times = [scan_time(self.dataset, run.tracklet, len(run.boxes)) for run, _ in active]
-        results = self.pipeline.step(states, scans, times, map_objects=self._per_tracklet)
+        poses = [self._pose(run.tracklet, len(run.boxes)) for run, _ in active]
+        results = self.pipeline.step(states, scans, times, self._per_tracklet, poses)
         for (run, _), (_, missing), result in zip(active, loaded, results):
             run.add(result.box, result.score, result.search_points, result.no_points, missing)
 

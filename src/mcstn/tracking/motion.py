@@ -99,6 +99,32 @@ def jump_reference(
     return position + rate * elapsed
 
 
+def still_centre(
+    state: TrackState, pose: np.ndarray | None, window: int, min_boxes: int, still_m: float
+) -> np.ndarray | None:
+    """(2,) x, y (m, the current scan's sensor frame): where an object still in the world
+    stands, or None (design §3.11). The last ``window`` boxes whose scans have a pose are
+    carried into the current scan by the poses (``pose``: the current scan's, (4, 4) into the
+    scene's first scan's frame); with at least ``min_boxes`` of them and all within
+    ``still_m`` of each other (the largest x or y extent), their median. None without the
+    current pose."""
+    if pose is None:
+        return None
+    known = [
+        (box, box_pose)
+        for box, box_pose in zip(state.history[-window:], state.poses[-window:])
+        if box_pose is not None
+    ]
+    if len(known) < min_boxes:
+        return None
+    centres = np.array([box[:3] for box, _ in known], dtype=np.float64)  # (K, 3)
+    into_now = np.linalg.inv(pose)[None] @ np.stack([p for _, p in known])  # (K, 4, 4)
+    carried = np.einsum("kij,kj->ki", into_now[:, :3, :3], centres) + into_now[:, :3, 3]
+    if float(np.ptp(carried[:, :2], axis=0).max()) >= still_m:
+        return None
+    return np.median(carried[:, :2], axis=0)
+
+
 def motion_deviation(
     state: TrackState, box: np.ndarray, elapsed: float, velocity: np.ndarray
 ) -> float:

@@ -25,6 +25,7 @@ from mcstn.tracking.motion import (
     jump_reference,
     motion_deviation,
     search_reference,
+    still_centre,
     velocity_per_frame,
 )
 from mcstn.tracking.network import NetworkRunner
@@ -36,6 +37,7 @@ from mcstn.tracking.state import (
     TrackState,
     advance,
     check_points,
+    check_pose,
     start_state,
     step_inputs,
 )
@@ -57,6 +59,8 @@ class Pipeline:
         self.network = NetworkRunner(model, cfg, self.tracker, device)
         self.settings = self.network.settings
         self.stage_types = enabled_stages(self.tracker)
+        # whether a stage reads the scans' sensor poses (callers may skip finding them)
+        self.uses_poses = any(stage.uses_poses for stage in self.stage_types)
         # wall seconds by part: "network" (the steps' forward passes; calibration's at init
         # count in "calibration.start"), "inputs" (crops and samples),
         # "<stage>.start" (at init) and "<stage>" (adjust and commit), "record" (the rest)
@@ -71,16 +75,19 @@ class Pipeline:
         boxes: Sequence[np.ndarray],
         seeds: Sequence,
         timestamps: Sequence[float | None] | None = None,
+        poses: Sequence[np.ndarray | None] | None = None,
     ) -> list[TrackState]:
         """Begin one object per (first scan (N, >=3), given box (7,), seed); ``seeds``: what
-        ``numpy.random.default_rng`` takes (a Generator is used as it is)."""
+        ``numpy.random.default_rng`` takes (a Generator is used as it is); ``poses``: each first
+        scan's sensor pose (4, 4), None where unknown (design §3.11)."""
         times = timestamps if timestamps is not None else [None] * len(scans)
-        return [self._start_one(*row) for row in zip(scans, boxes, seeds, times)]
+        poses = poses if poses is not None else [None] * len(scans)
+        return [self._start_one(*row) for row in zip(scans, boxes, seeds, times, poses)]
 
-    def _start_one(self, points, box, seed, timestamp) -> TrackState:
+    def _start_one(self, points, box, seed, timestamp, pose) -> TrackState:
         points = check_points(points)
         streams = ObjectStreams(seed)
-        state = start_state(points, box, self.settings, streams.network, timestamp)
+        state = start_state(points, box, self.settings, streams.network, timestamp, pose)
         state.streams = streams
         state.clamp_generator = streams.torch_generator("clamp")
         first = FirstScan(
@@ -104,13 +111,16 @@ class Pipeline:
         scans: Sequence[np.ndarray],
         timestamps: Sequence[float | None] | None = None,
         map_objects: Callable = map,
+        poses: Sequence[np.ndarray | None] | None = None,
     ) -> list[TrackResult]:
         """Every object one scan further: its result (final box, score, lost, ...).
         ``map_objects(fn, *columns)``: how the per-object work is mapped (threads may run it;
-        each object owns its state and streams, so results do not depend on it)."""
+        each object owns its state and streams, so results do not depend on it); ``poses``:
+        each scan's sensor pose (4, 4), None where unknown (design §3.11)."""
         times = timestamps if timestamps is not None else [None] * len(states)
+        poses = [check_pose(p) for p in (poses if poses is not None else [None] * len(states))]
         scans = [check_points(scan) for scan in scans]
-        contexts = list(map(self._context, states, scans, times))
+        contexts = list(map(self._context, states, scans, times, poses))
         by_network = [k for k, state in enumerate(states) if state.network_follows]
         candidates: list = [None] * len(states)
         if by_network:
@@ -133,11 +143,19 @@ class Pipeline:
                 candidates[k] = _previous_candidate(state)
         return list(map_objects(self._finish, states, candidates, contexts))
 
-    def _context(self, state: TrackState, points, timestamp) -> StepContext:
+    def _context(self, state: TrackState, points, timestamp, pose) -> StepContext:
         interval = self.tracker.frame_interval_s
         elapsed = elapsed_frames(state, timestamp, interval)
         velocity = velocity_per_frame(state, interval)
-        jump = self.tracker.jump_prediction
+        jump, hold = self.tracker.jump_prediction, self.tracker.hold
+        still = None
+        if self.uses_poses:  # an object still in the world is expected where it stands
+            still = still_centre(state, pose, hold.window, hold.min_boxes, hold.still_m)
+        expected = still
+        if expected is None:
+            expected = jump_reference(
+                state, elapsed, velocity, interval, jump.alpha, jump.beta, jump.window
+            )
         return StepContext(
             points=points,
             window=None,
@@ -145,9 +163,9 @@ class Pipeline:
             elapsed=elapsed,
             velocity=velocity,
             previous_box=state.previous_box,
-            expected_centre=jump_reference(
-                state, elapsed, velocity, interval, jump.alpha, jump.beta, jump.window
-            ),
+            expected_centre=expected,
+            pose=pose,
+            still_centre=still,
         )
 
     def _inputs(self, state: TrackState, points, context: StepContext) -> StepInputs:
@@ -185,7 +203,15 @@ class Pipeline:
             stage.commit(final, context)
             self._count(stage.name, began)
         began = time.perf_counter()
-        advance(state, context.points, final, self.settings, context.window, context.timestamp)
+        advance(
+            state,
+            context.points,
+            final,
+            self.settings,
+            context.window,
+            context.timestamp,
+            context.pose,
+        )
         self._count("record", began)
         return TrackResult(
             state.previous_box.copy(),

@@ -64,6 +64,27 @@ def _all_finite(xyz: np.ndarray) -> bool:
     return bool(np.isfinite(xyz).all())
 
 
+def check_pose(pose) -> np.ndarray | None:
+    """Validate a scan's sensor pose: None, or a finite (4, 4) (or (3, 4)) rigid transform
+    (metres) -> (4, 4) float64."""
+    if pose is None:
+        return None
+    try:
+        matrix = np.asarray(pose, dtype=np.float64)
+    except (ValueError, TypeError) as exc:
+        raise TrackerInputError(f"pose must be a (4, 4) matrix: {exc}") from None
+    if matrix.shape not in ((4, 4), (3, 4)):
+        raise TrackerInputError(f"pose must have shape (4, 4) or (3, 4), got {matrix.shape}")
+    if not np.isfinite(matrix).all():
+        raise TrackerInputError("pose has non-finite values")
+    rotation = matrix[:3, :3]
+    if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-3 or np.linalg.det(rotation) < 0:
+        raise TrackerInputError("pose's 3x3 part is not a rotation")
+    out = np.eye(4)
+    out[:3] = matrix[:3]
+    return out
+
+
 def check_box(box: np.ndarray) -> np.ndarray:
     """Validate an initial box (7,) = x, y, z, w, l, h, yaw: finite, positive size."""
     try:
@@ -91,6 +112,8 @@ class TrackState:
     box_points: int  # first-scan points strictly inside the given box (every gate reads it)
     history: list[np.ndarray] = field(default_factory=list)  # every box so far, first included
     timestamps: list[float | None] = field(default_factory=list)  # seconds, one per box
+    # (4, 4) each box's scan pose (into the scene's first scan's frame; None: unknown)
+    poses: list[np.ndarray | None] = field(default_factory=list)
     streams: Any = None  # mcstn.tracking.streams.ObjectStreams: one random stream per stage
     stages: list = field(default_factory=list)  # the object's started stages, design §3.2 order
     head: Any = None  # the object's own V2B head (first-frame adaptation); None: the shared one
@@ -108,10 +131,12 @@ def start_state(
     settings: CropSettings,
     rng: np.random.Generator,
     timestamp: float | None = None,
+    pose: np.ndarray | None = None,
 ) -> TrackState:
     """State after the first frame: the first box is both the first and the previous box.
     ``points`` and ``box`` are checked (:func:`check_points`, :func:`check_box`);
-    ``timestamp``: of the first scan (seconds, None: unknown)."""
+    ``timestamp``: of the first scan (seconds, None: unknown); ``pose``: its sensor pose
+    (:func:`check_pose`; None: unknown)."""
     points, box = check_points(points), check_box(box)
     template = crop_template(points, box, settings)
     return TrackState(
@@ -123,6 +148,7 @@ def start_state(
         box_points=count_in_box(points, box),
         history=[box.copy()],
         timestamps=[None if timestamp is None else float(timestamp)],
+        poses=[check_pose(pose)],
     )
 
 
@@ -192,13 +218,16 @@ def advance(
     settings,
     window: ScanWindow | None = None,
     timestamp: float | None = None,
+    pose: np.ndarray | None = None,
 ) -> None:
     """Record the frame's final box: it becomes the previous box and its crop the previous
     template. ``window``: the step's :class:`ScanWindow` of ``points`` (same crop, fewer
-    points read); ``timestamp``: of the scan (seconds, None: unknown)."""
+    points read); ``timestamp``: of the scan (seconds, None: unknown); ``pose``: its sensor
+    pose (checked, None: unknown)."""
     new_box = np.asarray(new_box, dtype=np.float64).copy()
     new_box[3:6] = state.first_box[3:6]  # size fixed to the first box
     state.previous_box = new_box
     state.previous_template = crop_template(points, new_box, settings, window)
     state.history.append(new_box)
     state.timestamps.append(None if timestamp is None else float(timestamp))
+    state.poses.append(check_pose(pose))

@@ -68,20 +68,25 @@ class Tracker:
 
         return cls.from_checkpoint(pretrained_path(name), device, tracker_config)
 
-    def init(self, points: np.ndarray, box: np.ndarray, seed=None, timestamp=None) -> None:
+    def init(
+        self, points: np.ndarray, box: np.ndarray, seed=None, timestamp=None, pose=None
+    ) -> None:
         """Start tracking ``box`` (7,) in the first scan ``points`` (N, >=3). ``seed`` (an int,
         a ``numpy.random.Generator`` or anything ``default_rng`` takes) is the object's seed:
         the network's point sampling and every stage's stream derive from it; ``timestamp``
         (seconds), given here and to every ``track``, turns on the motion prior for long
-        gaps between scans (design §3.4)."""
+        gaps between scans (design §3.4); ``pose`` (4, 4), the scan's sensor pose in any fixed
+        frame, given here and to every ``track``, turns on the stages that use the sensor's ego
+        motion (design §3.11)."""
         seed = self.tracker_config.seed if seed is None else seed
-        self.state = self.pipeline.start([points], [box], [seed], [timestamp])[0]
+        self.state = self.pipeline.start([points], [box], [seed], [timestamp], [pose])[0]
 
-    def track(self, points: np.ndarray, timestamp: float | None = None) -> TrackResult:
-        """Predict the object's box in the next scan (``timestamp``: its time, seconds)."""
+    def track(self, points: np.ndarray, timestamp: float | None = None, pose=None) -> TrackResult:
+        """Predict the object's box in the next scan (``timestamp``: its time, seconds;
+        ``pose``: its sensor pose (4, 4), in the frame of ``init``'s)."""
         if self.state is None:
             raise TrackerInputError("call init(points, box) before track(points)")
-        return self.pipeline.step([self.state], [points], [timestamp])[0]
+        return self.pipeline.step([self.state], [points], [timestamp], poses=[pose])[0]
 
     def restart_from(self, box: np.ndarray) -> None:
         """Take ``box`` (7,) as the last box, the stages' too (a displaced start)."""

@@ -16,6 +16,7 @@ from mcstn.tracking.stages.base import Candidate, FirstScan, Stage, StepContext
 from mcstn.tracking.stages.calibration import CalibrationStage
 from mcstn.tracking.stages.empty_search import EmptySearchStage
 from mcstn.tracking.stages.height_prior import HeightPriorStage
+from mcstn.tracking.stages.hold import HoldStage
 from mcstn.tracking.stages.refinement import RefinementStage
 from mcstn.tracking.stages.registration_alone import RegistrationAloneStage
 from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
@@ -24,6 +25,7 @@ STAGES: tuple[type[Stage], ...] = (
     RegistrationAloneStage,  # too sparse for the network: registration alone (§3.6)
     EmptySearchStage,  # an empty search region: the last box (§3.2)
     AdaptationStage,  # the object's own head, used by every later network step (§3.5)
+    HoldStage,  # an object still in the world held where it stands (§3.11)
     CalibrationStage,  # the network's first-scan error removed (§3.3)
     RefinementStage,  # the first scan's points laid onto the scan (§3.7)
     RegistrationBesideStage,  # registration's box on low scores or a better fit (§3.6)

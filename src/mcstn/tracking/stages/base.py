@@ -60,6 +60,10 @@ class StepContext:
     # (2,) x, y (m): where the jump checks expect the object (tracker.jump_prediction,
     # motion.jump_reference; design §3.4)
     expected_centre: np.ndarray
+    pose: np.ndarray | None = None  # (4, 4) the scan's sensor pose (None: unknown), §3.11
+    # (2,) x, y (m): where the object stands if it is still in the world (tracker.hold,
+    # motion.still_centre; design §3.11), else None
+    still_centre: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,7 @@ class Stage:
 
     name: ClassVar[str] = "stage"
     replaces_network: ClassVar[bool] = False  # True: the network never runs for the object
+    uses_poses: ClassVar[bool] = False  # True: reads the scans' sensor poses (§3.11)
 
     @classmethod
     def start(cls, first: FirstScan) -> Stage | None:

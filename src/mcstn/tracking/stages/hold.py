@@ -1,0 +1,60 @@
+"""The hold for objects still in the world (design §3.11).
+
+The tracker works in each scan's sensor frame. Behind a moving sensor a parked car moves a
+metre a frame in that frame, so nothing in the sensor frame tells that it stands still; the
+scans' sensor poses do. Where the object's last boxes, carried into the current scan by the
+poses, lie together (:func:`mcstn.tracking.motion.still_centre`, computed once by the
+pipeline), the object stands still, and a box more than ``tracker.hold.hold_m`` from where it
+stands (a passing car that took the network's peak, a fit dragged onto a wall) is put back
+there (x, y only). Later stages start from the held box; the jump checks expect the object
+where it stands (:class:`~mcstn.tracking.stages.base.StepContext`). Without poses, or for an
+object that moves, the stage changes nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcstn.tracking.stages.base import Candidate, FirstScan, Stage, StepContext
+
+
+class HoldStage(Stage):
+    """Put a box more than ``hold_m`` (metres, BEV) from where a still object stands back
+    there; after ``max_held`` frames held in a row (0: never), let go until the object has
+    moved (a car that drove off from rest)."""
+
+    name = "hold"
+    uses_poses = True
+
+    def __init__(self, hold_m: float, max_held: int = 0) -> None:
+        self.hold_m, self.max_held = hold_m, max_held
+        self.held_in_a_row = 0
+        self.let_go = False  # True: released until the carried boxes spread (it moved)
+        self._holding = False  # this frame's decision, counted at commit
+
+    @classmethod
+    def start(cls, first: FirstScan) -> HoldStage:
+        hold = first.tracker.hold
+        return cls(hold.hold_m, hold.max_held)
+
+    def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
+        still = context.still_centre
+        self._holding = False
+        if still is None or self.let_go:
+            return candidate
+        if float(np.hypot(*(np.asarray(candidate.box[:2]) - still))) <= self.hold_m:
+            return candidate
+        self._holding = True
+        box = np.array(candidate.box, dtype=np.float64)
+        box[:2] = still
+        return candidate.replaced(box=box)
+
+    def commit(self, box: np.ndarray, context: StepContext) -> None:
+        if context.still_centre is None:  # the object moves (or no poses): the hold may serve
+            self.let_go = False
+        self.held_in_a_row = self.held_in_a_row + 1 if self._holding else 0
+        if self.max_held and self.held_in_a_row >= self.max_held:
+            self.let_go, self.held_in_a_row = True, 0
+
+    def restart_from(self, box: np.ndarray) -> None:
+        self.held_in_a_row, self.let_go = 0, False

@@ -1,0 +1,194 @@
+"""The hold for objects still in the world (design §3.11): where an object stands from the
+scans' poses, the stage that puts a stray box back there, and the pipeline around it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+from mcstn.data.poses import planar_poses
+from mcstn.errors import ConfigError, TrackerInputError
+from mcstn.tracking import Tracker
+from mcstn.tracking.lockstep import track_lockstep
+from mcstn.tracking.motion import still_centre
+from mcstn.tracking.stages.base import NETWORK, Candidate, StepContext
+from mcstn.tracking.stages.hold import HoldStage
+from mcstn.tracking.state import TrackState, check_pose
+
+from .runs import answering, configured, seeded_model
+
+PARKED = np.array([12.0, 2.0, -0.9])  # metres, the first scan's sensor frame (the world)
+SIZE = np.array([1.7, 4.0, 1.5])
+
+
+def driving_poses(frames: int, speed: float = 1.0, turn: float = 0.02) -> np.ndarray:
+    """(T, 4, 4) a sensor driving ``speed`` m a frame along a slow left curve."""
+    yaw = turn * np.arange(frames)
+    x = np.cumsum(np.r_[0.0, speed * np.cos(yaw[:-1])])
+    y = np.cumsum(np.r_[0.0, speed * np.sin(yaw[:-1])])
+    return planar_poses(np.column_stack([x, y, np.zeros(frames), yaw]))
+
+
+def seen_from(pose: np.ndarray, world_xyz: np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """The box (7,) of a world point (first scan's frame) as the sensor at ``pose`` sees it."""
+    inv = np.linalg.inv(pose)
+    centre = inv[:3, :3] @ world_xyz + inv[:3, 3]
+    heading = np.arctan2(inv[1, 0], inv[0, 0]) + yaw
+    return np.concatenate([centre, SIZE, [heading]])
+
+
+def state_with(boxes, poses) -> TrackState:
+    boxes = [np.asarray(b, dtype=np.float64) for b in boxes]
+    return TrackState(
+        first_box=boxes[0],
+        first_template=np.zeros((0, 3)),
+        previous_box=boxes[-1],
+        previous_template=np.zeros((0, 3)),
+        rng=np.random.default_rng(0),
+        box_points=0,
+        history=boxes,
+        timestamps=[None] * len(boxes),
+        poses=list(poses),
+    )
+
+
+def test_a_parked_car_behind_a_driving_sensor_stands_where_the_poses_carry_it():
+    poses = driving_poses(9)
+    boxes = [seen_from(poses[t], PARKED) for t in range(8)]  # a metre a frame in the sensor frame
+    state = state_with(boxes, poses[:8])
+    centre = still_centre(state, poses[8], window=10, min_boxes=5, still_m=0.4)
+    np.testing.assert_allclose(centre, seen_from(poses[8], PARKED)[:2], atol=1e-9)
+    # too few boxes with a pose, no current pose, or a car that moves in the world: none
+    assert still_centre(state, poses[8], window=4, min_boxes=5, still_m=0.4) is None
+    assert still_centre(state, None, window=10, min_boxes=5, still_m=0.4) is None
+    unknown = state_with(boxes, [None] * 4 + list(poses[4:8]))
+    assert still_centre(unknown, poses[8], window=10, min_boxes=5, still_m=0.4) is None
+    moving = [seen_from(poses[t], PARKED + [0.1 * t, 0, 0]) for t in range(8)]  # 0.7 m in all
+    state = state_with(moving, poses[:8])
+    assert still_centre(state, poses[8], window=10, min_boxes=5, still_m=0.4) is None
+    assert still_centre(state, poses[8], window=10, min_boxes=5, still_m=0.8) is not None
+
+
+def test_the_median_ignores_one_stray_box():
+    poses = driving_poses(7)
+    boxes = [seen_from(poses[t], PARKED + [0.0, 0.3 * (t == 3), 0.0]) for t in range(6)]
+    centre = still_centre(state_with(boxes, poses[:6]), poses[6], 10, 5, 0.4)
+    np.testing.assert_allclose(centre, seen_from(poses[6], PARKED)[:2], atol=1e-9)
+
+
+def context_at(still) -> StepContext:
+    return StepContext(
+        points=np.zeros((0, 3), np.float32),
+        window=None,
+        timestamp=None,
+        elapsed=1.0,
+        velocity=np.zeros(4),
+        previous_box=np.zeros(7),
+        expected_centre=np.zeros(2),
+        still_centre=None if still is None else np.asarray(still, dtype=np.float64),
+    )
+
+
+def test_the_stage_puts_a_far_box_back_and_leaves_a_near_one():
+    stage = HoldStage(hold_m=0.2)
+    box = np.array([5.0, 1.0, -0.9, 1.7, 4.0, 1.5, 0.3])
+    candidate = Candidate(box, 0.8, NETWORK, False, 100, False)
+    held = stage.adjust(candidate, context_at([5.5, 1.0]))
+    np.testing.assert_allclose(held.box, [5.5, 1.0, -0.9, 1.7, 4.0, 1.5, 0.3])  # x, y only
+    assert held.score == candidate.score and held.source == NETWORK
+    assert stage.adjust(candidate, context_at([5.15, 1.0])) is candidate
+    assert stage.adjust(candidate, context_at(None)) is candidate
+
+
+def hold_tracker(tiny_config, *extra) -> Tracker:
+    cfg = configured(tiny_config, "tracker.hold.enabled=true", *extra)
+    return Tracker(seeded_model(cfg), cfg)
+
+
+def scan_of(box: np.ndarray) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    local = rng.uniform(-0.5, 0.5, (300, 3)) * box[[4, 3, 5]]
+    c, s = np.cos(box[6]), np.sin(box[6])
+    xyz = local @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) + box[:3]
+    return xyz.astype(np.float32)
+
+
+def test_a_passer_taking_the_network_s_peak_is_held_off(tiny_config, monkeypatch):
+    poses = driving_poses(8)
+    truth = [seen_from(poses[t], PARKED) for t in range(8)]
+    for given_poses, expect_held in ((poses, True), ([None] * 8, False)):
+        tracker = hold_tracker(tiny_config)
+        tracker.init(scan_of(truth[0]), truth[0], seed=0, pose=given_poses[0])
+        for t in range(1, 7):  # the network follows the parked car
+            answering(monkeypatch, truth[t])
+            result = tracker.track(scan_of(truth[t]), pose=given_poses[t])
+            np.testing.assert_allclose(result.box[:2], truth[t][:2], atol=1e-6)
+        passer = truth[7].copy()
+        passer[1] += 1.5  # a car passing in the next lane takes the peak
+        answering(monkeypatch, passer)
+        result = tracker.track(scan_of(truth[7]), pose=given_poses[7])
+        expected = truth[7] if expect_held else passer
+        np.testing.assert_allclose(result.box[:2], expected[:2], atol=1e-6)
+
+
+def test_a_car_that_drives_is_never_held(tiny_config, monkeypatch):
+    poses = driving_poses(8)
+    truth = [seen_from(poses[t], PARKED + [0.8 * t, 0.0, 0.0]) for t in range(8)]
+    tracker = hold_tracker(tiny_config)
+    tracker.init(scan_of(truth[0]), truth[0], seed=0, pose=poses[0])
+    for t in range(1, 8):
+        answering(monkeypatch, truth[t])
+        result = tracker.track(scan_of(truth[t]), pose=poses[t])
+        np.testing.assert_allclose(result.box[:2], truth[t][:2], atol=1e-6)
+
+
+class PosedToy:
+    """The tracking tests' toy world with a pose per scan, counting the poses asked for."""
+
+    def __init__(self, toy) -> None:
+        self.toy, self.tracklets, self.asked = toy, toy.tracklets, 0
+
+    def load_points(self, tracklet, index):
+        return self.toy.load_points(tracklet, index)
+
+    def scan_pose(self, tracklet, index):
+        self.asked += 1
+        return np.eye(4)
+
+
+def test_poses_are_looked_for_only_where_a_stage_reads_them(tiny_config, toy_dataset):
+    for extra, asks in (((), False), (("tracker.hold.enabled=true",), True)):
+        cfg = configured(tiny_config, *extra)
+        world = PosedToy(toy_dataset)
+        outcome = track_lockstep(seeded_model(cfg), cfg, world, world.tracklets, progress=False)
+        assert len(outcome.runs) == len(world.tracklets)
+        assert (world.asked > 0) == asks
+
+
+def test_bad_poses_and_settings_are_refused(tiny_config):
+    with pytest.raises(TrackerInputError, match="shape"):
+        check_pose(np.eye(3))
+    with pytest.raises(TrackerInputError, match="non-finite"):
+        check_pose(np.full((4, 4), np.nan))
+    with pytest.raises(TrackerInputError, match="rotation"):
+        check_pose(np.diag([2.0, 1.0, 1.0, 1.0]))
+    np.testing.assert_allclose(check_pose(np.eye(4)[:3]), np.eye(4))
+    with pytest.raises(ConfigError, match="min_boxes"):
+        configured(tiny_config, "tracker.hold.min_boxes=12")
+
+
+def test_a_car_driving_off_from_rest_is_let_go_after_max_held_frames(tiny_config, monkeypatch):
+    poses = driving_poses(14)
+    world = [PARKED + [max(0, t - 7) * 1.0, 0.0, 0.0] for t in range(14)]  # 1 m off at frame 8
+    truth = [seen_from(poses[t], world[t]) for t in range(14)]
+    for max_held in (0, 3):
+        tracker = hold_tracker(tiny_config, f"tracker.hold.max_held={max_held}")
+        tracker.init(scan_of(truth[0]), truth[0], seed=0, pose=poses[0])
+        for t in range(1, 14):
+            answering(monkeypatch, truth[t])
+            box = tracker.track(scan_of(truth[t]), pose=poses[t]).box
+            # held from frame 8 on: for ever without max_held, else for max_held frames
+            held = t >= 8 and (max_held == 0 or t < 8 + max_held)
+            expected = seen_from(poses[t], PARKED) if held else truth[t]
+            np.testing.assert_allclose(box[:2], expected[:2], atol=1e-6)
