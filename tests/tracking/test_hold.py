@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-
 from mcstn.data.poses import planar_poses
 from mcstn.errors import ConfigError, TrackerInputError
 from mcstn.tracking import Tracker

@@ -328,3 +328,47 @@ def test_a_jumped_box_may_measure_registrations_stillness_from_the_expected_posi
         np.testing.assert_allclose(reference(stage, before, context, jumped), expected)
     with pytest.raises(ConfigError, match="jump_still_from"):
         RegistrationConfig(jump_still_from="first").validate()
+
+
+def test_with_world_stillness_a_parked_car_behind_a_moving_sensor_is_still():
+    """``still_frame`` "world": registration's last box carried into this scan by the sensor's
+    motion since it (a sensor that drove 1 m and turned 0.1 rad), where that motion is known;
+    the last box as given otherwise, and with "sensor"."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from mcstn.config.tracker import RegistrationConfig
+    from mcstn.data.poses import planar_poses
+    from mcstn.errors import ConfigError
+    from mcstn.tracking.stages.base import StepContext
+    from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
+
+    last = np.array([10.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.0])
+    before_pose, now_pose = planar_poses(np.array([[0.0, 0, 0, 0], [1.0, 0, 0, 0.1]]))
+    motion = np.linalg.inv(now_pose) @ before_pose
+    context = StepContext(
+        points=np.zeros((0, 3), np.float32),
+        window=None,
+        timestamp=None,
+        elapsed=1.0,
+        velocity=np.zeros(4),
+        previous_box=last,
+        expected_centre=last[:2],
+        ego_motion=motion,
+    )
+    c, s = np.cos(0.1), np.sin(0.1)  # the parked car as the turned, moved sensor sees it
+    parked_now = [c * 9.0 + s * 2.0, -s * 9.0 + c * 2.0]
+    reference = RegistrationBesideStage._still_reference
+    before = SimpleNamespace(box=last)
+    for frame, given, expected in (
+        ("world", context, parked_now),
+        ("world", replace(context, ego_motion=None), [10.0, 2.0]),
+        ("sensor", context, [10.0, 2.0]),
+    ):
+        stage = SimpleNamespace(settings=RegistrationConfig(still_frame=frame))
+        np.testing.assert_allclose(reference(stage, before, given, False), expected, atol=1e-9)
+    assert RegistrationBesideStage.reads_poses(
+        SimpleNamespace(registration=RegistrationConfig(still_frame="world"))
+    )
+    with pytest.raises(ConfigError, match="still_frame"):
+        RegistrationConfig(still_frame="map").validate()

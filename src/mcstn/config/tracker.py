@@ -118,8 +118,17 @@ class RegistrationConfig:
     # "last", the last box (a slow sensor), or "expected", where the jump checks expect the
     # object (tracker.jump_prediction; a moving sensor, past which a parked car moves)
     jump_still_from: str = "last"
+    # how "still" is measured: "sensor", registration's box against its last box as given
+    # (each scan's own frame); "world", the last box carried into the current scan by the
+    # scans' poses where both are known (design §3.11), so that a parked car behind a moving
+    # sensor is still (the sensor frame where a pose is missing)
+    still_frame: str = "sensor"
 
     def validate(self) -> None:
+        if self.still_frame not in ("sensor", "world"):
+            raise ConfigError(
+                f"registration.still_frame must be sensor or world, got {self.still_frame!r}"
+            )
         if self.jump_m < 0:
             raise ConfigError(f"registration.jump_m must be >= 0 m, got {self.jump_m}")
         if self.jump_still_from not in ("last", "expected"):

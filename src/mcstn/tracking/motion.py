@@ -99,6 +99,22 @@ def jump_reference(
     return position + rate * elapsed
 
 
+def ego_motion_since_last(state: TrackState, pose: np.ndarray | None) -> np.ndarray | None:
+    """(4, 4) the sensor's motion since the object's last box: the last box's scan frame into
+    the current scan's (``inv(pose) @ last pose``), or None where either pose is unknown."""
+    last = state.poses[-1] if state.poses else None
+    if pose is None or last is None:
+        return None
+    return np.linalg.inv(pose) @ last
+
+
+def carried_centre(xy_z: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """(2,) x, y (m): a point (x, y, z) of the last box's scan carried by ``motion`` (4, 4)
+    into the current scan."""
+    point = np.asarray(xy_z[:3], dtype=np.float64)
+    return (motion[:3, :3] @ point + motion[:3, 3])[:2]
+
+
 def still_centre(
     state: TrackState, pose: np.ndarray | None, window: int, min_boxes: int, still_m: float
 ) -> np.ndarray | None:

@@ -21,6 +21,7 @@ import torch
 from mcstn.config import ExperimentConfig, TrackerConfig
 from mcstn.geometry import box_offset
 from mcstn.tracking.motion import (
+    ego_motion_since_last,
     elapsed_frames,
     jump_reference,
     motion_deviation,
@@ -59,8 +60,10 @@ class Pipeline:
         self.network = NetworkRunner(model, cfg, self.tracker, device)
         self.settings = self.network.settings
         self.stage_types = enabled_stages(self.tracker)
-        # whether a stage reads the scans' sensor poses (callers may skip finding them)
-        self.uses_poses = any(stage.uses_poses for stage in self.stage_types)
+        # whether a stage reads the scans' sensor poses (callers may skip finding them), and
+        # whether the hold runs (where a still object stands is then worked out, §3.11)
+        self.uses_poses = any(stage.reads_poses(self.tracker) for stage in self.stage_types)
+        self.holds = any(stage.name == "hold" for stage in self.stage_types)
         # wall seconds by part: "network" (the steps' forward passes; calibration's at init
         # count in "calibration.start"), "inputs" (crops and samples),
         # "<stage>.start" (at init) and "<stage>" (adjust and commit), "record" (the rest)
@@ -149,7 +152,7 @@ class Pipeline:
         velocity = velocity_per_frame(state, interval)
         jump, hold = self.tracker.jump_prediction, self.tracker.hold
         still = None
-        if self.uses_poses:  # an object still in the world is expected where it stands
+        if self.holds:  # an object still in the world is expected where it stands
             still = still_centre(state, pose, hold.window, hold.min_boxes, hold.still_m)
         expected = still
         if expected is None:
@@ -165,6 +168,7 @@ class Pipeline:
             previous_box=state.previous_box,
             expected_centre=expected,
             pose=pose,
+            ego_motion=ego_motion_since_last(state, pose),
             still_centre=still,
         )
 

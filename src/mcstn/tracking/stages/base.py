@@ -61,6 +61,9 @@ class StepContext:
     # motion.jump_reference; design §3.4)
     expected_centre: np.ndarray
     pose: np.ndarray | None = None  # (4, 4) the scan's sensor pose (None: unknown), §3.11
+    # (4, 4) the sensor's motion since the object's last box: that scan's frame into this
+    # scan's (inv(pose) @ last box's pose); None where either pose is unknown (§3.11)
+    ego_motion: np.ndarray | None = None
     # (2,) x, y (m): where the object stands if it is still in the world (tracker.hold,
     # motion.still_centre; design §3.11), else None
     still_centre: np.ndarray | None = None
@@ -89,12 +92,17 @@ class Stage:
 
     name: ClassVar[str] = "stage"
     replaces_network: ClassVar[bool] = False  # True: the network never runs for the object
-    uses_poses: ClassVar[bool] = False  # True: reads the scans' sensor poses (§3.11)
 
     @classmethod
     def start(cls, first: FirstScan) -> Stage | None:
         """The stage for this object, or None where it does not serve it."""
         raise NotImplementedError
+
+    @classmethod
+    def reads_poses(cls, tracker: TrackerConfig) -> bool:
+        """Whether the stage, as ``tracker`` configures it, reads the scans' sensor poses
+        (design §3.11): the callers then look for them."""
+        return False
 
     def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
         """This frame's candidate after the stage (no lasting change of the stage's state)."""

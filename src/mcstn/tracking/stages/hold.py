@@ -24,13 +24,16 @@ class HoldStage(Stage):
     moved (a car that drove off from rest)."""
 
     name = "hold"
-    uses_poses = True
 
     def __init__(self, hold_m: float, max_held: int = 0) -> None:
         self.hold_m, self.max_held = hold_m, max_held
         self.held_in_a_row = 0
         self.let_go = False  # True: released until the carried boxes spread (it moved)
         self._holding = False  # this frame's decision, counted at commit
+
+    @classmethod
+    def reads_poses(cls, tracker) -> bool:
+        return True
 
     @classmethod
     def start(cls, first: FirstScan) -> HoldStage:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.tracking.motion import carried_centre
 from mcstn.tracking.registration_tracker import RegistrationSnapshot, RegistrationTracker
 from mcstn.tracking.stages.base import (
     NETWORK,
@@ -71,6 +72,10 @@ class RegistrationBesideStage(FollowingRegistration):
         self.settings, self.compares = settings, compares
 
     @classmethod
+    def reads_poses(cls, tracker) -> bool:
+        return tracker.registration.still_frame == "world"
+
+    @classmethod
     def start(cls, first: FirstScan) -> RegistrationBesideStage | None:
         settings = first.tracker.registration
         compares = settings.compare_sparse and not first.dense
@@ -116,11 +121,14 @@ class RegistrationBesideStage(FollowingRegistration):
     def _still_reference(
         self, before: RegistrationSnapshot, context: StepContext, jumped: bool
     ) -> np.ndarray:
-        """(2,) x, y (m) that registration's box must stay near: its last box, or where the
-        jump checks expect the object when the network's box jumped and
-        ``jump_still_from`` is "expected"."""
+        """(2,) x, y (m) that registration's box must stay near: its last box (carried into
+        this scan by the sensor's motion with ``still_frame`` "world"), or where the jump
+        checks expect the object when the network's box jumped and ``jump_still_from`` is
+        "expected"."""
         if jumped and self.settings.jump_still_from == "expected":
             return np.asarray(context.expected_centre, dtype=np.float64)
+        if self.settings.still_frame == "world" and context.ego_motion is not None:
+            return carried_centre(before.box, context.ego_motion)  # still in the world
         return np.asarray(before.box[:2], dtype=np.float64)
 
     def _accepts(self, compared, still_at: np.ndarray, jumped: bool = False) -> bool:
