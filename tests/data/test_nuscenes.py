@@ -331,3 +331,22 @@ def test_only_scored_frames_are_evaluated(nus):
     assert np.allclose(scored.distances(), 0.3)
     for t in scored.tracklets:
         assert len(t.iou_exact) == len(t.gt_boxes) == len(t.frame_indices) == len(t)
+
+
+def test_scan_pose_carries_sensor_boxes_to_the_global_annotations(nus):
+    """Each sweep's sensor pose (ego pose after calibrated sensor) takes a tracklet's
+    sensor-frame box centre to the annotation's global translation (design §3.11)."""
+    dataset = NuScenesTracking(nus, split="all", category="all")
+    table = json.loads((dataset.tables.table_dir / "sample_annotation.json").read_text())
+    annotations = {record["token"]: record for record in table}
+    checked = 0
+    for tracklet in dataset.tracklets[:4]:
+        for index, token in enumerate(tracklet.meta["annotation_tokens"]):
+            if token is None:
+                continue
+            pose = dataset.scan_pose(tracklet, index)
+            centre = pose[:3, :3] @ tracklet.boxes[index][:3] + pose[:3, 3]
+            annotation = annotations[token]
+            np.testing.assert_allclose(centre, annotation["translation"], atol=1e-6)
+            checked += 1
+    assert checked >= 8

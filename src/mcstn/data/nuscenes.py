@@ -35,6 +35,7 @@ from mcstn.data.nuscenes_poses import (  # noqa: F401 - re-exported (the reader'
     quat_multiply,
     quat_to_matrix,
     quat_yaw,
+    sensor_pose,
     slerp,
 )
 from mcstn.data.nuscenes_tables import (
@@ -244,6 +245,15 @@ class NuScenesTracking(TrackletSummaries):
         return self.load_sweep(tracklet.meta["sample_data_tokens"][index])
 
     # ------------------------------------------------------------------ summaries
+    def scan_pose(self, tracklet: Tracklet, index: int) -> np.ndarray:
+        """(4, 4) the sensor pose of ``tracklet``'s ``index``-th sweep in the global frame (its
+        ego pose and calibrated sensor; design §3.11)."""
+        record = self.tables.sample_data[tracklet.meta["sample_data_tokens"][index]]
+        return sensor_pose(
+            self.tables.ego_pose[record["ego_pose_token"]],
+            self.tables.calibrated_sensor[record["calibrated_sensor_token"]],
+        )
+
     @property
     def num_scored_frames(self) -> int:
         return sum(int(t.scored.sum()) for t in self.tracklets)

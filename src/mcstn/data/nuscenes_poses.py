@@ -94,6 +94,19 @@ def interpolate_pose(
     return c0 + a[..., None] * (c1 - c0), slerp(quat0, quat1, a)
 
 
+def sensor_pose(ego_pose: Mapping, calibrated_sensor: Mapping) -> np.ndarray:
+    """(4, 4) float64 the sensor frame of one sweep into the global frame (metres): the
+    ``ego_pose`` record (ego -> global) after the ``calibrated_sensor`` one (sensor -> ego)."""
+
+    def matrix(record: Mapping) -> np.ndarray:
+        out = np.eye(4)
+        out[:3, :3] = quat_to_matrix(np.asarray(record["rotation"], dtype=np.float64))
+        out[:3, 3] = np.asarray(record["translation"], dtype=np.float64)
+        return out
+
+    return matrix(ego_pose) @ matrix(calibrated_sensor)
+
+
 def global_to_sensor(
     centers: np.ndarray,
     sizes: np.ndarray,
