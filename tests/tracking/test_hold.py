@@ -191,3 +191,21 @@ def test_a_car_driving_off_from_rest_is_let_go_after_max_held_frames(tiny_config
             held = t >= 8 and (max_held == 0 or t < 8 + max_held)
             expected = seen_from(poses[t], PARKED) if held else truth[t]
             np.testing.assert_allclose(box[:2], expected[:2], atol=1e-6)
+
+
+def test_the_world_prediction_follows_the_object_not_the_turning_sensor():
+    """``jump_prediction.frame: world``: the last two boxes carried by the poses predict a car
+    driving straight exactly while the sensor turns; in the sensor frame they do not."""
+    from mcstn.tracking.motion import predicted_centre, velocity_per_frame, world_prediction
+
+    poses = driving_poses(4, speed=1.0, turn=0.15)
+    world = [PARKED + [0.8 * t, 0.3 * t, 0.0] for t in range(4)]
+    boxes = [seen_from(poses[t], world[t]) for t in range(3)]
+    state = state_with(boxes, poses[:3])
+    truth = seen_from(poses[3], world[3])[:2]
+    np.testing.assert_allclose(world_prediction(state, poses[3], 1.0, 0.1), truth, atol=1e-9)
+    in_sensor = predicted_centre(boxes[-1], velocity_per_frame(state, 0.1), 1.0)
+    assert np.hypot(*(in_sensor - truth)) > 0.2  # the sensor's turn moves it
+    assert world_prediction(state, None, 1.0, 0.1) is None
+    unknown = state_with(boxes, [poses[0], None, poses[2]])
+    assert world_prediction(unknown, poses[3], 1.0, 0.1) is None

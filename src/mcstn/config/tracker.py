@@ -147,8 +147,14 @@ class JumpPredictionConfig:
     alpha: float = 1.0
     beta: float = 1.0
     window: int = 20  # boxes
+    # "sensor": the last two boxes as given (each scan's own frame); "world": carried into the
+    # current scan by the scans' poses where they are known (design §3.11), so that the
+    # sensor's own turns and speed changes do not move the prediction (gains 1 only)
+    frame: str = "sensor"
 
     def validate(self) -> None:
+        if self.frame not in ("sensor", "world"):
+            raise ConfigError(f"jump_prediction.frame must be sensor or world, got {self.frame!r}")
         if not (0.0 < self.alpha <= 1.0 and 0.0 < self.beta <= 1.0 and self.window >= 2):
             raise ConfigError(
                 "jump_prediction.alpha and beta must be in (0, 1] and window >= 2 boxes, got "

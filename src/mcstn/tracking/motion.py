@@ -141,6 +141,25 @@ def still_centre(
     return np.median(carried[:, :2], axis=0)
 
 
+def world_prediction(
+    state: TrackState, pose: np.ndarray | None, elapsed: float, frame_interval_s: float
+) -> np.ndarray | None:
+    """(2,) x, y (m, the current scan's frame): the constant-velocity prediction of the last
+    two boxes ``elapsed`` frames on, both carried into the current scan by the poses (design
+    §3.11): the motion of the object in the world, not the sensor's. None where the current
+    pose or either box's pose is unknown, or with one box."""
+    if pose is None or len(state.history) < 2 or state.poses[-1] is None or state.poses[-2] is None:
+        return None
+    into_now = np.linalg.inv(pose)
+    a, b = (
+        carried_centre(box, into_now @ box_pose)
+        for box, box_pose in zip(state.history[-2:], state.poses[-2:])
+    )
+    frames = frames_between_last_boxes(state, frame_interval_s)
+    rate = (b - a) / frames if frames > 0 else np.zeros(2)
+    return b + rate * elapsed
+
+
 def motion_deviation(
     state: TrackState, box: np.ndarray, elapsed: float, velocity: np.ndarray
 ) -> float:

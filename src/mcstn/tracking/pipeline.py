@@ -28,6 +28,7 @@ from mcstn.tracking.motion import (
     search_reference,
     still_centre,
     velocity_per_frame,
+    world_prediction,
 )
 from mcstn.tracking.network import NetworkRunner
 from mcstn.tracking.result import TrackResult
@@ -63,6 +64,8 @@ class Pipeline:
         # whether a stage reads the scans' sensor poses (callers may skip finding them), and
         # whether the hold runs (where a still object stands is then worked out, §3.11)
         self.uses_poses = any(stage.reads_poses(self.tracker) for stage in self.stage_types)
+        world = self.tracker.jump_prediction.frame == "world"
+        self.uses_poses = self.uses_poses or bool(world and self.stage_types)
         self.holds = any(stage.name == "hold" for stage in self.stage_types)
         # wall seconds by part: "network" (the steps' forward passes; calibration's at init
         # count in "calibration.start"), "inputs" (crops and samples),
@@ -155,6 +158,8 @@ class Pipeline:
         if self.holds:  # an object still in the world is expected where it stands
             still = still_centre(state, pose, hold.window, hold.min_boxes, hold.still_m)
         expected = still
+        if expected is None and jump.frame == "world":
+            expected = world_prediction(state, pose, elapsed, interval)
         if expected is None:
             expected = jump_reference(
                 state, elapsed, velocity, interval, jump.alpha, jump.beta, jump.window
