@@ -83,11 +83,11 @@ def test_write_rejects_bad_arrays(tmp_path):
         write_poses(tmp_path / "p.txt", bad)
 
 
-def test_estimation_without_kiss_icp_names_the_extra(monkeypatch):
+def test_estimation_without_kiss_icp_names_the_package(monkeypatch):
     monkeypatch.setitem(sys.modules, "kiss_icp", None)
     monkeypatch.setitem(sys.modules, "kiss_icp.config", None)
     monkeypatch.setitem(sys.modules, "kiss_icp.kiss_icp", None)
-    with pytest.raises(DataError, match=r"mcstn\[odometry\]"):
+    with pytest.raises(DataError, match=r"pip install kiss-icp"):
         estimate_poses([np.zeros((10, 3))])
 
 

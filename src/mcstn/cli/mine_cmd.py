@@ -16,7 +16,7 @@ def add_scans_and_poses(p: argparse.ArgumentParser) -> None:
         "--poses",
         default=None,
         help="KITTI odometry poses file (one 3x4 row-major matrix per scan: scan i's sensor "
-        "frame into scan 0's); default: estimate them with KISS-ICP (mcstn[odometry])",
+        "frame into scan 0's); default: estimate them with KISS-ICP",
     )
 
 

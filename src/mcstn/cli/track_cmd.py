@@ -70,7 +70,7 @@ def _add_input_options(p) -> None:
         default="auto",
         help="the scans' sensor poses, for the hold of objects still in the world "
         "(tracker.hold): a KITTI odometry poses file (one 3x4 row-major line per scan, scan i "
-        "into scan 0), estimate (KISS-ICP scan by scan, the odometry extra) or none (default: "
+        "into scan 0), estimate (KISS-ICP scan by scan) or none (default: "
         "estimated where kiss-icp is installed)",
     )
 

@@ -183,7 +183,7 @@ def track_objects(
 
 NO_POSES = (
     "the hold of objects still in the world (tracker.hold) needs the scans' poses: give "
-    "--poses FILE, or install kiss-icp (pip install 'mcstn[odometry]') to estimate them; "
+    "--poses FILE, or install kiss-icp (pip install kiss-icp) to estimate them; "
     "tracking without it"
 )
 

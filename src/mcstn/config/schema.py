@@ -120,7 +120,7 @@ class DataConfig:
     scan_cache_size: int = 8  # scans kept in memory by the reader
     # each scan's sensor pose, for the test-time stages that use ego motion (tracker.hold):
     # "file" = the tree's poses/SSSS.txt (KITTI odometry format, as mcstn synth and mine write
-    # it); "estimate" = KISS-ICP from the scene's scans (the odometry extra); "auto" = the
+    # it); "estimate" = KISS-ICP from the scene's scans (a dependency); "auto" = the
     # file where there is one, else estimated where kiss-icp is installed, else none
     poses: Literal["auto", "file", "estimate", "none"] = "auto"
     # nuScenes / Waymo class -> KITTI-trained model class (printed with every table)

@@ -6,7 +6,7 @@ identity. In memory poses are (T, 4, 4) float64 homogeneous matrices of the same
 ``p_0 = poses[i] @ [p_i, 1]``.
 
 :func:`estimate_poses` (and :class:`OnlineOdometry`, scan by scan) registers the scans with
-KISS-ICP (the optional ``kiss-icp`` package, ``pip install 'mcstn[odometry]'``), imported only
+KISS-ICP (the ``kiss-icp`` package, a dependency where it has wheels), imported only
 when called.
 """
 
@@ -129,8 +129,8 @@ class OnlineOdometry:
             from kiss_icp.kiss_icp import KissICP
         except ImportError:
             raise DataError(
-                "estimating poses needs the kiss-icp package: pip install 'mcstn[odometry]' "
-                "(or pip install kiss-icp), or give the poses file (--poses)"
+                "estimating poses needs the kiss-icp package (a dependency of mcstn where it "
+                "has wheels): pip install kiss-icp, or give the poses file (--poses)"
             ) from None
         config = load_config(None)
         config.data.max_range, config.data.min_range = float(max_range), float(min_range)
