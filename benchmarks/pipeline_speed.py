@@ -37,6 +37,7 @@ TRACKLETS = 12
 FRAME_PARTS = {
     "inputs": "crops and point sampling (tracking window, search region, templates)",
     "network": "forward pass and decoding, every frame",
+    "hold": "where a still car stands (needs poses: none given here, so it holds nothing)",
     "calibration": "the first-scan bias removed from the network's box",
     "refinement": "one ICP of the first scan's points, dense cars' frames",
     "registration": "follows every car; ICPs on low-score frames and sparse cars' frames",
@@ -45,6 +46,7 @@ FRAME_PARTS = {
 }
 # per-init parts: "<stage>.start" (the stages that start at init, whichever serve the object)
 INIT_PARTS = {
+    "hold.start": "nothing to prepare",
     "calibration.start": "network on the first scan from the given box and displaced starts",
     "refinement.start": "the first scan's object points, thinned",
     "registration.start": "a registration tracker started on the first scan",
