@@ -117,6 +117,19 @@ def test_world_frame_is_consistent(waymo, kitti):
             assert n_world == n_sensor
 
 
+def test_scan_pose_carries_vehicle_boxes_into_the_world(waymo):
+    """``scan_pose`` (ego_info, design §3.11) takes a vehicle-frame box centre to the same
+    box in the world frame; in the world frame it is the identity."""
+    vehicle = WaymoSOT(waymo, category="vehicle")
+    world = WaymoSOT(waymo, category="vehicle", frame="world")
+    for mine, theirs in zip(vehicle.tracklets, world.tracklets):
+        for i in (0, len(mine.frames) - 1):
+            pose = vehicle.scan_pose(mine, i)
+            centre = pose[:3, :3] @ mine.boxes[i][:3] + pose[:3, 3]
+            np.testing.assert_allclose(centre, theirs.boxes[i][:3], atol=1e-6)
+            np.testing.assert_allclose(world.scan_pose(theirs, i), np.eye(4))
+
+
 def test_difficulty_lists(waymo, kitti):
     ds = WaymoSOT(waymo, category="all")
     first_points = {}
@@ -163,6 +176,7 @@ def test_hand_written_tree_box_order_gaps_and_bare_ids(tmp_path):
     ds = WaymoSOT(tmp_path, category="vehicle")
     (t,) = ds.tracklets
     assert t.frames == [1, 3]  # frame 2 has no box of "abc"
+    assert ds.scan_pose(t, 0) is None  # no ego_info: no pose (the hold does nothing)
     # [x, y, z, yaw, l, w, h] -> (x, y, z, w, l, h, yaw)
     assert np.allclose(t.boxes[0], [2.0, 2.0, 3.0, 2.0, 4.0, 1.5, 0.5])
     assert t.meta["difficulty"] == "hard" and t.meta["frame_range"] == [1, 3]

@@ -235,6 +235,20 @@ class WaymoSOT(TrackletSummaries):
         """Points (N, 3) float32 of frame ``tracklet.frames[index]`` (vehicle or world frame)."""
         return self.load_frame(str(tracklet.scene), tracklet.frames[index])
 
+    def scan_pose(self, tracklet: Tracklet, index: int) -> np.ndarray | None:
+        """(4, 4) the vehicle pose of ``tracklet``'s ``index``-th frame in the segment's world
+        (``ego_info``; design §3.11): the identity with ``frame="world"`` (points and boxes
+        are in the world already), None without an ``ego_info`` file or that frame's pose."""
+        if self.frame == "world":
+            return np.eye(4)
+        segment = str(tracklet.scene)
+        if segment not in self._ego and not (self.root / "ego_info" / f"{segment}.npz").is_file():
+            return None
+        try:
+            return self._pose(segment, tracklet.frames[index])
+        except DataError:
+            return None
+
     # ------------------------------------------------------------------ summaries
     def difficulties(self) -> dict[str, str]:
         """tracklet id -> difficulty (input of :mod:`mcstn.evaluation.tables.waymo`)."""
