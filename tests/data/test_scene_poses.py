@@ -38,6 +38,9 @@ def test_the_tree_s_poses_file_gives_each_frame_its_pose(tmp_path):
     assert never.scan_pose(never.tracklets[0], 0) is None
     with pytest.raises(DataError, match="data.poses"):
         ScenePoses(tmp_path, "guess")
+    write_poses(tmp_path / "poses" / "0000.txt", truth[:3])  # frame 3 has no line
+    with pytest.raises(DataError, match="3 poses for scans up to frame 3"):
+        ScenePoses(tmp_path, "file").pose(0, 0)
 
 
 def test_without_kiss_icp_auto_gives_no_pose(tmp_path, monkeypatch):

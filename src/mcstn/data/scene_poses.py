@@ -59,10 +59,23 @@ class ScenePoses:
             return {}
         path = self.root / "poses" / f"{scene:04d}.txt"
         if self.source in ("file", "auto") and path.is_file():
-            return dict(enumerate(read_poses(path)))
+            return self._read(path, scene)
         if self.source == "file" or (self.source == "auto" and not kiss_icp_installed()):
             return {}
         return self._estimate(scene)
+
+    def _read(self, path: Path, scene: int) -> dict[int, np.ndarray]:
+        """The poses file of ``scene``: one line per frame from frame 0; :class:`DataError`
+        where it has fewer lines than the scene has frames."""
+        poses = read_poses(path)
+        files = scene_scan_files(self.root, scene)
+        if files and len(poses) <= files[-1][0]:
+            raise DataError(
+                f"{path}: {len(poses)} poses for scans up to frame {files[-1][0]} (one line "
+                "per frame, from frame 0); check that the poses belong to this scene, or set "
+                "data.poses=estimate or none"
+            )
+        return dict(enumerate(poses))
 
     def _estimate(self, scene: int) -> dict[int, np.ndarray]:
         """KISS-ICP over the scene's readable scans in frame order (frame -> pose)."""
