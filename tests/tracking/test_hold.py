@@ -209,3 +209,19 @@ def test_the_world_prediction_follows_the_object_not_the_turning_sensor():
     assert world_prediction(state, None, 1.0, 0.1) is None
     unknown = state_with(boxes, [poses[0], None, poses[2]])
     assert world_prediction(unknown, poses[3], 1.0, 0.1) is None
+
+
+def test_with_empty_below_a_car_that_left_its_place_is_let_go(tiny_config, monkeypatch):
+    """``empty_below``: held while points still stand where the car stood (it overlaps its
+    place), not once that place is empty (a 4 m car 4 m on)."""
+    poses = driving_poses(14)
+    world = [PARKED + [max(0, t - 7) * 1.0, 0.0, 0.0] for t in range(14)]  # 1 m off at frame 8
+    truth = [seen_from(poses[t], world[t]) for t in range(14)]
+    tracker = hold_tracker(tiny_config, "tracker.hold.empty_below=3")
+    tracker.init(scan_of(truth[0]), truth[0], seed=0, pose=poses[0])
+    for t in range(1, 14):
+        answering(monkeypatch, truth[t])
+        box = tracker.track(scan_of(truth[t]), pose=poses[t]).box
+        held = 8 <= t <= 10  # 1, 2, 3 m on: the car still overlaps its place
+        expected = seen_from(poses[t], PARKED) if held else truth[t]
+        np.testing.assert_allclose(box[:2], expected[:2], atol=1e-6)

@@ -178,8 +178,13 @@ class HoldConfig:
     # frames held in a row after which the hold lets go until the object has moved (a car
     # driving off from rest); 0: never
     max_held: int = 0
+    # points standing in the box where the object stands (higher than 0.3 m above its bottom)
+    # below which it is not held there: its place is empty, it has left; 0: never
+    empty_below: int = 0
 
     def validate(self) -> None:
+        if self.empty_below < 0:
+            raise ConfigError(f"hold.empty_below must be >= 0 points, got {self.empty_below}")
         if self.max_held < 0:
             raise ConfigError(f"hold.max_held must be >= 0 frames, got {self.max_held}")
         if not (2 <= self.min_boxes <= self.window):

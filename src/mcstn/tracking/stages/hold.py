@@ -15,7 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.geometry.crops import crop_box
 from mcstn.tracking.stages.base import Candidate, FirstScan, Stage, StepContext
+
+STANDING_M = 0.3  # metres above a box's bottom: higher points stand there, lower are road
 
 
 class HoldStage(Stage):
@@ -25,8 +28,8 @@ class HoldStage(Stage):
 
     name = "hold"
 
-    def __init__(self, hold_m: float, max_held: int = 0) -> None:
-        self.hold_m, self.max_held = hold_m, max_held
+    def __init__(self, hold_m: float, max_held: int = 0, empty_below: int = 0) -> None:
+        self.hold_m, self.max_held, self.empty_below = hold_m, max_held, empty_below
         self.held_in_a_row = 0
         self.let_go = False  # True: released until the carried boxes spread (it moved)
         self._holding = False  # this frame's decision, counted at commit
@@ -38,7 +41,7 @@ class HoldStage(Stage):
     @classmethod
     def start(cls, first: FirstScan) -> HoldStage:
         hold = first.tracker.hold
-        return cls(hold.hold_m, hold.max_held)
+        return cls(hold.hold_m, hold.max_held, hold.empty_below)
 
     def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
         still = context.still_centre
@@ -47,10 +50,17 @@ class HoldStage(Stage):
             return candidate
         if float(np.hypot(*(np.asarray(candidate.box[:2]) - still))) <= self.hold_m:
             return candidate
-        self._holding = True
         box = np.array(candidate.box, dtype=np.float64)
         box[:2] = still
+        if self.empty_below and self._standing(box, context) < self.empty_below:
+            return candidate  # nothing stands where it stood: it has left
+        self._holding = True
         return candidate.replaced(box=box)
+
+    @staticmethod
+    def _standing(box: np.ndarray, context: StepContext) -> int:
+        """Points of the scan inside ``box`` higher than 0.3 m above its bottom."""
+        return len(crop_box(context.points, box, clearance=STANDING_M, window=context.window))
 
     def commit(self, box: np.ndarray, context: StepContext) -> None:
         if context.still_centre is None:  # the object moves (or no poses): the hold may serve
