@@ -5,6 +5,10 @@ Every reader of the gap between scans goes through :func:`elapsed_frames`: the n
 last box's, or 1 where either is unknown. The pipeline computes it once per step
 (:class:`mcstn.tracking.stages.base.StepContext`); the motion prior, the lost check and the
 height prior all read that one value.
+
+With the scans' sensor poses (design §3.11) the object's boxes can also be carried into the
+current scan: :func:`still_centre` (where an object still in the world stands),
+:func:`world_prediction` (its constant velocity in the world) and :func:`ego_motion_since_last`.
 """
 
 from __future__ import annotations
