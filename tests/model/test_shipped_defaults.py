@@ -61,7 +61,7 @@ def test_each_class_says_what_it_uses():
         car,
         calibration=dataclasses.replace(car.calibration, enabled=False),
         refinement=dataclasses.replace(car.refinement, jump_m=0.5, jump_ratio=1.05),
-        hold=dataclasses.replace(car.hold, enabled=True),
+        hold=dataclasses.replace(car.hold, enabled=True, window=50),
     )
     assert not car.hold.enabled and not pedestrian.hold.enabled
     assert pedestrian.refinement.jump_m == 0.0  # no gain on the pedestrians' worlds

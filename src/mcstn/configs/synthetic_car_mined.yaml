@@ -29,8 +29,9 @@ tracker:
                              # docs/real-lidar.md)
   hold:                      # objects still in the world held where they stand (design
     enabled: true            # §3.11), from the scans' poses (data.poses: the tree's poses
-                             # file, else KISS-ICP): chosen on the same six worlds with
-                             # KISS-ICP's poses, seeds 0 and 1 (docs/real-lidar.md)
+    window: 50               # file, else KISS-ICP): chosen on the same six worlds with
+                             # KISS-ICP's poses, seeds 0 and 1; the last 50 boxes (10, 20,
+                             # 30 and 50 tried; docs/real-lidar.md)
 train:
   init_weights: runs/synthetic_car_normalised/best.pt   # stage 2b
   out_dir: runs/synthetic_car_mined
