@@ -22,7 +22,14 @@ from mcstn.atomic import atomic_write
 from mcstn.errors import DataError
 
 EXTRA = "odometry"
-_ORTHO_TOL = 1e-3  # largest |R^T R - I| entry of a rotation read from a file
+_ORTHO_TOL = 1e-3  # largest |R^T R - I| entry of a rotation read from a file or given
+
+
+def not_a_rotation(rotation: np.ndarray) -> float | None:
+    """None where ``rotation`` (3, 3) is a rotation (orthonormal within 1e-3, determinant
+    positive), else its largest |R^T R - I| entry (a reflection: that or 0)."""
+    err = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
+    return err if err > _ORTHO_TOL or np.linalg.det(rotation) < 0 else None
 
 
 def read_poses(path: str | Path, n_scans: int | None = None) -> np.ndarray:
@@ -66,9 +73,8 @@ def _parse_line(line: str, where: str) -> np.ndarray:
         raise DataError(f"{where}: non-finite value in the pose")
     pose = np.eye(4)
     pose[:3] = values.reshape(3, 4)
-    rot = pose[:3, :3]
-    err = float(np.abs(rot.T @ rot - np.eye(3)).max())
-    if err > _ORTHO_TOL or np.linalg.det(rot) < 0:
+    err = not_a_rotation(pose[:3, :3])
+    if err is not None:
         raise DataError(f"{where}: the 3x3 part is not a rotation (|R^T R - I| = {err:.2g})")
     return pose
 
@@ -180,6 +186,7 @@ __all__ = [
     "EXTRA",
     "OnlineOdometry",
     "estimate_poses",
+    "not_a_rotation",
     "path_length",
     "planar_poses",
     "read_poses",

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from mcstn.config import ModelConfig, TrackerConfig
+from mcstn.data.poses import not_a_rotation
 from mcstn.errors import TrackerInputError
 from mcstn.geometry import (
     CropSettings,
@@ -77,8 +78,7 @@ def check_pose(pose) -> np.ndarray | None:
         raise TrackerInputError(f"pose must have shape (4, 4) or (3, 4), got {matrix.shape}")
     if not np.isfinite(matrix).all():
         raise TrackerInputError("pose has non-finite values")
-    rotation = matrix[:3, :3]
-    if np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-3 or np.linalg.det(rotation) < 0:
+    if not_a_rotation(matrix[:3, :3]) is not None:
         raise TrackerInputError("pose's 3x3 part is not a rotation")
     out = np.eye(4)
     out[:3] = matrix[:3]
