@@ -119,6 +119,16 @@ def carried_centre(xy_z: np.ndarray, motion: np.ndarray) -> np.ndarray:
     return (motion[:3, :3] @ point + motion[:3, 3])[:2]
 
 
+def carried_centres(boxes, box_poses, pose: np.ndarray) -> np.ndarray:
+    """(K, 2) x, y (m): the centres of ``boxes`` (K of (7,), each in its own scan's frame)
+    carried into the scan of ``pose`` by their scans' poses ``box_poses`` (K of (4, 4); all
+    into one fixed frame)."""
+    centres = np.array([box[:3] for box in boxes], dtype=np.float64)  # (K, 3)
+    into_now = np.linalg.inv(pose)[None] @ np.stack(box_poses)  # (K, 4, 4)
+    carried = np.einsum("kij,kj->ki", into_now[:, :3, :3], centres) + into_now[:, :3, 3]
+    return carried[:, :2]
+
+
 def still_centre(
     state: TrackState, pose: np.ndarray | None, window: int, min_boxes: int, still_m: float
 ) -> np.ndarray | None:
@@ -137,12 +147,10 @@ def still_centre(
     ]
     if len(known) < min_boxes:
         return None
-    centres = np.array([box[:3] for box, _ in known], dtype=np.float64)  # (K, 3)
-    into_now = np.linalg.inv(pose)[None] @ np.stack([p for _, p in known])  # (K, 4, 4)
-    carried = np.einsum("kij,kj->ki", into_now[:, :3, :3], centres) + into_now[:, :3, 3]
-    if float(np.ptp(carried[:, :2], axis=0).max()) >= still_m:
+    carried = carried_centres([box for box, _ in known], [p for _, p in known], pose)
+    if float(np.ptp(carried, axis=0).max()) >= still_m:
         return None
-    return np.median(carried[:, :2], axis=0)
+    return np.median(carried, axis=0)
 
 
 def world_prediction(
@@ -154,11 +162,7 @@ def world_prediction(
     pose or either box's pose is unknown, or with one box."""
     if pose is None or len(state.history) < 2 or state.poses[-1] is None or state.poses[-2] is None:
         return None
-    into_now = np.linalg.inv(pose)
-    a, b = (
-        carried_centre(box, into_now @ box_pose)
-        for box, box_pose in zip(state.history[-2:], state.poses[-2:])
-    )
+    a, b = carried_centres(state.history[-2:], state.poses[-2:], pose)
     frames = frames_between_last_boxes(state, frame_interval_s)
     rate = (b - a) / frames if frames > 0 else np.zeros(2)
     return b + rate * elapsed
