@@ -210,7 +210,7 @@ def _begin(
         if factory.method == "mcstn" and tracker.pipeline.uses_poses:  # design §3.11
             if can_pose:
                 posed, when["pose"] = True, poses.pose(0, points)
-            elif not warned and getattr(poses, "source", None) != "none":
+            elif not warned and (poses is None or poses.source != "none"):
                 warned = True
                 warn(NO_POSES)
         tracker.init(points, target.box, seed=factory.seed, **when)

@@ -61,11 +61,13 @@ class Pipeline:
         self.network = NetworkRunner(model, cfg, self.tracker, device)
         self.settings = self.network.settings
         self.stage_types = enabled_stages(self.tracker)
-        # whether a stage reads the scans' sensor poses (callers may skip finding them), and
-        # whether the hold runs (where a still object stands is then worked out, §3.11)
-        self.uses_poses = any(stage.reads_poses(self.tracker) for stage in self.stage_types)
+        # whether the step reads the scans' sensor poses (callers may skip finding them): a
+        # stage does, or the jump checks predict in the world frame (§3.11); and whether the
+        # hold runs (where a still object stands is then worked out)
         world = self.tracker.jump_prediction.frame == "world"
-        self.uses_poses = self.uses_poses or bool(world and self.stage_types)
+        self.uses_poses = any(
+            world or stage.reads_poses(self.tracker) for stage in self.stage_types
+        )
         self.holds = any(stage.name == "hold" for stage in self.stage_types)
         # wall seconds by part: "network" (the steps' forward passes; calibration's at init
         # count in "calibration.start"), "inputs" (crops and samples),
