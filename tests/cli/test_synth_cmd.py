@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from mcstn.cli.main import build_parser, main
@@ -56,6 +57,37 @@ def test_a_bad_ego_speed_is_refused_with_its_flag_named(tmp_path, capsys, value)
 )
 def test_bad_traffic_settings_are_refused_with_their_flag_named(tmp_path, capsys, flag, value):
     rc = main(["synth", "--out", str(tmp_path / "w"), "--frames", "2", flag, value])
+    assert rc != 0
+    assert flag in capsys.readouterr().err
+    assert not (tmp_path / "w" / "velodyne").exists()
+
+
+def test_label_range_and_max_range_reach_the_far_world(tmp_path):
+    """A longer label range labels far objects the default leaves out; the near labels and
+    the scans within the default range stay the same (the same draws)."""
+    from mcstn.data.labels import read_labels
+
+    base = ["synth", "--scenes", "1", "--frames", "3", "--azimuth-columns", "256", "--quiet"]
+    base += ["--classes", "Car", "--label-view", "all", "--sensor", "random", "--seed", "17"]
+    assert main(base + ["--out", str(tmp_path / "near")]) == 0
+    far = ["--max-range", "200", "--label-range", "150"]
+    assert main(base + ["--out", str(tmp_path / "far")] + far) == 0
+    near_labels = read_labels(tmp_path / "near" / "label_02" / "0000.txt")
+    far_labels = read_labels(tmp_path / "far" / "label_02" / "0000.txt")
+
+    def distance(label):  # camera frame: x right, z forward (m)
+        return float(np.hypot(label.location[0], label.location[2]))
+
+    assert max(map(distance, near_labels)) <= 60.0 + 1e-6
+    assert max(map(distance, far_labels)) > 60.0
+    assert max(map(distance, far_labels)) <= 150.0 + 1e-6
+    key = lambda lb: (lb.frame, tuple(np.round(lb.location, 3)))  # noqa: E731
+    assert {key(lb) for lb in near_labels} <= {key(lb) for lb in far_labels}
+
+
+@pytest.mark.parametrize("flag", ["--max-range", "--label-range"])
+def test_a_range_that_is_not_positive_is_refused(tmp_path, capsys, flag):
+    rc = main(["synth", "--out", str(tmp_path / "w"), "--frames", "2", flag, "0"])
     assert rc != 0
     assert flag in capsys.readouterr().err
     assert not (tmp_path / "w" / "velodyne").exists()

@@ -185,3 +185,20 @@ def test_center_distance():
     a = np.array([0.0, 0.0, 0.0, 1, 1, 1, 0])
     b = np.array([[3.0, 4.0, 0.0, 2, 2, 2, 1.0], [0.0, 0.0, 2.0, 1, 1, 1, 0]])
     np.testing.assert_allclose(center_distance(a, b), [5.0, 2.0])
+
+
+def test_carry_box_moves_the_box_with_its_points_and_back():
+    """A box carried by a motion holds the same points carried by it (a known answer: a
+    quarter turn and a shift), and the inverse motion brings it back."""
+    from mcstn.geometry.boxes import carry_box
+
+    c, s = np.cos(np.pi / 2), np.sin(np.pi / 2)
+    motion = np.array([[c, -s, 0, 3.0], [s, c, 0, -1.0], [0, 0, 1, 0.5], [0, 0, 0, 1]])
+    box = np.array([10.0, 2.0, -0.8, 1.8, 4.2, 1.5, 0.2])
+    carried = carry_box(box, motion)
+    np.testing.assert_allclose(carried, [1.0, 9.0, -0.3, 1.8, 4.2, 1.5, 0.2 + np.pi / 2])
+    rng = np.random.default_rng(0)
+    local = rng.uniform(-0.45, 0.45, (50, 3)) * box[[4, 3, 5]]
+    moved = points_from_box_frame(local, box) @ motion[:3, :3].T + motion[:3, 3]
+    np.testing.assert_allclose(points_to_box_frame(moved, carried), local, atol=1e-9)
+    np.testing.assert_allclose(carry_box(carried, np.linalg.inv(motion)), box, atol=1e-12)

@@ -60,6 +60,16 @@ def test_random_sensor_draws_within_ranges_and_repeats_for_a_seed():
     assert all(s.n_azimuth < 600 for s in drawn)  # 400 / 2000 of each model's resolution
     again = RandomSensor(400).draw(np.random.default_rng(7))
     assert again.height == drawn[7].height and again.n_beams == drawn[7].n_beams
+    assert {s.max_range for s in drawn} == {100.0, 120.0}  # each model's own
+
+
+def test_a_random_sensors_max_range_replaces_every_models_and_keeps_the_draws():
+    far = [RandomSensor(400, max_range=200.0).draw(np.random.default_rng(k)) for k in range(20)]
+    base = [RandomSensor(400).draw(np.random.default_rng(k)) for k in range(20)]
+    assert {s.max_range for s in far} == {200.0}
+    assert [(s.height, s.n_beams, s.range_noise) for s in far] == [
+        (s.height, s.n_beams, s.range_noise) for s in base
+    ]
 
 
 def test_elevation_table_must_have_one_angle_per_beam():

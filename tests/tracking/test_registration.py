@@ -193,6 +193,35 @@ def test_empty_scan_keeps_the_constant_velocity_guess_and_flags_it(rng):
     assert np.allclose(result.box[:2], first[:2] + (first[:2] - boxes[0][:2]))
 
 
+def test_with_lost_keeps_still_an_empty_scan_keeps_the_last_box(rng):
+    boxes, scans = moving_car(rng, frames=3)
+    tracker = RegistrationTracker(lost_keeps_still=True)
+    tracker.init(scans[0], boxes[0], seed=0)
+    first = tracker.track(scans[1]).box
+    result = tracker.track(np.zeros((0, 3), np.float32))
+    assert result.lost
+    assert np.array_equal(result.box, first)  # too few points to tell a motion: it stays
+    again = tracker.track(np.zeros((0, 3), np.float32))
+    assert np.array_equal(again.box, first)  # and the velocity it leaves is none
+
+
+def test_min_points_decides_whether_a_sparse_object_is_registered(rng):
+    local = car_points(rng)[::300]  # a handful of points, as a car 100 m away shows
+    box = np.array([60.0, 4.0, -0.8, *SIZE, 0.0])
+    moved = box + np.array([0.3, 0.0, 0, 0, 0, 0, 0])
+    first = points_from_box_frame(local, box).astype(np.float32)
+    second = points_from_box_frame(local, moved).astype(np.float32)
+    count = len(RegistrationTracker(min_points=3, source_voxel=0.01)._object_points(first, box))
+    assert 3 <= count < 8
+    for min_points, lost in ((8, True), (3, False)):
+        tracker = RegistrationTracker(min_points=min_points, source_voxel=0.01, target_voxel=0.01)
+        tracker.init(first, box, seed=0)
+        result = tracker.track(second)
+        assert result.lost is lost
+        expected = box if lost else moved  # lost: the guess, which has no motion yet
+        assert np.hypot(*(result.box[:2] - expected[:2])) < 0.05
+
+
 def test_every_baseline_has_the_tracker_interface(rng):
     boxes, scans = moving_car(rng, frames=3)
     assert list(baseline_trackers())[0] == "Previous box"

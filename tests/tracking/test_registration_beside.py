@@ -372,3 +372,76 @@ def test_with_world_stillness_a_parked_car_behind_a_moving_sensor_is_still():
     )
     with pytest.raises(ConfigError, match="still_frame"):
         RegistrationConfig(still_frame="map").validate()
+
+
+def test_the_registration_settings_reach_the_stages_tracker(toy_dataset, tiny_config):
+    """``tracker.registration.min_points`` and ``lost_motion`` build the stage's registration
+    tracker; registration alone keeps the tracker's defaults; bad values are refused."""
+    from mcstn.config.tracker import RegistrationConfig
+    from mcstn.errors import ConfigError
+
+    model = seeded_model(tiny_config)
+    tracklet = toy_dataset.tracklets[0]
+    for extra, min_points, keeps_still in (
+        ((), 8, False),
+        (("tracker.registration.min_points=5", "tracker.registration.lost_motion=still"), 5, True),
+    ):
+        tracker = Tracker(model, configured(_beside(tiny_config, 2.0), *extra))
+        tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
+        registration = tracker.state.stage("registration").registration
+        assert (registration.min_points, registration.lost_keeps_still) == (min_points, keeps_still)
+    for bad, name in (
+        (dict(min_points=2), "min_points"),
+        (dict(lost_motion="stop"), "lost_motion"),
+    ):
+        with pytest.raises(ConfigError, match=name):
+            RegistrationConfig(**bad).validate()
+
+
+def test_a_lost_step_keeps_the_object_still_in_the_world_where_the_motion_is_known():
+    """``lost_motion`` still: a low-score frame registration cannot register (an empty scan)
+    keeps the last box carried by the sensor's motion (a sensor that drove 1 m and turned
+    0.1 rad); with no pose the last box as given; with carry the constant-velocity guess."""
+    from dataclasses import replace as replace_field
+    from types import SimpleNamespace
+
+    from mcstn.config.tracker import RegistrationConfig
+    from mcstn.data.poses import planar_poses
+    from mcstn.geometry import carry_box, points_from_box_frame
+    from mcstn.tracking.stages.base import NETWORK, Candidate, StepContext
+    from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
+
+    rng = np.random.default_rng(0)
+    last = np.array([40.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.3])
+    local = rng.uniform(-0.5, 0.5, (300, 3)) * last[[4, 3, 5]] * 0.9
+    scan = points_from_box_frame(local, last).astype(np.float32)
+    before_pose, now_pose = planar_poses(np.array([[0.0, 0, 0, 0], [1.0, 0, 0, 0.1]]))
+    motion = np.linalg.inv(now_pose) @ before_pose
+    context = StepContext(
+        points=np.zeros((0, 3), np.float32),
+        window=None,
+        timestamp=None,
+        elapsed=1.0,
+        velocity=np.zeros(4),
+        previous_box=last,
+        expected_centre=last[:2],
+        ego_motion=motion,
+    )
+    candidate = Candidate(last + 1.0, 0.1, NETWORK, False, 0, True)
+    for lost_motion, given, expected in (
+        ("still", context, carry_box(last, motion)),
+        ("still", replace_field(context, ego_motion=None), last),
+        ("carry", context, last + np.array([0.5, 0, 0, 0, 0, 0, 0])),  # its last motion
+    ):
+        settings = RegistrationConfig(enabled=True, below_score=0.4, lost_motion=lost_motion)
+        registration = RegistrationTracker(lost_keeps_still=lost_motion == "still")
+        registration.init(scan, last - np.array([0.5, 0, 0, 0, 0, 0, 0]), seed=0)
+        registration.follow(last, scan)  # it moved 0.5 m along x in the last frame
+        stage = RegistrationBesideStage(registration, settings, compares=False)
+        answer = stage.adjust(candidate, given)
+        assert answer.source_lost
+        np.testing.assert_allclose(answer.box, expected, atol=1e-9)
+    assert RegistrationBesideStage.reads_poses(
+        SimpleNamespace(registration=RegistrationConfig(lost_motion="still_sparse"))
+    )
+    assert not RegistrationBesideStage.reads_poses(SimpleNamespace(registration=settings))

@@ -78,6 +78,14 @@ def _add_sensor_options(p) -> None:
         "--azimuth-columns), or random (model, mounting height 1.6-2.1 m and noise drawn per "
         "scene; resolution scaled by --azimuth-columns / 2000); not with --beams",
     )
+    p.add_argument(
+        "--max-range",
+        type=float,
+        default=None,
+        metavar="M",
+        help="the LiDAR's maximum range in metres (default: the model's, 100-120 m); "
+        "long-range sensors (Pandar64, Pandar128, Ouster OS2) reach 200 m",
+    )
 
 
 def _add_street_options(p) -> None:
@@ -86,7 +94,15 @@ def _add_street_options(p) -> None:
         "--label-view",
         choices=("camera", "all"),
         default="camera",
-        help="label what camera 2 sees (KITTI, default) or every object within 60 m",
+        help="label what camera 2 sees (KITTI, default) or every object within --label-range",
+    )
+    p.add_argument(
+        "--label-range",
+        type=float,
+        default=60.0,
+        metavar="M",
+        help="generated streets: label objects within M metres of the sensor (default 60, "
+        "KITTI's; PandaSet and Waymo label far beyond; the sensor sees to --max-range)",
     )
     p.add_argument(
         "--parking",
@@ -199,14 +215,20 @@ def run(args: argparse.Namespace) -> int:
     beams = 64 if args.beams is None else args.beams
     if args.azimuth_columns < 16 or beams < 1:
         raise DataError("--azimuth-columns must be >= 16 and --beams >= 1")
+    if args.max_range is not None and args.max_range <= 0:
+        raise DataError(f"--max-range must be > 0 m, got {args.max_range}")
+    if args.label_range <= 0:
+        raise DataError(f"--label-range must be > 0 m, got {args.label_range}")
     sensor = LidarSensor(n_beams=beams, n_azimuth=args.azimuth_columns)
     if args.sensor == "random":
-        sensor = RandomSensor(args.azimuth_columns)
+        sensor = RandomSensor(args.azimuth_columns, max_range=args.max_range)
     elif args.sensor is not None:
         try:
             sensor = replace(sensor_preset(args.sensor), n_azimuth=args.azimuth_columns)
         except ValueError as exc:
             raise DataError(str(exc)) from None
+    if args.max_range is not None and isinstance(sensor, LidarSensor):
+        sensor = replace(sensor, max_range=args.max_range)
     frames = args.frames if args.frames is not None or args.trajectories else 100
     settings = world_settings(
         args.parking, args.road_below, args.ego_speed, args.through_traffic, args.passing_speed
@@ -231,6 +253,7 @@ def run(args: argparse.Namespace) -> int:
         label_view=args.label_view,
         sequences=parse_sequences(args.sequences),
         settings=settings,
+        label_range=args.label_range,
     )
     for s in stats:
         tracks = ", ".join(f"{k} {v}" for k, v in s.tracks.items()) or "none"

@@ -123,8 +123,20 @@ class RegistrationConfig:
     # scans' poses where both are known (design §3.11), so that a parked car behind a moving
     # sensor is still (the sensor frame where a pose is missing)
     still_frame: str = "sensor"
+    # object points (after thinning) registration needs on each side; fewer: a lost frame
+    min_points: int = 8
+    # a lost frame keeps the last box ("still"; "still_sparse": for sparse objects only, whose
+    # motion from their boxes is noise) or carries it on at its last motion ("carry")
+    lost_motion: str = "carry"
 
     def validate(self) -> None:
+        if self.min_points < 3:
+            raise ConfigError(f"registration.min_points must be >= 3, got {self.min_points}")
+        if self.lost_motion not in ("carry", "still", "still_sparse"):
+            raise ConfigError(
+                "registration.lost_motion must be carry, still or still_sparse, got "
+                f"{self.lost_motion!r}"
+            )
         if self.still_frame not in ("sensor", "world"):
             raise ConfigError(
                 f"registration.still_frame must be sensor or world, got {self.still_frame!r}"

@@ -123,6 +123,18 @@ def boxes_from_box_frame(boxes: np.ndarray, reference: np.ndarray) -> np.ndarray
     return out
 
 
+def carry_box(box: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """A box (7,) carried by ``motion`` (4, 4: its frame into another, e.g. a scan's sensor
+    frame into the next one's) into that frame; yaw from the carried heading (pitch and roll
+    ignored), size unchanged."""
+    box = np.asarray(box, dtype=np.float64)
+    out = box.copy()
+    out[:3] = motion[:3, :3] @ box[:3] + motion[:3, 3]
+    heading = motion[:3, :3] @ np.array([np.cos(box[6]), np.sin(box[6]), 0.0])
+    out[6] = np.arctan2(heading[1], heading[0])
+    return out
+
+
 def apply_offset(boxes: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Move boxes by ``offsets`` (..., 4) = (dx, dy, dz, dyaw) given in each box's own
     canonical frame (metres, radians). The size is unchanged."""

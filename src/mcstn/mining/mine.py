@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mcstn.errors import DataError
-from mcstn.geometry.boxes import points_in_box
+from mcstn.geometry.boxes import carry_box, points_in_box
 from mcstn.geometry.iou import bev_iou
 from mcstn.mining.accumulate import Accumulated
 from mcstn.mining.clusters import (
@@ -267,12 +267,7 @@ def mine(acc: Accumulated, settings: MiningSettings | None = None, progress=None
 def box_in_scan(box: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """A box (7,) of scan 0's frame carried into the scan of ``pose`` (4, 4; that scan's
     frame into scan 0's) by its inverse; yaw from the carried heading (pitch/roll ignored)."""
-    inv = np.linalg.inv(pose)
-    out = np.array(box, dtype=np.float64)
-    out[:3] = inv[:3, :3] @ box[:3] + inv[:3, 3]
-    heading = inv[:3, :3] @ np.array([np.cos(box[6]), np.sin(box[6]), 0.0])
-    out[6] = np.arctan2(heading[1], heading[0])
-    return out
+    return carry_box(box, np.linalg.inv(pose))
 
 
 def tracklets(

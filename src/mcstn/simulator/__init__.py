@@ -146,6 +146,7 @@ def generate_world(
     progress: Callable[[int, int, int], None] | None = None,
     label_view: str = "camera",
     sequences: Sequence[int] | None = None,
+    label_range: float = 60.0,
 ) -> list[SceneStats]:
     """Write ``scenes`` synthetic scenes of ``frames`` 10 Hz frames to ``out_dir`` (a KITTI
     tracking tree; scene ids from ``first_scene``) with objects of ``classes``. Same seed ->
@@ -161,6 +162,8 @@ def generate_world(
     / a :class:`RandomSensor` (model, mounting height and noise drawn per scene).
     ``label_view``: ``"camera"`` labels what KITTI's camera 2 sees, ``"all"`` every object
     within 60 m all around (generated scenes only; replayed labels are written unchanged).
+    ``label_range``: how far from the sensor objects are labelled (m, generated scenes; 60 as
+    KITTI's labels; PandaSet and Waymo label far beyond).
     ``settings``: the generator's knobs (:class:`WorldSettings`; its ``sensor_height`` is
     replaced by each scene's sensor's); replayed scenes use its ``road_below`` only.
     """
@@ -183,6 +186,7 @@ def generate_world(
                 settings,
                 progress,
                 label_view,
+                label_range,
             )
             for i in scene_ids
         ]
@@ -201,14 +205,30 @@ def generate_world(
 
 
 def _write_generated(
-    out_dir: Path, scene_id, frames, seed, classes, sensor, settings, progress, label_view
+    out_dir: Path,
+    scene_id,
+    frames,
+    seed,
+    classes,
+    sensor,
+    settings,
+    progress,
+    label_view,
+    label_range=60.0,
 ) -> SceneStats:
     """One generated scene (its random streams keyed by ``[seed, scene_id]``), written."""
     rng = np.random.default_rng([seed, scene_id])
     cfg = replace(settings or WorldSettings(), sensor_height=sensor.height)
     scene = generate_scene(rng, frames, classes, cfg)
     return write_scene(
-        scene, out_dir, scene_id, sensor, seed, progress=progress, label_view=label_view
+        scene,
+        out_dir,
+        scene_id,
+        sensor,
+        seed,
+        max_label_range=label_range,
+        progress=progress,
+        label_view=label_view,
     )
 
 

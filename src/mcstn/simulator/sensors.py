@@ -73,9 +73,11 @@ def sensor_preset(name: str, **overrides) -> LidarSensor:
 class RandomSensor:
     """Draws the sensor of each scene: a preset model, mounted 1.6-2.1 m high, with range
     noise 1-3 cm and a base dropout of 0-10 %. Azimuth resolutions are scaled by
-    ``columns / 2000`` (fewer columns keep generation fast)."""
+    ``columns / 2000`` (fewer columns keep generation fast); ``max_range`` (m) replaces every
+    model's range where given (the draws stay the same)."""
 
     columns: int = 2000
+    max_range: float | None = None
 
     def draw(self, rng: np.random.Generator) -> LidarSensor:
         name = str(rng.choice(list(SENSOR_PRESETS), p=[0.3, 0.25, 0.15, 0.15, 0.15]))
@@ -86,6 +88,7 @@ class RandomSensor:
             height=float(rng.uniform(1.6, 2.1)),
             range_noise=float(rng.uniform(0.01, 0.03)),
             dropout=float(rng.uniform(0.0, 0.1)),
+            max_range=sensor.max_range if self.max_range is None else float(self.max_range),
         )
 
 

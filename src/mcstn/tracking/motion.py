@@ -112,13 +112,6 @@ def ego_motion_since_last(state: TrackState, pose: np.ndarray | None) -> np.ndar
     return np.linalg.inv(pose) @ last
 
 
-def carried_centre(xy_z: np.ndarray, motion: np.ndarray) -> np.ndarray:
-    """(2,) x, y (m): a point (x, y, z) of the last box's scan carried by ``motion`` (4, 4)
-    into the current scan."""
-    point = np.asarray(xy_z[:3], dtype=np.float64)
-    return (motion[:3, :3] @ point + motion[:3, 3])[:2]
-
-
 def carried_centres(boxes, box_poses, pose: np.ndarray) -> np.ndarray:
     """(K, 2) x, y (m): the centres of ``boxes`` (K of (7,), each in its own scan's frame)
     carried into the scan of ``pose`` by their scans' poses ``box_poses`` (K of (4, 4); all

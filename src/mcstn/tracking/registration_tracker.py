@@ -47,7 +47,8 @@ class RegistrationTracker:
     the first step (no velocity yet) also from the box shifted by ``first_shifts`` metres
     along its heading; later, with ``try_still``, when the object moves faster than
     ``still_speed`` m/frame, also from the last box. The result with most inliers wins.
-    Fewer than ``min_points`` points on either side: the guess is kept and the frame is
+    Fewer than ``min_points`` points on either side: the guess is kept (with
+    ``lost_keeps_still``, the last box: too few points to tell a motion) and the frame is
     flagged lost. Defaults chosen on a synthetic validation world (``mcstn synth --seed
     4242``, 4 scenes x 60 frames), never on real scans.
     """
@@ -67,6 +68,7 @@ class RegistrationTracker:
         still_speed: float = 0.1,
         first_shifts: tuple[float, ...] = (1.0, 2.0, -1.0),
         icp: IcpSettings | None = None,
+        lost_keeps_still: bool = False,
     ) -> None:
         self.template_margin = template_margin
         self.search_margin = search_margin
@@ -79,6 +81,7 @@ class RegistrationTracker:
         self.still_speed = still_speed
         self.first_shifts = tuple(first_shifts)
         self.icp = icp or IcpSettings()
+        self.lost_keeps_still = lost_keeps_still
 
     def init(self, points: np.ndarray, box: np.ndarray, seed=None) -> None:
         points = check_points(points)
@@ -126,9 +129,12 @@ class RegistrationTracker:
             starts.append(self.box.copy())
         return starts
 
-    def track(self, points: np.ndarray, window=None) -> TrackResult:
-        """One step on ``points`` (N, >=3); ``window``: a ScanWindow of them (same result)."""
-        return self._step(check_points(points), window=window)[0]
+    def track(self, points: np.ndarray, window=None, still_box=None) -> TrackResult:
+        """One step on ``points`` (N, >=3); ``window``: a ScanWindow of them (same result).
+        ``still_box`` (7,): where the object would stand in this scan if it stood still (the
+        last box carried by the sensor's motion), kept by a lost step with
+        ``lost_keeps_still``; the last box as it is when not given."""
+        return self._step(check_points(points), window=window, still_box=still_box)[0]
 
     def track_compared(self, points: np.ndarray, other_box: np.ndarray, window=None):
         """One step as :meth:`track`, and how well the object's points (those of the last box)
@@ -139,7 +145,9 @@ class RegistrationTracker:
         own_fit, other_fit = fits_of_poses(template, target, poses, self.icp.gate_end)
         return FitComparison(result, own_fit, other_fit)
 
-    def _step(self, points: np.ndarray, other_box: np.ndarray | None = None, window=None):
+    def _step(
+        self, points: np.ndarray, other_box: np.ndarray | None = None, window=None, still_box=None
+    ):
         """Register, carry the box on, and return (result, the scan's object-region points in
         the guess's frame, the guess, the object's points before the step). The region
         reaches ``other_box`` too, when given."""
@@ -152,13 +160,16 @@ class RegistrationTracker:
         target = voxel_thin(crop, self.target_voxel)
         template = self.template
         self.steps += 1
+        lost_box = guess
+        if self.lost_keeps_still:
+            lost_box = self.box.copy() if still_box is None else np.asarray(still_box, float)
         if len(template) < self.min_points or len(target) < self.min_points:
-            result = self._carry(guess, points, len(target), lost=True, window=window)
+            result = self._carry(lost_box, points, len(target), lost=True, window=window)
             return result, target, guess, template
         results = [self._register(target, guess, start) for start in starts]
         best = max(results, key=lambda r: (r.inliers, -r.residual))  # first wins ties
         if best.matches < self.min_points:
-            result = self._carry(guess, points, len(target), lost=True, window=window)
+            result = self._carry(lost_box, points, len(target), lost=True, window=window)
             return result, target, guess, template
         local = np.zeros(7)
         local[[0, 1, 2, 6]] = best.pose

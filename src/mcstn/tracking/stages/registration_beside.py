@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcstn.tracking.motion import carried_centre
+from mcstn.geometry import carry_box
 from mcstn.tracking.registration_tracker import RegistrationSnapshot, RegistrationTracker
 from mcstn.tracking.stages.base import (
     NETWORK,
@@ -39,10 +39,19 @@ class FollowingRegistration(Stage):
         self._proposal: tuple[np.ndarray, RegistrationSnapshot] | None = None
 
     @classmethod
-    def following(cls, first: FirstScan, **kwargs):
+    def following(cls, first: FirstScan, registration_settings=None, **kwargs):
         """The stage with a registration tracker started on the first scan, its point
-        thinning drawing from the stage's own stream."""
-        registration = RegistrationTracker()
+        thinning drawing from the stage's own stream; ``registration_settings``: the
+        tracker's ``tracker.registration`` (min_points, lost_motion), else its defaults."""
+        options = {}
+        if registration_settings is not None:
+            lost_motion = registration_settings.lost_motion
+            options = dict(
+                min_points=registration_settings.min_points,
+                lost_keeps_still=lost_motion == "still"
+                or (lost_motion == "still_sparse" and not first.dense),
+            )
+        registration = RegistrationTracker(**options)
         registration.init(first.points, first.box, seed=first.state.streams.stage(cls.name))
         return cls(registration, **kwargs)
 
@@ -73,7 +82,8 @@ class RegistrationBesideStage(FollowingRegistration):
 
     @classmethod
     def reads_poses(cls, tracker) -> bool:
-        return tracker.registration.still_frame == "world"
+        settings = tracker.registration
+        return settings.still_frame == "world" or settings.lost_motion != "carry"
 
     @classmethod
     def start(cls, first: FirstScan) -> RegistrationBesideStage | None:
@@ -81,7 +91,9 @@ class RegistrationBesideStage(FollowingRegistration):
         compares = settings.compare_sparse and not first.dense
         if settings.below_score <= 0 and not compares:
             return None  # it would never answer
-        return cls.following(first, settings=settings, compares=compares)
+        return cls.following(
+            first, registration_settings=settings, settings=settings, compares=compares
+        )
 
     def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
         if candidate.source != NETWORK:
@@ -92,7 +104,10 @@ class RegistrationBesideStage(FollowingRegistration):
         before = registration.snapshot()
         try:
             if candidate.score < settings.below_score:
-                result = registration.track(context.points, context.window)
+                still_box = None  # a lost step keeps the object still in the world, if known
+                if context.ego_motion is not None:
+                    still_box = carry_box(before.box, context.ego_motion)
+                result = registration.track(context.points, context.window, still_box)
                 answer = candidate.replaced(box=result.box, source=REGISTRATION)
                 answer = answer.replaced(source_lost=bool(result.lost))
             else:
@@ -128,7 +143,7 @@ class RegistrationBesideStage(FollowingRegistration):
         if jumped and self.settings.jump_still_from == "expected":
             return np.asarray(context.expected_centre, dtype=np.float64)
         if self.settings.still_frame == "world" and context.ego_motion is not None:
-            return carried_centre(before.box, context.ego_motion)  # still in the world
+            return carry_box(before.box, context.ego_motion)[:2]  # still in the world
         return np.asarray(before.box[:2], dtype=np.float64)
 
     def _accepts(self, compared, still_at: np.ndarray, jumped: bool = False) -> bool:
