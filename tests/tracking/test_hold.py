@@ -225,3 +225,26 @@ def test_with_empty_below_a_car_that_left_its_place_is_let_go(tiny_config, monke
         held = 8 <= t <= 10  # 1, 2, 3 m on: the car still overlaps its place
         expected = seen_from(poses[t], PARKED) if held else truth[t]
         np.testing.assert_allclose(box[:2], expected[:2], atol=1e-6)
+
+
+def test_the_world_velocity_is_the_objects_own_motion_not_the_sensors():
+    """A parked car behind a sensor driving a metre a frame: about none; a car that follows
+    the sensor (still in its frame): the sensor's speed; one driving 0.5 m a frame across
+    the world: that, in the current scan's axes. None without poses."""
+    from mcstn.tracking.motion import world_velocity
+
+    poses = driving_poses(11, turn=0.0)
+    parked = [seen_from(poses[t], PARKED) for t in range(10)]
+    np.testing.assert_allclose(
+        world_velocity(state_with(parked, poses[:10]), poses[10], 10), 0.0, atol=1e-9
+    )
+    follower = [np.concatenate([[-20.0, 0.0, -0.9], SIZE, [0.0]]) for _ in range(10)]
+    np.testing.assert_allclose(
+        world_velocity(state_with(follower, poses[:10]), poses[10], 10), [1.0, 0.0], atol=1e-9
+    )
+    crossing = [seen_from(poses[t], PARKED + [0.0, 0.5 * t, 0.0]) for t in range(10)]
+    np.testing.assert_allclose(
+        world_velocity(state_with(crossing, poses[:10]), poses[10], 4), [0.0, 0.5], atol=1e-9
+    )
+    assert world_velocity(state_with(parked, poses[:10]), None, 10) is None
+    assert world_velocity(state_with(parked[:1], poses[:1]), poses[1], 10) is None

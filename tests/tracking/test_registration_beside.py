@@ -445,3 +445,33 @@ def test_a_lost_step_keeps_the_object_still_in_the_world_where_the_motion_is_kno
         SimpleNamespace(registration=RegistrationConfig(lost_motion="still_sparse"))
     )
     assert not RegistrationBesideStage.reads_poses(SimpleNamespace(registration=settings))
+
+
+def test_a_lost_step_moves_on_by_the_objects_motion_in_the_world():
+    """``lost_motion`` world: the last box carried by the sensor's motion, moved on by the
+    object's motion in the world (``StepContext.world_velocity``, m a frame) times the frames
+    elapsed where that is at least ``lost_still_speed``; below it, still in the world."""
+    from dataclasses import replace as replace_field
+    from types import SimpleNamespace
+
+    from mcstn.config.tracker import RegistrationConfig
+    from mcstn.data.poses import planar_poses
+    from mcstn.geometry import carry_box
+    from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
+
+    last = np.array([40.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.3])
+    before_pose, now_pose = planar_poses(np.array([[0.0, 0, 0, 0], [1.0, 0, 0, 0.1]]))
+    motion = np.linalg.inv(now_pose) @ before_pose
+    context = SimpleNamespace(ego_motion=motion, world_velocity=np.array([0.3, -0.4]), elapsed=2.0)
+    settings = RegistrationConfig(lost_motion="world", lost_still_speed=0.2)
+    stage = SimpleNamespace(settings=settings)
+    lost_box = RegistrationBesideStage._lost_box
+    expected = carry_box(last, motion)
+    expected[:2] += [0.6, -0.8]
+    np.testing.assert_allclose(lost_box(stage, last, context), expected, atol=1e-9)
+    slow = replace_field(settings, lost_still_speed=0.6)  # 0.5 m a frame: still
+    np.testing.assert_allclose(
+        lost_box(SimpleNamespace(settings=slow), last, context), carry_box(last, motion)
+    )
+    assert lost_box(stage, last, SimpleNamespace(ego_motion=None, world_velocity=None)) is None
+    assert RegistrationBesideStage.reads_poses(SimpleNamespace(registration=settings))

@@ -125,17 +125,25 @@ class RegistrationConfig:
     still_frame: str = "sensor"
     # object points (after thinning) registration needs on each side; fewer: a lost frame
     min_points: int = 8
-    # a lost frame keeps the last box ("still"; "still_sparse": for sparse objects only, whose
-    # motion from their boxes is noise) or carries it on at its last motion ("carry")
+    # a lost frame keeps the last box still in the world ("still"; "still_sparse": sparse
+    # objects only), carries it on at its last motion ("carry"), or at its motion in the world
+    # over the last ``lost_window`` boxes ("world"; still below ``lost_still_speed``)
     lost_motion: str = "carry"
+    lost_window: int = 10  # boxes
+    lost_still_speed: float = 0.1  # metres a frame
 
     def validate(self) -> None:
         if self.min_points < 3:
             raise ConfigError(f"registration.min_points must be >= 3, got {self.min_points}")
-        if self.lost_motion not in ("carry", "still", "still_sparse"):
+        if self.lost_motion not in ("carry", "still", "still_sparse", "world"):
             raise ConfigError(
-                "registration.lost_motion must be carry, still or still_sparse, got "
+                "registration.lost_motion must be carry, still, still_sparse or world, got "
                 f"{self.lost_motion!r}"
+            )
+        if self.lost_window < 2 or self.lost_still_speed < 0:
+            raise ConfigError(
+                "registration.lost_window must be >= 2 boxes and lost_still_speed >= 0 m, got "
+                f"{self.lost_window}, {self.lost_still_speed}"
             )
         if self.still_frame not in ("sensor", "world"):
             raise ConfigError(

@@ -146,6 +146,27 @@ def still_centre(
     return np.median(carried, axis=0)
 
 
+def world_velocity(state: TrackState, pose: np.ndarray | None, window: int) -> np.ndarray | None:
+    """(2,) x, y (m per box step, the current scan's axes): the object's own motion in the
+    world, the least-squares slope of its last ``window`` boxes carried into the current scan
+    by the poses (design §3.6): about zero for a parked car behind a moving sensor, the
+    sensor's speed for a car that follows it. None without the current pose or with fewer
+    than two posed boxes. The boxes are taken one step apart (a missed scan counts as none)."""
+    if pose is None:
+        return None
+    known = [
+        (k, box, box_pose)
+        for k, (box, box_pose) in enumerate(zip(state.history[-window:], state.poses[-window:]))
+        if box_pose is not None
+    ]
+    if len(known) < 2:
+        return None
+    steps = np.array([k for k, _, _ in known], dtype=np.float64)
+    carried = carried_centres([b for _, b, _ in known], [p for _, _, p in known], pose)
+    steps -= steps.mean()
+    return (steps @ (carried - carried.mean(axis=0))) / float(steps @ steps)
+
+
 def world_prediction(
     state: TrackState, pose: np.ndarray | None, elapsed: float, frame_interval_s: float
 ) -> np.ndarray | None:

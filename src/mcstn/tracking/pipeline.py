@@ -29,6 +29,7 @@ from mcstn.tracking.motion import (
     still_centre,
     velocity_per_frame,
     world_prediction,
+    world_velocity,
 )
 from mcstn.tracking.network import NetworkRunner
 from mcstn.tracking.result import TrackResult
@@ -166,6 +167,10 @@ class Pipeline:
             expected = jump_reference(
                 state, elapsed, velocity, interval, jump.alpha, jump.beta, jump.window
             )
+        registration = self.tracker.registration
+        moving = None
+        if registration.enabled and registration.lost_motion == "world":
+            moving = world_velocity(state, pose, registration.lost_window)
         return StepContext(
             points=points,
             window=None,
@@ -177,6 +182,7 @@ class Pipeline:
             pose=pose,
             ego_motion=ego_motion_since_last(state, pose),
             still_centre=still,
+            world_velocity=moving,
         )
 
     def _inputs(self, state: TrackState, points, context: StepContext) -> StepInputs:

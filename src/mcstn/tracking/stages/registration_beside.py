@@ -48,7 +48,7 @@ class FollowingRegistration(Stage):
             lost_motion = registration_settings.lost_motion
             options = dict(
                 min_points=registration_settings.min_points,
-                lost_keeps_still=lost_motion == "still"
+                lost_keeps_still=lost_motion in ("still", "world")
                 or (lost_motion == "still_sparse" and not first.dense),
             )
         registration = RegistrationTracker(**options)
@@ -104,9 +104,7 @@ class RegistrationBesideStage(FollowingRegistration):
         before = registration.snapshot()
         try:
             if candidate.score < settings.below_score:
-                still_box = None  # a lost step keeps the object still in the world, if known
-                if context.ego_motion is not None:
-                    still_box = carry_box(before.box, context.ego_motion)
+                still_box = self._lost_box(before.box, context)
                 result = registration.track(context.points, context.window, still_box)
                 answer = candidate.replaced(box=result.box, source=REGISTRATION)
                 answer = answer.replaced(source_lost=bool(result.lost))
@@ -125,6 +123,19 @@ class RegistrationBesideStage(FollowingRegistration):
             return answer
         finally:
             registration.restore(before)
+
+    def _lost_box(self, last: np.ndarray, context: StepContext) -> np.ndarray | None:
+        """(7,) where a lost step leaves the object (design §3.6): the last box carried into
+        this scan by the sensor's motion (still in the world), moved on by the object's motion
+        in the world with ``lost_motion`` "world" where that is at least ``lost_still_speed``;
+        None (the last box as it is) where the sensor's motion is unknown."""
+        if context.ego_motion is None:
+            return None
+        box = carry_box(last, context.ego_motion)
+        moving = context.world_velocity
+        if moving is not None and np.hypot(*moving) >= self.settings.lost_still_speed:
+            box[:2] += moving * context.elapsed
+        return box
 
     def _jumped(self, box: np.ndarray, context: StepContext) -> bool:
         """The network's box lies farther than ``jump_m`` from where the jump checks expect
