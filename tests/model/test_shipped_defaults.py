@@ -48,21 +48,26 @@ def test_a_run_overrides_the_shipped_settings():
 
 def test_each_class_says_what_it_uses():
     """Cars: calibration, refinement of dense cars (the shipped stage 3 with its jump check and
-    the hold),
+    the hold; a lost registration step moves with the car's motion in the world),
     registration beside (low scores, sparse cars compared), the height prior. Pedestrians: no
     calibration, the last box on empty regions, refinement hips and up, registration on low
     scores only, the height prior."""
     car = load_experiment("synthetic_car").tracker
     pedestrian = load_experiment("synthetic_pedestrian").tracker
     assert car.calibration.enabled and not pedestrian.calibration.enabled
-    # stage 3: calibration off, refinement's jump check on (design §3.7), the hold (§3.11)
+    # stage 3: calibration off, refinement's jump check on (design §3.7), the hold (§3.11),
+    # a lost registration step still in the world or moving by the car's world motion (§3.6)
     shipped_car = load_experiment("synthetic_car_mined").tracker
     assert shipped_car == dataclasses.replace(
         car,
         calibration=dataclasses.replace(car.calibration, enabled=False),
         refinement=dataclasses.replace(car.refinement, jump_m=0.5, jump_ratio=1.05),
         hold=dataclasses.replace(car.hold, enabled=True, window=50),
+        registration=dataclasses.replace(
+            car.registration, lost_motion="world", lost_window=10, lost_still_speed=0.2
+        ),
     )
+    assert car.registration.lost_motion == pedestrian.registration.lost_motion == "carry"
     assert not car.hold.enabled and not pedestrian.hold.enabled
     assert pedestrian.refinement.jump_m == 0.0  # no gain on the pedestrians' worlds
     assert not car.empty_search.enabled and pedestrian.empty_search.enabled

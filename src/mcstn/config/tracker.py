@@ -130,7 +130,7 @@ class RegistrationConfig:
     # over the last ``lost_window`` boxes ("world"; still below ``lost_still_speed``)
     lost_motion: str = "carry"
     lost_window: int = 10  # boxes
-    lost_still_speed: float = 0.1  # metres a frame
+    lost_still_speed: float = 0.2  # metres a frame
 
     def validate(self) -> None:
         if self.min_points < 3:

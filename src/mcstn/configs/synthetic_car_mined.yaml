@@ -28,9 +28,11 @@ tracker:
                              # fit (chosen on the same worlds and the passed real cars,
                              # docs/real-lidar.md)
   registration:              # a frame registration cannot register (too few points) keeps
-    lost_motion: still       # the last box still in the world, carried by the scans' poses
-                             # (design §3.6; carry, still and still_sparse tried on the six
-                             # worlds and the far world, seeds 0 and 1: docs/real-lidar.md)
+    lost_motion: world       # the last box still in the world, carried by the scans' poses,
+    lost_still_speed: 0.2    # moved on by the car's own motion in the world over its last 10
+                             # boxes where that is >= 0.2 m a frame (design §3.6; carry, still,
+                             # still_sparse and world tried on the six worlds and the far
+                             # world, seeds 0 and 1: docs/real-lidar.md)
   hold:                      # objects still in the world held where they stand (design
     enabled: true            # §3.11), from the scans' poses (data.poses: the tree's poses
     window: 50               # file, else KISS-ICP): chosen on the same six worlds with
