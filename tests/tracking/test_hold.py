@@ -76,6 +76,33 @@ def test_the_median_ignores_one_stray_box():
     np.testing.assert_allclose(centre, seen_from(poses[6], PARKED)[:2], atol=1e-9)
 
 
+def test_the_first_box_places_a_still_car_while_it_is_among_the_boxes():
+    """``first_box``: the given box, not the network's noisy ones, says where a still car
+    stands; once it has left the window, the median does."""
+    poses = driving_poses(9)
+    noise = [0.0, 0.15, 0.15, 0.15, -0.1, 0.15, 0.15, 0.15]  # metres along x, the first exact
+    boxes = [seen_from(poses[t], PARKED + [noise[t], 0.0, 0.0]) for t in range(8)]
+    state = state_with(boxes, poses[:8])
+    first = still_centre(state, poses[8], 10, 5, 0.4, first_box=True)
+    np.testing.assert_allclose(first, seen_from(poses[8], PARKED)[:2], atol=1e-9)
+    median = still_centre(state, poses[8], 10, 5, 0.4)
+    np.testing.assert_allclose(median, seen_from(poses[8], PARKED + [0.15, 0, 0])[:2], atol=1e-9)
+    # the first box out of the last 6: the median of those; a moving car: none either way
+    np.testing.assert_allclose(still_centre(state, poses[8], 6, 5, 0.4, first_box=True), median)
+    moving = [seen_from(poses[t], PARKED + [0.1 * t, 0, 0]) for t in range(8)]
+    assert still_centre(state_with(moving, poses[:8]), poses[8], 10, 5, 0.4, True) is None
+    unposed = state_with(boxes, [None] + list(poses[1:8]))  # the first scan's pose unknown
+    np.testing.assert_allclose(still_centre(unposed, poses[8], 10, 5, 0.4, True), median)
+
+
+def test_the_hold_centre_is_median_or_first():
+    from mcstn.config.tracker import HoldConfig
+
+    HoldConfig(centre="first").validate()
+    with pytest.raises(ConfigError, match="hold.centre"):
+        HoldConfig(centre="mean").validate()
+
+
 def context_at(still) -> StepContext:
     return StepContext(
         points=np.zeros((0, 3), np.float32),
@@ -129,6 +156,23 @@ def test_a_passer_taking_the_network_s_peak_is_held_off(tiny_config, monkeypatch
         result = tracker.track(scan_of(truth[7]), pose=given_poses[7])
         expected = truth[7] if expect_held else passer
         np.testing.assert_allclose(result.box[:2], expected[:2], atol=1e-6)
+
+
+def test_with_centre_first_a_parked_car_is_held_at_its_given_box(tiny_config, monkeypatch):
+    """The network answers a parked car 0.3 m off its place, the same every frame: the median
+    of its boxes keeps that bias, the first (given) box carried by the poses does not."""
+    poses = driving_poses(9)
+    truth = [seen_from(poses[t], PARKED) for t in range(9)]
+    biased = [seen_from(poses[t], PARKED + [0.3, 0.0, 0.0]) for t in range(9)]
+    ends = {}
+    for centre in ("median", "first"):
+        tracker = hold_tracker(tiny_config, f"tracker.hold.centre={centre}")
+        tracker.init(scan_of(truth[0]), truth[0], seed=0, pose=poses[0])
+        for t in range(1, 9):
+            answering(monkeypatch, biased[t])
+            ends[centre] = tracker.track(scan_of(truth[t]), pose=poses[t]).box
+    np.testing.assert_allclose(ends["first"][:2], truth[8][:2], atol=1e-6)
+    assert np.hypot(*(ends["median"][:2] - truth[8][:2])) > 0.25
 
 
 def test_a_car_that_drives_is_never_held(tiny_config, monkeypatch):

@@ -201,8 +201,13 @@ class HoldConfig:
     # points standing in the box where the object stands (higher than 0.3 m above its bottom)
     # below which it is not held there: its place is empty, it has left; 0: never
     empty_below: int = 0
+    # where a still object stands: the median of the boxes ("median"), or the first box (the
+    # given one) while it is among them ("first")
+    centre: str = "median"
 
     def validate(self) -> None:
+        if self.centre not in ("median", "first"):
+            raise ConfigError(f"hold.centre must be median or first, got {self.centre!r}")
         if self.empty_below < 0:
             raise ConfigError(f"hold.empty_below must be >= 0 points, got {self.empty_below}")
         if self.max_held < 0:

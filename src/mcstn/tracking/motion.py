@@ -123,16 +123,23 @@ def carried_centres(boxes, box_poses, pose: np.ndarray) -> np.ndarray:
 
 
 def still_centre(
-    state: TrackState, pose: np.ndarray | None, window: int, min_boxes: int, still_m: float
+    state: TrackState,
+    pose: np.ndarray | None,
+    window: int,
+    min_boxes: int,
+    still_m: float,
+    first_box: bool = False,
 ) -> np.ndarray | None:
     """(2,) x, y (m, the current scan's sensor frame): where an object still in the world
     stands, or None (design §3.11). The last ``window`` boxes whose scans have a pose are
     carried into the current scan by the poses (``pose``: the current scan's, (4, 4) into the
     scene's first scan's frame); with at least ``min_boxes`` of them and all within
-    ``still_m`` of each other (the largest x or y extent), their median. None without the
+    ``still_m`` of each other (the largest x or y extent), their median; with ``first_box``,
+    the first box (the one given, not a guess) where it is among them. None without the
     current pose."""
     if pose is None:
         return None
+    with_first = first_box and len(state.history) <= window and state.poses[0] is not None
     known = [
         (box, box_pose)
         for box, box_pose in zip(state.history[-window:], state.poses[-window:])
@@ -143,7 +150,7 @@ def still_centre(
     carried = carried_centres([box for box, _ in known], [p for _, p in known], pose)
     if float(np.ptp(carried, axis=0).max()) >= still_m:
         return None
-    return np.median(carried, axis=0)
+    return carried[0] if with_first else np.median(carried, axis=0)
 
 
 def world_velocity(state: TrackState, pose: np.ndarray | None, window: int) -> np.ndarray | None:

@@ -159,7 +159,9 @@ class Pipeline:
         jump, hold = self.tracker.jump_prediction, self.tracker.hold
         still = None
         if self.holds:  # an object still in the world is expected where it stands
-            still = still_centre(state, pose, hold.window, hold.min_boxes, hold.still_m)
+            still = still_centre(
+                state, pose, hold.window, hold.min_boxes, hold.still_m, hold.centre == "first"
+            )
         expected = still
         if expected is None and jump.frame == "world":
             expected = world_prediction(state, pose, elapsed, interval)
