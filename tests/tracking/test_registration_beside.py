@@ -330,20 +330,12 @@ def test_a_jumped_box_may_measure_registrations_stillness_from_the_expected_posi
         RegistrationConfig(jump_still_from="first").validate()
 
 
-def test_with_world_stillness_a_parked_car_behind_a_moving_sensor_is_still():
-    """``still_frame`` "world": registration's last box carried into this scan by the sensor's
-    motion since it (a sensor that drove 1 m and turned 0.1 rad), where that motion is known;
-    the last box as given otherwise, and with "sensor"."""
-    from dataclasses import replace
-    from types import SimpleNamespace
-
-    from mcstn.config.tracker import RegistrationConfig
+def _after_a_turning_step(last: np.ndarray):
+    """(the step's context with ``last`` (7,) as the previous box and no scan points, the
+    sensor's motion (4, 4) since it): a sensor that drove 1 m and turned 0.1 rad."""
     from mcstn.data.poses import planar_poses
-    from mcstn.errors import ConfigError
     from mcstn.tracking.stages.base import StepContext
-    from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
 
-    last = np.array([10.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.0])
     before_pose, now_pose = planar_poses(np.array([[0.0, 0, 0, 0], [1.0, 0, 0, 0.1]]))
     motion = np.linalg.inv(now_pose) @ before_pose
     context = StepContext(
@@ -356,6 +348,22 @@ def test_with_world_stillness_a_parked_car_behind_a_moving_sensor_is_still():
         expected_centre=last[:2],
         ego_motion=motion,
     )
+    return context, motion
+
+
+def test_with_world_stillness_a_parked_car_behind_a_moving_sensor_is_still():
+    """``still_frame`` "world": registration's last box carried into this scan by the sensor's
+    motion since it (a sensor that drove 1 m and turned 0.1 rad), where that motion is known;
+    the last box as given otherwise, and with "sensor"."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from mcstn.config.tracker import RegistrationConfig
+    from mcstn.errors import ConfigError
+    from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
+
+    last = np.array([10.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.0])
+    context, motion = _after_a_turning_step(last)
     c, s = np.cos(0.1), np.sin(0.1)  # the parked car as the turned, moved sensor sees it
     parked_now = [c * 9.0 + s * 2.0, -s * 9.0 + c * 2.0]
     reference = RegistrationBesideStage._still_reference
@@ -406,27 +414,15 @@ def test_a_lost_step_keeps_the_object_still_in_the_world_where_the_motion_is_kno
     from types import SimpleNamespace
 
     from mcstn.config.tracker import RegistrationConfig
-    from mcstn.data.poses import planar_poses
     from mcstn.geometry import carry_box, points_from_box_frame
-    from mcstn.tracking.stages.base import NETWORK, Candidate, StepContext
+    from mcstn.tracking.stages.base import NETWORK, Candidate
     from mcstn.tracking.stages.registration_beside import RegistrationBesideStage
 
     rng = np.random.default_rng(0)
     last = np.array([40.0, 2.0, -0.9, 1.8, 4.2, 1.5, 0.3])
     local = rng.uniform(-0.5, 0.5, (300, 3)) * last[[4, 3, 5]] * 0.9
     scan = points_from_box_frame(local, last).astype(np.float32)
-    before_pose, now_pose = planar_poses(np.array([[0.0, 0, 0, 0], [1.0, 0, 0, 0.1]]))
-    motion = np.linalg.inv(now_pose) @ before_pose
-    context = StepContext(
-        points=np.zeros((0, 3), np.float32),
-        window=None,
-        timestamp=None,
-        elapsed=1.0,
-        velocity=np.zeros(4),
-        previous_box=last,
-        expected_centre=last[:2],
-        ego_motion=motion,
-    )
+    context, motion = _after_a_turning_step(last)
     candidate = Candidate(last + 1.0, 0.1, NETWORK, False, 0, True)
     for lost_motion, given, expected in (
         ("still", context, carry_box(last, motion)),
