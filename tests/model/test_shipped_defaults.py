@@ -51,7 +51,8 @@ def test_each_class_says_what_it_uses():
     the hold; a lost registration step moves with the car's motion in the world),
     registration beside (low scores, sparse cars compared), the height prior. Pedestrians: no
     calibration, the last box on empty regions, refinement hips and up, registration on low
-    scores only, the height prior."""
+    scores only with its lost steps moving by the person's motion in the world, the height
+    prior."""
     car = load_experiment("synthetic_car").tracker
     pedestrian = load_experiment("synthetic_pedestrian").tracker
     assert car.calibration.enabled and not pedestrian.calibration.enabled
@@ -69,7 +70,11 @@ def test_each_class_says_what_it_uses():
             car.registration, lost_motion="world", lost_window=10, lost_still_speed=0.2
         ),
     )
-    assert car.registration.lost_motion == pedestrian.registration.lost_motion == "carry"
+    assert car.registration.lost_motion == "carry"
+    assert (pedestrian.registration.lost_motion, pedestrian.registration.lost_still_speed) == (
+        "world",
+        0.1,
+    )
     assert not car.hold.enabled and not pedestrian.hold.enabled
     assert pedestrian.refinement.jump_m == 0.0  # no gain on the pedestrians' worlds
     assert not car.empty_search.enabled and pedestrian.empty_search.enabled

@@ -33,6 +33,9 @@ tracker:
     enabled: true           # no every-frame comparison
     below_score: 0.3
     compare_sparse: false
+    lost_motion: world      # a lost step: still in the world, moved on by the person's own
+    lost_still_speed: 0.1   # motion there from 0.1 m a frame (carry and 0.02-0.2 tried on the
+                            # streets, rows and far worlds, seeds 0 and 1: docs/real-lidar.md)
   height_prior:             # at most 0.0025 m a frame + 2 % of the ground distance moved
     enabled: true
     step_m: 0.0025
