@@ -55,3 +55,24 @@ def step_with_network_box(
     )
     answering(monkeypatch, network_box)
     return tracker.track(dataset.load_points(tracklet, 1), timestamp)
+
+
+def after_a_turning_step(last: np.ndarray):
+    """(the step's context with ``last`` (7,) as the previous box and no scan points, the
+    sensor's motion (4, 4) since it): a sensor that drove 1 m and turned 0.1 rad."""
+    from mcstn.data.poses import planar_poses
+    from mcstn.tracking.stages.base import StepContext
+
+    before_pose, now_pose = planar_poses(np.array([[0.0, 0, 0, 0], [1.0, 0, 0, 0.1]]))
+    motion = np.linalg.inv(now_pose) @ before_pose
+    context = StepContext(
+        points=np.zeros((0, 3), np.float32),
+        window=None,
+        timestamp=None,
+        elapsed=1.0,
+        velocity=np.zeros(4),
+        previous_box=last,
+        expected_centre=last[:2],
+        ego_motion=motion,
+    )
+    return context, motion
