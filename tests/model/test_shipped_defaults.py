@@ -64,7 +64,13 @@ def test_each_class_says_what_it_uses():
         calibration=dataclasses.replace(car.calibration, enabled=False),
         refinement=dataclasses.replace(car.refinement, jump_m=0.5, jump_ratio=1.05),
         hold=dataclasses.replace(
-            car.hold, enabled=True, window=50, centre="first", still_m=0.6, hold_m=0.05
+            car.hold,
+            enabled=True,
+            window=50,
+            centre="first",
+            still_m=0.6,
+            hold_m=0.05,
+            yaw_rad=0.05,
         ),
         registration=dataclasses.replace(
             car.registration, lost_motion="world", lost_window=10, lost_still_speed=0.2

@@ -3,6 +3,8 @@ scans' poses, the stage that puts a stray box back there, and the pipeline aroun
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -76,31 +78,58 @@ def test_the_median_ignores_one_stray_box():
     np.testing.assert_allclose(centre, seen_from(poses[6], PARKED)[:2], atol=1e-9)
 
 
-def test_the_first_box_places_a_still_car_while_it_is_among_the_boxes():
+def test_the_first_box_places_a_still_car_however_long_ago_it_was_given():
     """``first_box``: the given box, not the network's noisy ones, says where a still car
-    stands; once it has left the window, the median does."""
-    poses = driving_poses(9)
-    noise = [0.0, 0.15, 0.15, 0.15, -0.1, 0.15, 0.15, 0.15]  # metres along x, the first exact
-    boxes = [seen_from(poses[t], PARKED + [noise[t], 0.0, 0.0]) for t in range(8)]
-    state = state_with(boxes, poses[:8])
-    first = still_centre(state, poses[8], 10, 5, 0.4, first_box=True)
-    np.testing.assert_allclose(first, seen_from(poses[8], PARKED)[:2], atol=1e-9)
-    median = still_centre(state, poses[8], 10, 5, 0.4)
-    np.testing.assert_allclose(median, seen_from(poses[8], PARKED + [0.15, 0, 0])[:2], atol=1e-9)
-    # the first box out of the last 6: the median of those; a moving car: none either way
-    np.testing.assert_allclose(still_centre(state, poses[8], 6, 5, 0.4, first_box=True), median)
-    moving = [seen_from(poses[t], PARKED + [0.1 * t, 0, 0]) for t in range(8)]
-    assert still_centre(state_with(moving, poses[:8]), poses[8], 10, 5, 0.4, True) is None
-    unposed = state_with(boxes, [None] + list(poses[1:8]))  # the first scan's pose unknown
-    np.testing.assert_allclose(still_centre(unposed, poses[8], 10, 5, 0.4, True), median)
+    stands, also once it has left the window (it joins the window's boxes in the stillness
+    test); a car whose last boxes left it by ``still_m`` or more is not still."""
+    poses = driving_poses(10)
+    noise = [0.0, 0.15, 0.15, 0.15, -0.1, 0.15, 0.15, 0.15, 0.15]  # metres along x
+    boxes = [seen_from(poses[t], PARKED + [noise[t], 0.0, 0.0]) for t in range(9)]
+    state = state_with(boxes, poses[:9])
+    first = still_centre(state, poses[9], 10, 5, 0.4, first_box=True)
+    np.testing.assert_allclose(first, seen_from(poses[9], PARKED)[:2], atol=1e-9)
+    median = still_centre(state, poses[9], 10, 5, 0.4)
+    np.testing.assert_allclose(median, seen_from(poses[9], PARKED + [0.15, 0, 0])[:2], atol=1e-9)
+    # the first box is 8 boxes before the last 6: still the answer
+    np.testing.assert_allclose(still_centre(state, poses[9], 6, 5, 0.4, first_box=True), first)
+    drifted = [seen_from(poses[t], PARKED + [0.5 * (t > 2), 0, 0]) for t in range(9)]
+    drifted_state = state_with(drifted, poses[:9])
+    assert still_centre(drifted_state, poses[9], 6, 5, 0.4) is not None  # still since frame 3
+    assert still_centre(drifted_state, poses[9], 6, 5, 0.4, first_box=True) is None
+    moving = [seen_from(poses[t], PARKED + [0.1 * t, 0, 0]) for t in range(9)]
+    assert still_centre(state_with(moving, poses[:9]), poses[9], 10, 5, 0.4, True) is None
+    unposed = state_with(boxes, [None] + list(poses[1:9]))  # the first scan's pose unknown
+    np.testing.assert_allclose(still_centre(unposed, poses[9], 10, 5, 0.4, True), median)
+
+
+def test_a_still_car_is_turned_as_its_first_box_carried_by_the_poses():
+    """``still_heading``: the given box's yaw carried into the current scan (the sensor turned
+    0.02 rad a frame); with ``yaw_rad`` the stage turns a still car's box back to it."""
+    from mcstn.tracking.motion import still_heading
+
+    poses = driving_poses(6)
+    boxes = [seen_from(poses[t], PARKED, yaw=0.3) for t in range(5)]
+    state = state_with(boxes, poses[:5])
+    np.testing.assert_allclose(still_heading(state, poses[5]), seen_from(poses[5], PARKED, 0.3)[6])
+    assert still_heading(state, None) is None
+    assert still_heading(state_with(boxes, [None, *poses[1:5]]), poses[5]) is None
+    box = np.array([5.0, 1.0, -0.9, 1.7, 4.0, 1.5, 0.5])
+    candidate = Candidate(box, 0.8, NETWORK, False, 100, False)
+    turned = replace(context_at([5.0, 1.0]), still_yaw=0.3)
+    held = HoldStage(hold_m=0.2, yaw_rad=0.1).adjust(candidate, turned)
+    np.testing.assert_allclose(held.box, [5.0, 1.0, -0.9, 1.7, 4.0, 1.5, 0.3])
+    assert HoldStage(hold_m=0.2).adjust(candidate, turned) is candidate  # yaw_rad 0: off
+    assert HoldStage(hold_m=0.2, yaw_rad=0.3).adjust(candidate, turned) is candidate
 
 
 def test_the_hold_centre_is_median_or_first():
     from mcstn.config.tracker import HoldConfig
 
-    HoldConfig(centre="first").validate()
+    HoldConfig(centre="first", yaw_rad=0.1).validate()
     with pytest.raises(ConfigError, match="hold.centre"):
         HoldConfig(centre="mean").validate()
+    with pytest.raises(ConfigError, match="hold.yaw_rad"):
+        HoldConfig(yaw_rad=-0.1).validate()
 
 
 def context_at(still) -> StepContext:

@@ -204,8 +204,13 @@ class HoldConfig:
     # where a still object stands: the median of the boxes ("median"), or the first box (the
     # given one) while it is among them ("first")
     centre: str = "median"
+    # with centre "first": a still object's yaw more than this (rad) from its first box's,
+    # carried by the poses, is put back to it; 0: the yaw is left alone
+    yaw_rad: float = 0.0
 
     def validate(self) -> None:
+        if self.yaw_rad < 0:
+            raise ConfigError(f"hold.yaw_rad must be >= 0 rad, got {self.yaw_rad}")
         if self.centre not in ("median", "first"):
             raise ConfigError(f"hold.centre must be median or first, got {self.centre!r}")
         if self.empty_below < 0:

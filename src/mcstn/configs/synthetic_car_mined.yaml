@@ -39,9 +39,10 @@ tracker:
                              # KISS-ICP's poses, seeds 0 and 1; the last 50 boxes (10, 20,
                              # 30 and 50 tried; docs/real-lidar.md)
     centre: first            # a still car stands at its first (given) box, carried by the
-    still_m: 0.6             # poses; still within 0.6 m, put back beyond 0.05 m: chosen on
-    hold_m: 0.05             # the six worlds and the far world, seeds 0 and 1 (window 100,
-                             # still_m 0.4 / 0.8, hold_m 0 / 0.2 tried)
+    still_m: 0.6             # poses, and is turned as it; still within 0.6 m of it, put
+    hold_m: 0.05             # back beyond 0.05 m and 0.05 rad: chosen on the six worlds
+    yaw_rad: 0.05            # and the far world, seeds 0 and 1 (window 100, still_m 0.4 /
+                             # 0.8, hold_m 0 / 0.2, yaw_rad 0 / 0.1 / 0.2 tried)
 train:
   init_weights: runs/synthetic_car_normalised/best.pt   # stage 2b
   out_dir: runs/synthetic_car_mined

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.geometry import carry_box
 from mcstn.tracking.state import TrackState
 
 
@@ -134,23 +135,35 @@ def still_centre(
     stands, or None (design §3.11). The last ``window`` boxes whose scans have a pose are
     carried into the current scan by the poses (``pose``: the current scan's, (4, 4) into the
     scene's first scan's frame); with at least ``min_boxes`` of them and all within
-    ``still_m`` of each other (the largest x or y extent), their median; with ``first_box``,
-    the first box (the one given, not a guess) where it is among them. None without the
-    current pose."""
+    ``still_m`` of each other (the largest x or y extent), their median. With ``first_box``
+    the first box (the one given, not a guess) joins them, however long ago, and is where the
+    object stands: it is still while its last boxes stay within ``still_m`` of its first.
+    None without the current pose."""
     if pose is None:
         return None
-    with_first = first_box and len(state.history) <= window and state.poses[0] is not None
+    with_first = first_box and state.poses[0] is not None
     known = [
         (box, box_pose)
         for box, box_pose in zip(state.history[-window:], state.poses[-window:])
         if box_pose is not None
     ]
+    if with_first and len(state.history) > window:
+        known = [(state.history[0], state.poses[0]), *known]
     if len(known) < min_boxes:
         return None
     carried = carried_centres([box for box, _ in known], [p for _, p in known], pose)
     if float(np.ptp(carried, axis=0).max()) >= still_m:
         return None
     return carried[0] if with_first else np.median(carried, axis=0)
+
+
+def still_heading(state: TrackState, pose: np.ndarray | None) -> float | None:
+    """The yaw (rad, the current scan's sensor frame) of the object's first box (the given
+    one) carried into the current scan by the poses; None without either pose (design
+    §3.11): how a still object is turned."""
+    if pose is None or state.poses[0] is None:
+        return None
+    return float(carry_box(state.history[0], np.linalg.inv(pose) @ state.poses[0])[6])
 
 
 def world_velocity(state: TrackState, pose: np.ndarray | None, window: int) -> np.ndarray | None:

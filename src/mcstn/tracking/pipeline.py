@@ -27,6 +27,7 @@ from mcstn.tracking.motion import (
     motion_deviation,
     search_reference,
     still_centre,
+    still_heading,
     velocity_per_frame,
     world_prediction,
     world_velocity,
@@ -162,6 +163,9 @@ class Pipeline:
             still = still_centre(
                 state, pose, hold.window, hold.min_boxes, hold.still_m, hold.centre == "first"
             )
+        still_yaw = None
+        if still is not None and hold.yaw_rad > 0 and hold.centre == "first":
+            still_yaw = still_heading(state, pose)
         expected = still
         if expected is None and jump.frame == "world":
             expected = world_prediction(state, pose, elapsed, interval)
@@ -184,6 +188,7 @@ class Pipeline:
             pose=pose,
             ego_motion=ego_motion_since_last(state, pose),
             still_centre=still,
+            still_yaw=still_yaw,
             world_velocity=moving,
         )
 

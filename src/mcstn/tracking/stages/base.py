@@ -67,6 +67,9 @@ class StepContext:
     # (2,) x, y (m): where the object stands if it is still in the world (tracker.hold,
     # motion.still_centre; design §3.11), else None
     still_centre: np.ndarray | None = None
+    # rad: how that still object is turned (its first box carried by the poses; tracker.hold
+    # yaw_rad, motion.still_heading), else None
+    still_yaw: float | None = None
     # (2,) x, y (m a step): the object's motion in the world over its last boxes, in this
     # scan's axes (motion.world_velocity; tracker.registration.lost_motion "world"), else None
     world_velocity: np.ndarray | None = None

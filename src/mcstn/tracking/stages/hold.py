@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mcstn.geometry import normalize_angle
 from mcstn.geometry.crops import crop_box
 from mcstn.tracking.stages.base import Candidate, FirstScan, Stage, StepContext
 
@@ -28,8 +29,11 @@ class HoldStage(Stage):
 
     name = "hold"
 
-    def __init__(self, hold_m: float, max_held: int = 0, empty_below: int = 0) -> None:
+    def __init__(
+        self, hold_m: float, max_held: int = 0, empty_below: int = 0, yaw_rad: float = 0.0
+    ) -> None:
         self.hold_m, self.max_held, self.empty_below = hold_m, max_held, empty_below
+        self.yaw_rad = yaw_rad
         self.held_in_a_row = 0
         self.let_go = False  # True: released until the carried boxes spread (it moved)
         self._holding = False  # this frame's decision, counted at commit
@@ -41,17 +45,27 @@ class HoldStage(Stage):
     @classmethod
     def start(cls, first: FirstScan) -> HoldStage:
         hold = first.tracker.hold
-        return cls(hold.hold_m, hold.max_held, hold.empty_below)
+        return cls(hold.hold_m, hold.max_held, hold.empty_below, hold.yaw_rad)
 
     def adjust(self, candidate: Candidate, context: StepContext) -> Candidate:
         still = context.still_centre
         self._holding = False
         if still is None or self.let_go:
             return candidate
-        if float(np.hypot(*(np.asarray(candidate.box[:2]) - still))) <= self.hold_m:
-            return candidate
         box = np.array(candidate.box, dtype=np.float64)
-        box[:2] = still
+        moved = float(np.hypot(*(box[:2] - still))) > self.hold_m
+        if moved:
+            box[:2] = still
+        yaw = context.still_yaw
+        turned = (
+            self.yaw_rad > 0
+            and yaw is not None
+            and abs(float(normalize_angle(box[6] - yaw))) > self.yaw_rad
+        )
+        if turned:
+            box[6] = yaw
+        if not (moved or turned):
+            return candidate
         if self.empty_below and self._standing(box, context) < self.empty_below:
             return candidate  # nothing stands where it stood: it has left
         self._holding = True
