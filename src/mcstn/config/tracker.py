@@ -202,7 +202,8 @@ class HoldConfig:
     # below which it is not held there: its place is empty, it has left; 0: never
     empty_below: int = 0
     # where a still object stands: the median of the boxes ("median"), or the first box (the
-    # given one) while it is among them ("first")
+    # given one), which then joins them in the stillness test however long ago it was given
+    # ("first")
     centre: str = "median"
     # with centre "first": a still object's yaw more than this (rad) from its first box's,
     # carried by the poses, is put back to it; 0: the yaw is left alone

@@ -123,6 +123,13 @@ def carried_centres(boxes, box_poses, pose: np.ndarray) -> np.ndarray:
     return carried[:, :2]
 
 
+def posed_boxes(state: TrackState, window: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """(step, box (7,), its scan's pose (4, 4)) of the last ``window`` boxes whose scans have
+    a pose; step: the box's place among those ``window`` (0: the oldest)."""
+    recent = zip(state.history[-window:], state.poses[-window:])
+    return [(k, box, box_pose) for k, (box, box_pose) in enumerate(recent) if box_pose is not None]
+
+
 def still_centre(
     state: TrackState,
     pose: np.ndarray | None,
@@ -142,11 +149,7 @@ def still_centre(
     if pose is None:
         return None
     with_first = first_box and state.poses[0] is not None
-    known = [
-        (box, box_pose)
-        for box, box_pose in zip(state.history[-window:], state.poses[-window:])
-        if box_pose is not None
-    ]
+    known = [(box, box_pose) for _, box, box_pose in posed_boxes(state, window)]
     if with_first and len(state.history) > window:
         known = [(state.history[0], state.poses[0]), *known]
     if len(known) < min_boxes:
@@ -174,11 +177,7 @@ def world_velocity(state: TrackState, pose: np.ndarray | None, window: int) -> n
     than two posed boxes. The boxes are taken one step apart (a missed scan counts as none)."""
     if pose is None:
         return None
-    known = [
-        (k, box, box_pose)
-        for k, (box, box_pose) in enumerate(zip(state.history[-window:], state.poses[-window:]))
-        if box_pose is not None
-    ]
+    known = posed_boxes(state, window)
     if len(known) < 2:
         return None
     steps = np.array([k for k, _, _ in known], dtype=np.float64)
