@@ -76,3 +76,15 @@ def after_a_turning_step(last: np.ndarray):
         ego_motion=motion,
     )
     return context, motion
+
+
+def registration_beside(cfg, score: float, lost_score: float = 0.0, *more: str):
+    """``cfg`` with registration beside the network below ``score`` and frames lost below
+    ``lost_score`` (plus ``more`` overrides)."""
+    return configured(
+        cfg,
+        "tracker.registration.enabled=true",
+        f"tracker.registration.below_score={score}",
+        f"tracker.lost.min_score={lost_score}",
+        *more,
+    )

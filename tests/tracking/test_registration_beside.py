@@ -12,7 +12,13 @@ from mcstn.tracking.lockstep import track_lockstep, track_sequential
 from mcstn.tracking.registration_tracker import RegistrationTracker
 from mcstn.tracking.streams import ObjectStreams
 
-from .runs import after_a_turning_step, assert_same_boxes, configured, seeded_model
+from .runs import (
+    after_a_turning_step,
+    assert_same_boxes,
+    configured,
+    registration_beside,
+    seeded_model,
+)
 
 
 def _with_threshold(cfg, points: int):
@@ -116,16 +122,6 @@ def test_empty_scan_is_lost_with_no_points(toy_dataset, tiny_config):
     assert len(tracker.state.history) == 2
 
 
-def _beside(cfg, score: float, lost_score: float = 0.0, *more: str):
-    return configured(
-        cfg,
-        "tracker.registration.enabled=true",
-        f"tracker.registration.below_score={score}",
-        f"tracker.lost.min_score={lost_score}",
-        *more,
-    )
-
-
 def test_off_by_default(toy_dataset, tiny_config):
     assert not tiny_config.tracker.registration.enabled
     assert not tiny_config.tracker.registration_alone.enabled
@@ -140,7 +136,7 @@ def test_every_frame_below_the_score_is_the_registration_trackers(toy_dataset, t
     the registration tracker alone (objects of 150 points: its template holds under 200, so
     it draws nothing, and the reference tracker's other seed does not matter)."""
     dataset = Thinned(toy_dataset, keep=150, every=True)
-    cfg = _beside(tiny_config, 2.0)
+    cfg = registration_beside(tiny_config, 2.0)
     model = seeded_model(tiny_config)
     tracklets = dataset.tracklets
     ours = track_sequential(lambda: Tracker(model, cfg), cfg, dataset, tracklets, False)
@@ -159,7 +155,7 @@ def test_lockstep_equals_one_by_one_with_both_sources(toy_dataset, tiny_config):
     tracklets = toy_dataset.tracklets
     plain = track_lockstep(model, tiny_config, toy_dataset, tracklets, progress=False)
     threshold = float(np.median(np.concatenate([r.scores[1:] for r in plain.runs])))
-    cfg = _beside(tiny_config, threshold)
+    cfg = registration_beside(tiny_config, threshold)
     batched = track_lockstep(model, cfg, toy_dataset, tracklets, batch_size=2, progress=False)
     one_by_one = track_sequential(lambda: Tracker(model, cfg), cfg, toy_dataset, tracklets, False)
     by_id = {r.tracklet.id: r for r in batched.runs}
@@ -176,8 +172,8 @@ def test_a_registered_frame_is_not_lost_for_its_low_score(toy_dataset, tiny_conf
     tracklet = toy_dataset.tracklets[0]
     points = [toy_dataset.load_points(tracklet, i) for i in range(3)]
     for cfg, lost in [
-        (_beside(tiny_config, 2.0, 1.5), False),
-        (_beside(tiny_config, 0, 1.5), True),
+        (registration_beside(tiny_config, 2.0, 1.5), False),
+        (registration_beside(tiny_config, 0, 1.5), True),
     ]:
         tracker = Tracker(seeded_model(tiny_config), cfg)
         tracker.init(points[0], tracklet.boxes[0])
@@ -195,7 +191,7 @@ def test_a_frame_registration_answered_but_lost_is_lost_at_any_score_threshold(
     tracklet = toy_dataset.tracklets[0]
     first = toy_dataset.load_points(tracklet, 0)
     road = first[first[:, 2] < -1.6]
-    tracker = Tracker(seeded_model(tiny_config), _beside(tiny_config, 2.0, 0.0))
+    tracker = Tracker(seeded_model(tiny_config), registration_beside(tiny_config, 2.0, 0.0))
     tracker.init(first, tracklet.boxes[0])
     result = tracker.track(road)
     assert not result.no_points and result.search_points > 0

@@ -8,14 +8,7 @@ import pytest
 from mcstn.tracking import Tracker
 from mcstn.tracking.registration_tracker import RegistrationTracker
 
-from .runs import after_a_turning_step, configured, seeded_model
-
-
-def _beside(cfg, score: float):
-    """``cfg`` with registration beside the network below ``score``."""
-    return configured(
-        cfg, "tracker.registration.enabled=true", f"tracker.registration.below_score={score}"
-    )
+from .runs import after_a_turning_step, registration_beside, seeded_model
 
 
 def test_the_registration_settings_reach_the_stages_tracker(toy_dataset, tiny_config):
@@ -30,7 +23,7 @@ def test_the_registration_settings_reach_the_stages_tracker(toy_dataset, tiny_co
         ((), 8, False),
         (("tracker.registration.min_points=5", "tracker.registration.lost_motion=still"), 5, True),
     ):
-        tracker = Tracker(model, configured(_beside(tiny_config, 2.0), *extra))
+        tracker = Tracker(model, registration_beside(tiny_config, 2.0, 0.0, *extra))
         tracker.init(toy_dataset.load_points(tracklet, 0), tracklet.boxes[0])
         registration = tracker.state.stage("registration").registration
         assert (registration.min_points, registration.lost_keeps_still) == (min_points, keeps_still)
