@@ -130,6 +130,10 @@ def test_the_hold_centre_is_median_or_first():
         HoldConfig(centre="mean").validate()
     with pytest.raises(ConfigError, match="hold.yaw_rad"):
         HoldConfig(yaw_rad=-0.1).validate()
+    # the yaw is held to the first box: with the median it would be silently ignored
+    HoldConfig(centre="median", yaw_rad=0.0).validate()
+    with pytest.raises(ConfigError, match="needs hold.centre first"):
+        HoldConfig(centre="median", yaw_rad=0.05).validate()
 
 
 def context_at(still) -> StepContext:

@@ -214,6 +214,11 @@ class HoldConfig:
             raise ConfigError(f"hold.yaw_rad must be >= 0 rad, got {self.yaw_rad}")
         if self.centre not in ("median", "first"):
             raise ConfigError(f"hold.centre must be median or first, got {self.centre!r}")
+        if self.yaw_rad > 0 and self.centre != "first":
+            raise ConfigError(
+                f"hold.yaw_rad ({self.yaw_rad}) turns a still object back to its first box and "
+                "needs hold.centre first; with centre median set hold.yaw_rad 0"
+            )
         if self.empty_below < 0:
             raise ConfigError(f"hold.empty_below must be >= 0 points, got {self.empty_below}")
         if self.max_held < 0:
