@@ -168,3 +168,43 @@ def test_a_negative_box_shift_is_refused_with_its_key():
 
     with pytest.raises(ConfigError, match="samples.*box_shift"):
         from_dict(ExperimentConfig, {"samples": {"box_shift": -0.2}})
+
+
+def test_sparse_search_thins_the_search_region_and_keeps_the_target(world, settings):
+    """samples.sparse_search (design §4.10): the thinned share's search region holds at most
+    min_points distinct points (all zero below 3, as an empty region at tracking time); the
+    target is the same pair's."""
+    frames = ScanFrames(world, world.tracklets[0])
+    thinned = dataclasses.replace(
+        settings, samples=dataclasses.replace(settings.samples, sparse_search=1.0)
+    )
+    distinct = []
+    for i in range(60):
+        plain, _ = make_sample(frames, 3, 1, sample_rng(0, 0, 0, i), settings)
+        sparse, _ = make_sample(frames, 3, 1, sample_rng(0, 0, 0, i), thinned)
+        np.testing.assert_array_equal(sparse.gt, plain.gt)
+        np.testing.assert_array_equal(sparse.reference, plain.reference)
+        n = len(np.unique(sparse.search, axis=0))
+        assert n <= settings.samples.min_points
+        if n == 1:
+            assert not sparse.search.any()  # fewer than 3 points: the all-zero region
+        distinct.append(n)
+        assert len(np.unique(plain.search, axis=0)) > 100
+        np.testing.assert_array_equal(sparse.template.shape, plain.template.shape)
+    assert min(distinct) == 1 and max(distinct) >= 15  # U{0..20}: the empty and the sparse
+    only_template = dataclasses.replace(
+        settings, samples=dataclasses.replace(settings.samples, sparse_template=1.0)
+    )
+    for i in range(20):
+        sample, _ = make_sample(frames, 3, 1, sample_rng(0, 0, 0, i), only_template)
+        assert len(np.unique(sample.template, axis=0)) <= settings.samples.min_points
+        assert len(np.unique(sample.search, axis=0)) > 100
+
+
+def test_a_sparse_search_share_outside_0_1_is_refused_with_its_key():
+    from mcstn.config.schema import ConfigError, SampleConfig
+
+    with pytest.raises(ConfigError, match="samples.sparse_search"):
+        SampleConfig(sparse_search=1.5).validate()
+    with pytest.raises(ConfigError, match="samples.sparse_template"):
+        SampleConfig(sparse_template=-0.1).validate()

@@ -55,6 +55,13 @@ def view_sample(
     return view_points(template, *views), view_points(search, *views), view_offsets(target, *views)
 
 
+def thin_to_few(points: np.ndarray, rng: np.random.Generator, most: int) -> np.ndarray:
+    """(N, 3) points -> a uniform draw without replacement of U{0, ..., ``most``} of them
+    (design §4.10): a search region as a far, hidden or unseen object leaves it."""
+    count = min(int(rng.integers(0, most + 1)), len(points))
+    return points[rng.choice(len(points), size=count, replace=False)]
+
+
 def shift_ground(points: np.ndarray, bottom: float, dz: float) -> np.ndarray:
     """Move the points below ``bottom`` (z, metres, canonical frame) by ``dz``."""
     if dz == 0.0 or not len(points):

@@ -27,7 +27,13 @@ from mcstn.geometry.crops import (
     sample_points,
     size_factor,
 )
-from mcstn.samples.augment import augment_points, draw_augmentation, shift_ground, view_sample
+from mcstn.samples.augment import (
+    augment_points,
+    draw_augmentation,
+    shift_ground,
+    thin_to_few,
+    view_sample,
+)
 from mcstn.samples.distractors import with_passer_beside
 from mcstn.samples.offsets import draw_previous_offset, draw_search_offset
 from mcstn.samples.settings import SampleSettings
@@ -151,6 +157,10 @@ def make_sample(
             target[:3] *= aug.scale
             size *= aug.scale
             template, search, target = view_sample(template, search, target, aug)
+        if cfg.sparse_search > 0 and rng.random() < cfg.sparse_search:
+            search = thin_to_few(search, rng, cfg.min_points)  # design §4.10
+        if cfg.sparse_template > 0 and rng.random() < cfg.sparse_template:
+            template = thin_to_few(template, rng, cfg.min_points)
         search_xyz, _ = sample_points(search, settings.search_points, rng)
         template_xyz, _ = sample_points(template, settings.template_points, rng)
         return Sample(template_xyz, search_xyz, target, size, reference, attempts), attempts
