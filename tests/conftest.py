@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,21 @@ def kitti_shared_root() -> Path:
     if not (KITTI_SHARED / "label_02").is_dir():
         pytest.skip("../shared/data/kitti_tracking is not present")
     return KITTI_SHARED
+
+
+@pytest.fixture(scope="session")
+def repo_script():
+    """The loader of the repository's scripts/ files by module name:
+    ``repo_script("choose_defaults")`` imports scripts/choose_defaults.py."""
+
+    def load(name: str):
+        sys.path.insert(0, str(REPO / "scripts"))
+        try:
+            return importlib.import_module(name)
+        finally:
+            sys.path.pop(0)
+
+    return load
 
 
 @pytest.fixture

@@ -72,11 +72,9 @@ def test_split_holds_at_least_one_out_and_keeps_one_in():
         split_by_object([tracklet(5)], {0: 0}, 0.3)
 
 
-def test_held_out_tree_moves_each_object_by_one_draw(tmp_path):
+def test_held_out_tree_moves_each_object_by_one_draw(tmp_path, repo_script):
     """scripts/held_out_tree.py --move: the held-out objects' boxes, each object's moved by
     its own draw along its length and width, sizes, heights and yaws kept."""
-    import sys
-    from pathlib import Path
 
     import numpy as np
 
@@ -85,12 +83,7 @@ def test_held_out_tree_moves_each_object_by_one_draw(tmp_path):
     from mcstn.data.labels import label_from_box, write_labels
     from mcstn.geometry.boxes import boxes_to_box_frame
 
-    repo = Path(__file__).resolve().parents[2]
-    sys.path.insert(0, str(repo / "scripts"))
-    try:
-        import held_out_tree
-    finally:
-        sys.path.pop(0)
+    held_out_tree = repo_script("held_out_tree")
     tree = tmp_path / "mined"
     calib = KittiCalibration.default()
     objects = {0: 0, 1: 0, 2: 1, 3: 2, 4: 3}  # track 0 and 1: two runs of object 0

@@ -1,20 +1,11 @@
 """scripts/choose_defaults.py: the mean column counts a group of worlds as one world."""
 
-import sys
-from pathlib import Path
-
 import pytest
 
 
 @pytest.fixture(scope="module")
-def choose_defaults():
-    repo = Path(__file__).resolve().parents[2]
-    sys.path.insert(0, str(repo / "scripts"))
-    try:
-        import choose_defaults
-    finally:
-        sys.path.pop(0)
-    return choose_defaults
+def choose_defaults(repo_script):
+    return repo_script("choose_defaults")
 
 
 def test_a_group_of_worlds_counts_once(choose_defaults):

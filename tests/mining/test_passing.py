@@ -90,18 +90,7 @@ def _posed_tree(root, n_frames: int = 40):
     return cars, poses
 
 
-def _script(name: str):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-    try:
-        return __import__(name)
-    finally:
-        sys.path.pop(0)
-
-
-def test_passing_tree_draws_traffic_past_the_held_out_cars_of_a_mined_tree(tmp_path):
+def test_passing_tree_draws_traffic_past_the_held_out_cars_of_a_mined_tree(tmp_path, repo_script):
     """scripts/passing_tree.py end to end: each copy labels only the passed tracklets, its
     scans gain a car's points in the lane beside the held-out car, far from it in the first
     frame."""
@@ -110,11 +99,11 @@ def test_passing_tree_draws_traffic_past_the_held_out_cars_of_a_mined_tree(tmp_p
 
     tree, held, out = tmp_path / "mined", tmp_path / "held", tmp_path / "passed"
     cars, poses = _posed_tree(tree)
-    assert _script("held_out_tree").main([str(tree), str(held), "--val-objects", "0.3"]) == 0
+    assert repo_script("held_out_tree").main([str(tree), str(held), "--val-objects", "0.3"]) == 0
     (held_track,) = KittiTracking(held, split="all", category="Car").tracklets
     parked = cars[int(held_track.track_id)]
     args = [str(held), str(out), "--source", str(tree), "--copies", "2", "--shapes", "2"]
-    assert _script("passing_tree").main(args) == 0
+    assert repo_script("passing_tree").main(args) == 0
     summary = json.loads((out / "mined.json").read_text())
     passed = KittiTracking(out, split="all", category="Car").tracklets
     assert len(passed) == sum(len(c["passed"]) for c in summary["copies"].values()) >= 1

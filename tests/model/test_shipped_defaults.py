@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import shutil
-import sys
 from pathlib import Path
 
 from mcstn.config import load_experiment
@@ -99,13 +98,11 @@ def test_each_class_says_what_it_uses():
             assert f"  {stage}:" in text
 
 
-def test_shipping_weights_keeps_the_entry_that_names_the_defaults(tmp_path, monkeypatch):
+def test_shipping_weights_keeps_the_entry_that_names_the_defaults(
+    tmp_path, monkeypatch, repo_script
+):
     """scripts/ship_weights.py rewrites an entry: its ``config`` is kept."""
-    sys.path.insert(0, str(REPO / "scripts"))
-    try:
-        import ship_weights
-    finally:
-        sys.path.pop(0)
+    ship_weights = repo_script("ship_weights")
     weights = tmp_path / "weights"
     weights.mkdir()
     registry = {"synthetic-car": dict(pretrained_models()["synthetic-car"])}

@@ -2,9 +2,6 @@
 the network-only tracker, given an unseen car (no points in its first box nor in the next
 scan), moves its box by exactly the offset the probe decodes (design §4.10)."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -15,14 +12,8 @@ from .runs import configured, seeded_model
 
 
 @pytest.fixture(scope="module")
-def empty_region_probe():
-    repo = Path(__file__).resolve().parents[2]
-    sys.path.insert(0, str(repo / "scripts"))
-    try:
-        import empty_region_probe
-    finally:
-        sys.path.pop(0)
-    return empty_region_probe
+def empty_region_probe(repo_script):
+    return repo_script("empty_region_probe")
 
 
 def test_the_probe_decodes_the_network_only_trackers_step(empty_region_probe, tiny_config):
