@@ -90,6 +90,9 @@ def test_each_class_says_what_it_uses():
         assert not tracker.adaptation.enabled and not tracker.registration_alone.enabled
     assert (car.dense_points, pedestrian.dense_points) == (20, 10)
     assert pedestrian.refinement.clearance_m == 0.6
+    # registration's box below the network's score 0.4 for both (pedestrians: chosen on
+    # their three worlds, 0.2-0.6 tried)
+    assert car.registration.below_score == pedestrian.registration.below_score == 0.4
     for name in ("synthetic_car", "synthetic_pedestrian"):  # every stage named in the file
         text = (REPO / "configs" / f"{name}.yaml").read_text()
         for stage in ("registration_alone", "empty_search", "adaptation", "hold", "calibration"):
