@@ -29,9 +29,9 @@ tracker:
   refinement:               # by the first scan's points (design §3.7): hips and up only
     enabled: true           # (points higher than 0.6 m above the box bottom; legs move)
     clearance_m: 0.6
-  registration:             # beside the network (design §3.6): its box below score 0.3;
-    enabled: true           # no every-frame comparison
-    below_score: 0.3
+  registration:             # beside the network (design §3.6): its box below score 0.4
+    enabled: true           # (0.2-0.6 tried on the streets, rows and far worlds, seeds 0 and
+    below_score: 0.4        # 1: docs/real-lidar.md); no every-frame comparison
     compare_sparse: false
     lost_motion: world      # a lost step: still in the world, moved on by the person's own
     lost_still_speed: 0.1   # motion there from 0.1 m a frame (carry and 0.02-0.2 tried on the
