@@ -268,16 +268,8 @@ class RealPairsConfig:
     # share of the real pairs whose search scan gets one of the 3 densest training cars
     # driven past the object (design §4.9); 0: none
     passers: float = 0.0
-    # share of samples whose search region is thinned to U{0, ..., min_points} of its points
-    # (0-2 points: the all-zero input of an empty region), so that the network learns what a
-    # search region with (almost) nothing in it means (design §4.10)
-    sparse_search: float = 0.0
-    sparse_template: float = 0.0  # likewise the whole template (a first box seen by few points)
 
     def validate(self) -> None:
-        for key in ("sparse_search", "sparse_template"):
-            if not 0.0 <= getattr(self, key) <= 1.0:
-                raise ConfigError(f"samples.{key} must be in [0, 1], got {getattr(self, key)}")
         if self.box_shift < 0:
             raise ConfigError(f"real_pairs.box_shift must be >= 0 m, got {self.box_shift}")
         if not 0.0 <= self.passers <= 1.0:
