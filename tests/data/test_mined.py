@@ -112,3 +112,14 @@ def test_held_out_tree_moves_each_object_by_one_draw(tmp_path, repo_script):
     for runs in shifts.values():  # one draw per object, whichever run
         np.testing.assert_allclose(runs, runs[:1] * len(runs), atol=1e-6)
     assert len({tuple(np.round(r[0], 6)) for r in shifts.values()}) == len(shifts)
+    assert held_out_tree.main([str(tree), str(tmp_path / "lifted"), *args, "--move-z", "0.2"]) == 0
+    lifted = KittiTracking(tmp_path / "lifted", split="all", category="Car").tracklets
+    rises = {}
+    for a, b in zip(plain, lifted, strict=True):
+        rise = b.boxes[:, 2] - a.boxes[:, 2]  # m, one rise for every box of an object
+        np.testing.assert_allclose(np.delete(b.boxes, 2, 1), np.delete(a.boxes, 2, 1), atol=1e-6)
+        np.testing.assert_allclose(rise, rise[0], atol=1e-6)
+        assert 0 < abs(rise[0]) <= 0.2 + 1e-6
+        rises.setdefault(objects[int(a.track_id)], []).append(rise[0])
+    for runs in rises.values():
+        np.testing.assert_allclose(runs, runs[0], atol=1e-6)

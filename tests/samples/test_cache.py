@@ -66,6 +66,20 @@ def test_cache_region_grows_with_the_box_shift(world, settings, tmp_path):
     assert CropCache(tmp_path, settings).key(t) != CropCache(tmp_path, shifted).key(t)
 
 
+def test_cache_region_grows_upward_and_downward_with_the_vertical_box_shift(
+    world, settings, tmp_path
+):
+    from dataclasses import replace
+
+    lifted = replace(settings, samples=replace(settings.samples, box_shift_z=0.2))
+    box = world.tracklets[0].boxes[0]
+    r0, z0 = cache_region(box, settings)
+    r1, z1 = cache_region(box, lifted)
+    assert r1 == r0 and z1 == pytest.approx(z0 + 0.2)
+    t = world.tracklets[0]
+    assert CropCache(tmp_path, settings).key(t) != CropCache(tmp_path, lifted).key(t)
+
+
 def test_cache_key_changes_with_boxes(world, settings, tmp_path):
     cache = CropCache(tmp_path, settings, "fake")
     t = world.tracklets[0]

@@ -114,6 +114,46 @@ def test_box_shift_moves_every_box_by_one_draw_in_its_own_frame():
         np.testing.assert_allclose(local[:2], [dl, dw], atol=1e-12)
 
 
+def test_vertical_box_shift_moves_every_box_up_or_down_by_one_draw():
+    from mcstn.samples.pairs import shift_boxes
+
+    boxes = np.array([[5.0, 2.0, -1.0, 1.8, 4.0, 1.5, 0.3], [9.0, -1.0, -0.9, 1.8, 4.0, 1.5, 2.0]])
+    lifted = shift_boxes(boxes, np.random.default_rng(4), 0.0, 0.2)
+    dz = np.random.default_rng(4).uniform(-0.2, 0.2)  # the one draw, nothing drawn before it
+    np.testing.assert_allclose(lifted[:, 2], boxes[:, 2] + dz, atol=1e-12)
+    np.testing.assert_array_equal(np.delete(lifted, 2, axis=1), np.delete(boxes, 2, axis=1))
+    both = shift_boxes(boxes, np.random.default_rng(4), 0.3, 0.2)
+    flat = shift_boxes(boxes, np.random.default_rng(4), 0.3)  # dl, dw drawn first, as before
+    np.testing.assert_array_equal(both[:, :2], flat[:, :2])
+    assert abs(both[0, 2] - boxes[0, 2]) <= 0.2 and both[0, 2] == pytest.approx(
+        both[1, 2] - boxes[1, 2] + boxes[0, 2]
+    )
+
+
+def test_vertical_box_shift_sample_targets_the_lifted_label(world, settings):
+    """The target is the lifted box in the reference frame, and the template is cropped
+    around the lifted boxes: the object's points sit lower in it by the draw."""
+    from dataclasses import replace
+
+    from mcstn.samples.pairs import shift_boxes
+
+    lifted = replace(settings, samples=replace(settings.samples, box_shift_z=0.15))
+    tracklet = world.tracklets[0]
+    frames = ScanFrames(world, tracklet)
+    draws, heights = [], []
+    for i in range(30):
+        sample, _ = make_sample(frames, 3, 1, sample_rng(0, 0, 0, i), lifted)
+        moved = shift_boxes(tracklet.boxes, sample_rng(0, 0, 0, i), 0.0, 0.15)
+        back = apply_offset(sample.reference, sample.gt.astype(np.float64))
+        np.testing.assert_allclose(back, moved[3], atol=1e-5)
+        draws.append(moved[3, 2] - tracklet.boxes[3, 2])
+        heights.append(float(sample.template[:, 2].max()))  # the roof, template box frame (m)
+    draws = np.array(draws)
+    assert np.abs(draws).max() <= 0.15 and draws.min() < -0.05 and draws.max() > 0.05
+    slope = np.polyfit(draws, heights, 1)[0]  # a box lifted by d sees its roof d lower
+    assert -1.2 < slope < -0.8
+
+
 def test_box_shift_sample_is_the_shifted_label_seen_from_the_template(world, settings):
     """With a shift the target is the moved box in the reference frame, and the template
     crops come from the moved boxes: the object's points sit off the template's centre."""

@@ -100,6 +100,7 @@ def test_objects_seen_too_short_are_not_trained_on(make_config, tmp_path_factory
         ("fraction", 1.5, "real_pairs.fraction"),
         ("val_objects", 1.0, "real_pairs.val_objects"),
         ("box_shift", -0.1, "real_pairs.box_shift"),
+        ("box_shift_z", -0.1, "real_pairs.box_shift_z"),
         ("min_observed_length", -1.0, "real_pairs.min_observed_length"),
     ],
 )

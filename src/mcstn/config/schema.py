@@ -189,6 +189,9 @@ class SampleConfig:
     # metres: every box of a sample moved by one U(±box_shift) draw along its own length and
     # width, so that where the box sits on the points is told by the template (design §4.7)
     box_shift: float = 0.0
+    # metres: likewise one U(±box_shift_z) draw up or down (a convention's box height on the
+    # points: where its bottom sits against the road, design §4.7)
+    box_shift_z: float = 0.0
     # share of samples whose search scan gets a real car driven past the object (design §4.9;
     # the shapes come with the real pairs, real_pairs.passers)
     passers: float = 0.0
@@ -202,8 +205,9 @@ class SampleConfig:
         for key in ("sparse_search", "sparse_template"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ConfigError(f"samples.{key} must be in [0, 1], got {getattr(self, key)}")
-        if self.box_shift < 0:
-            raise ConfigError(f"samples.box_shift must be >= 0 m, got {self.box_shift}")
+        for key in ("box_shift", "box_shift_z"):
+            if getattr(self, key) < 0:
+                raise ConfigError(f"samples.{key} must be >= 0 m, got {getattr(self, key)}")
         if not 0.0 <= self.passers <= 1.0:
             raise ConfigError(f"samples.passers must be in [0, 1], got {self.passers}")
 
@@ -261,6 +265,7 @@ class RealPairsConfig:
     split_seed: int = 0  # which objects are held out
     # metres: samples.box_shift of the real pairs (a mined box's convention, design §4.7)
     box_shift: float = 0.0
+    box_shift_z: float = 0.0  # metres: samples.box_shift_z of the real pairs (design §4.7)
     # metres: training objects whose length seen before mining completed the box to its prior
     # is shorter are not trained on (their centre along the length is a guess, docs/mining.md);
     # the held-out objects are kept as they are. 0: every object trains
@@ -270,8 +275,9 @@ class RealPairsConfig:
     passers: float = 0.0
 
     def validate(self) -> None:
-        if self.box_shift < 0:
-            raise ConfigError(f"real_pairs.box_shift must be >= 0 m, got {self.box_shift}")
+        for key in ("box_shift", "box_shift_z"):
+            if getattr(self, key) < 0:
+                raise ConfigError(f"real_pairs.{key} must be >= 0 m, got {getattr(self, key)}")
         if not 0.0 <= self.passers <= 1.0:
             raise ConfigError(f"real_pairs.passers must be in [0, 1], got {self.passers}")
         if self.min_observed_length < 0:

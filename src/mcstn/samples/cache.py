@@ -47,7 +47,8 @@ def cache_region(box: np.ndarray, settings: SampleSettings) -> tuple[float, floa
         float(np.hypot(template[0], template[1]) + np.hypot(prev, prev)),
     )
     half_z = max(float(search[2] + shift[2]), float(template[2] + prev))
-    return radius + moved + _EPS, half_z + _EPS
+    lifted = float(settings.samples.box_shift_z)
+    return radius + moved + _EPS, half_z + lifted + _EPS
 
 
 def crop_cylinder(points: np.ndarray, box: np.ndarray, radius: float, half_z: float) -> np.ndarray:
@@ -108,6 +109,7 @@ class CropCache:
             f"v{CACHE_VERSION}|{self.namespace}|{tracklet.id}|{s.crop}|"
             f"{s.samples.previous_shift}|{list(tracklet.frames)}"
             + (f"|shift {s.samples.box_shift}" if s.samples.box_shift else "")
+            + (f"|shift_z {s.samples.box_shift_z}" if s.samples.box_shift_z else "")
         )
         h.update(text.encode())
         h.update(np.ascontiguousarray(tracklet.boxes, dtype=np.float64).tobytes())

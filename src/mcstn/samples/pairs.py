@@ -77,18 +77,24 @@ class Sample:
     attempts: int
 
 
-def shift_boxes(boxes: np.ndarray, rng: np.random.Generator, limit: float) -> np.ndarray:
+def shift_boxes(
+    boxes: np.ndarray, rng: np.random.Generator, limit: float, limit_z: float = 0.0
+) -> np.ndarray:
     """``boxes`` (T, 7) each moved by one draw (dl, dw) of U(-limit, limit) m along its own
-    length and width axes (design §4.7): the object is rigid, so every frame's label keeps the
-    same place on it, and only the template shows where that is. ``limit`` 0: the boxes, and
-    no draw."""
-    if limit <= 0:
+    length and width axes and one draw dz of U(-limit_z, limit_z) m up or down (design §4.7):
+    the object is rigid, so every frame's label keeps the same place on it, and only the
+    template shows where that is. A limit of 0: no move and no draw along those axes (both
+    0: the boxes themselves)."""
+    if limit <= 0 and limit_z <= 0:
         return boxes
-    dl, dw = rng.uniform(-limit, limit, size=2)
     out = boxes.copy()
-    cos, sin = np.cos(boxes[:, 6]), np.sin(boxes[:, 6])
-    out[:, 0] += cos * dl - sin * dw
-    out[:, 1] += sin * dl + cos * dw
+    if limit > 0:
+        dl, dw = rng.uniform(-limit, limit, size=2)
+        cos, sin = np.cos(boxes[:, 6]), np.sin(boxes[:, 6])
+        out[:, 0] += cos * dl - sin * dw
+        out[:, 1] += sin * dl + cos * dw
+    if limit_z > 0:
+        out[:, 2] += rng.uniform(-limit_z, limit_z)
     return out
 
 
@@ -123,7 +129,8 @@ def make_sample(
     if index < 0:
         raise ValueError(f"frame position must be >= 0, got {index}")
     cfg = settings.samples
-    boxes = shift_boxes(np.asarray(frames.boxes, dtype=np.float64), rng, cfg.box_shift)
+    boxes = np.asarray(frames.boxes, dtype=np.float64)
+    boxes = shift_boxes(boxes, rng, cfg.box_shift, cfg.box_shift_z)
     previous = max(index - 1, 0)
     gt, prev_gt, first_gt = boxes[index], boxes[previous], boxes[0]
     sigma = cfg.first_sigma if candidate == 0 else cfg.other_sigma

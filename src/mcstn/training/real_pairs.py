@@ -81,11 +81,14 @@ def mix_real_pairs(
     log: Callable[[str], None],
 ) -> MixedSamples:
     """The training samples: ``simulated`` and the real training tracklets' samples (their own
-    crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift``; ``real_pairs.passers``
-    of them with one of the 3 densest training cars driven past, design §4.9),
+    crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift`` and ``box_shift_z``;
+    ``real_pairs.passers`` of them with one of the 3 densest training cars driven past, design
+    §4.9),
     ``real_pairs.fraction`` of each epoch real."""
     rp = cfg.real_pairs
-    samples = replace(settings.samples, box_shift=rp.box_shift, passers=rp.passers)
+    samples = replace(
+        settings.samples, box_shift=rp.box_shift, box_shift_z=rp.box_shift_z, passers=rp.passers
+    )
     shapes = densest_views(real.dataset, real.train, 3) if rp.passers > 0 else ()
     settings = replace(settings, samples=samples, passer_shapes=shapes)
     directory = cache_directory(cfg, out_dir) / "real"
