@@ -1,0 +1,75 @@
+"""Which part of the boxes costs the Success: an eval folder's frames, scored again with one
+part of every predicted box replaced by the truth (height ``z``, ``yaw``, the centre's ``xy``),
+and the median error of each part. A part whose column rises far above the Success holds
+what is lost. Run (an ``mcstn eval`` output folder, or one seed's ``frames.csv``):
+
+    python scripts/error_parts.py eval/pandaset_net/seed_0 eval/choose/net_s0/mined
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mcstn.evaluation.metrics import success
+from mcstn.geometry.iou import iou3d
+
+FIELDS = ("x", "y", "z", "w", "l", "h", "yaw")
+PARTS = {"z": [2], "yaw": [6], "xy": [0, 1]}  # box columns each part replaces
+
+
+def read_frames(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(predicted, true) boxes (N, 7) of the frames.csv at ``path`` (or in the folder)."""
+    path = path / "frames.csv" if path.is_dir() else path
+    with path.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    predicted = np.array([[float(r[f"pred_{k}"]) for k in FIELDS] for r in rows])
+    truth = np.array([[float(r[f"gt_{k}"]) for k in FIELDS] for r in rows])
+    return predicted.reshape(-1, 7), truth.reshape(-1, 7)
+
+
+def ious(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """3D IoU (exact) of each predicted box with its true box, (N,)."""
+    return np.array([float(np.ravel(iou3d(p[None], t[None]))[0]) for p, t in zip(predicted, truth)])
+
+
+def parts_table(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Success as scored, with each part of :data:`PARTS` made right, and the median errors
+    (metres; yaw in degrees, modulo 180)."""
+    out = {"success": success(ious(predicted, truth))}
+    for name, columns in PARTS.items():
+        mended = predicted.copy()
+        mended[:, columns] = truth[:, columns]
+        out[f"{name} right"] = success(ious(mended, truth))
+    out["|dz| m"] = float(np.median(np.abs(predicted[:, 2] - truth[:, 2])))
+    out["dz m"] = float(np.median(predicted[:, 2] - truth[:, 2]))
+    out["|dxy| m"] = float(np.median(np.hypot(*(predicted[:, :2] - truth[:, :2]).T)))
+    turn = (predicted[:, 6] - truth[:, 6] + np.pi / 2) % np.pi - np.pi / 2
+    out["|dyaw| deg"] = float(np.degrees(np.median(np.abs(turn))))
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", type=Path)
+    args = parser.parse_args(argv)
+    header = None
+    for folder in args.folders:
+        row = parts_table(*read_frames(folder))
+        if header is None:
+            header = list(row)
+            print("| frames | " + " | ".join(header) + " |")
+            print("|---|" + "---|" * len(header))
+        cells = " | ".join(
+            f"{row[k]:+.3f}" if k.endswith(" m") else f"{row[k]:.1f}" for k in header
+        )
+        print(f"| {folder} | {cells} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
