@@ -7,7 +7,9 @@ Then every box of the step (first, previous and the truth) is lifted by the same
 while the points stay: a labelling convention whose boxes sit higher on the same car. A
 network that reads the convention off the template answers with the same ``dz``; one that
 puts the box where its training labels sat answers ``dz - shift``. ``follows`` is the share
-of the shift its answer follows (1: the template's convention, 0: its own). Run:
+of the shift its answer follows (1: the template's convention, 0: its own). ``road`` is the
+labels' own convention: the median height of the points beside each true box (a ring 1 m
+wide, 0.2 m clear of its footprint, within 0.5 m of its bottom) above the box's bottom. Run:
 
     python scripts/template_height_probe.py synthetic-car runs/z45/best.pt \
         --tree ../shared/data/pandaset_kitti:0 --tree data/mined_kitti00_val:all
@@ -22,6 +24,7 @@ import numpy as np
 import torch
 
 from mcstn.data.kitti import KittiTracking
+from mcstn.geometry.boxes import points_to_box_frame
 from mcstn.geometry.crops import crop_search_region, crop_template
 from mcstn.model.checkpoints import load_network
 from mcstn.tracking.network import predict_boxes
@@ -62,6 +65,33 @@ def step_errors(model, cfg, dataset, shifts=SHIFTS, steps: int = 4, max_jump: fl
     return {shift: np.asarray(values) for shift, values in errors.items()}
 
 
+def road_above_bottom(
+    points: np.ndarray, box: np.ndarray, ring: float = 1.0, clear: float = 0.2
+) -> float | None:
+    """Median height (m) of the points beside ``box`` (7,) above its bottom: those in a ring
+    ``ring`` metres wide, ``clear`` metres outside its footprint (its own side faces and
+    mirrors left out), within 0.5 m of its bottom; None with fewer than 10."""
+    local = points_to_box_frame(np.asarray(points)[:, :3], box)
+    half = np.array([box[4], box[3]]) / 2 + clear
+    reach = np.abs(local[:, :2])
+    inside = np.all(reach < half, axis=1)
+    near = np.all(reach < half + ring, axis=1) & ~inside
+    height = local[:, 2] + box[5] / 2
+    beside = near & (np.abs(height) < 0.5)
+    return float(np.median(height[beside])) if beside.sum() >= 10 else None
+
+
+def road_heights(dataset, steps: int = 4) -> np.ndarray:
+    """:func:`road_above_bottom` (m) at the true boxes of up to ``steps`` frames a tracklet."""
+    heights = []
+    for tracklet in dataset.tracklets:
+        for k in range(0, len(tracklet), max(1, len(tracklet) // steps)):
+            value = road_above_bottom(dataset.load_points(tracklet, k), tracklet.boxes[k])
+            if value is not None:
+                heights.append(value)
+    return np.asarray(heights)
+
+
 def follows(errors: dict[float, np.ndarray]) -> float:
     """The share of a lift the answers follow: 1 + the slope of the mean dz over the shifts
     (dz stays put: 1; dz falls by the shift: 0)."""
@@ -81,8 +111,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     shown = " | ".join(f"dz at {s:+.1f} m" for s in SHIFTS)
-    print(f"| checkpoint | tree | steps | {shown} | follows |")
-    print("|---|---|---|" + "---|" * len(SHIFTS) + "---|")
+    print(f"| checkpoint | tree | steps | {shown} | follows | road above bottom m |")
+    print("|---|---|---|" + "---|" * len(SHIFTS) + "---|---|")
     for source in args.checkpoints:
         model, cfg = load_network(source)
         for tree in args.tree:
@@ -93,7 +123,8 @@ def main(argv=None) -> int:
             errors = step_errors(model, cfg, data)
             cells = " | ".join(f"{errors[s].mean():+.3f}" for s in SHIFTS)
             steps = len(errors[SHIFTS[0]])
-            print(f"| {source} | {tree} | {steps} | {cells} | {follows(errors):.2f} |")
+            road = f"{np.median(road_heights(data)):+.3f}"
+            print(f"| {source} | {tree} | {steps} | {cells} | {follows(errors):.2f} | {road} |")
     return 0
 
 
