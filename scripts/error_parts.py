@@ -32,19 +32,14 @@ def read_frames(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return predicted.reshape(-1, 7), truth.reshape(-1, 7)
 
 
-def ious(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """3D IoU (exact) of each predicted box with its true box, (N,)."""
-    return np.array([float(np.ravel(iou3d(p[None], t[None]))[0]) for p, t in zip(predicted, truth)])
-
-
 def parts_table(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     """Success as scored, with each part of :data:`PARTS` made right, and the median errors
     (metres; yaw in degrees, modulo 180)."""
-    out = {"success": success(ious(predicted, truth))}
+    out = {"success": success(iou3d(predicted, truth))}
     for name, columns in PARTS.items():
         mended = predicted.copy()
         mended[:, columns] = truth[:, columns]
-        out[f"{name} right"] = success(ious(mended, truth))
+        out[f"{name} right"] = success(iou3d(mended, truth))
     out["|dz| m"] = float(np.median(np.abs(predicted[:, 2] - truth[:, 2])))
     out["dz m"] = float(np.median(predicted[:, 2] - truth[:, 2]))
     out["|dxy| m"] = float(np.median(np.hypot(*(predicted[:, :2] - truth[:, :2]).T)))
