@@ -83,8 +83,7 @@ def mix_real_pairs(
     """The training samples: ``simulated`` and the real training tracklets' samples (their own
     crop cache, ``<cache>/real``; boxes moved by ``real_pairs.box_shift`` and ``box_shift_z``;
     ``real_pairs.passers`` of them with one of the 3 densest training cars driven past, design
-    §4.9),
-    ``real_pairs.fraction`` of each epoch real."""
+    §4.9), ``real_pairs.fraction`` of each epoch real."""
     rp = cfg.real_pairs
     samples = replace(
         settings.samples, box_shift=rp.box_shift, box_shift_z=rp.box_shift_z, passers=rp.passers
