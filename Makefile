@@ -41,6 +41,10 @@ format: $(DEVSTAMP)
 # Stage 3 (Car): the parked cars mined from KITTI odometry 00 (real scans, poses; no labels)
 # mixed into stage 2's world (configs/synthetic_car_mined.yaml), from stage 2b (stage 2 continued
 # with size normalisation, configs/synthetic_car_normalised.yaml). KITTI_ODOMETRY: that sequence.
+# These stages were trained on labels 2-10 cm above the road (mined: 5 cm), the simulator's and
+# the miner's defaults then: ROAD_BELOW and BOTTOM_GAP keep them (design §4.11).
+ROAD_BELOW := --road-below 0.02,0.1
+BOTTOM_GAP := --bottom-gap 0.05
 KITTI_LABELS ?= ../shared/data/kitti_tracking/label_02
 KITTI_ODOMETRY ?= ../shared/data/kitti_odometry_00
 MCSTN := $(VENV)/bin/mcstn
@@ -48,20 +52,20 @@ MCSTN := $(VENV)/bin/mcstn
 weights: $(STAMP)
 	test -d $(KITTI_LABELS) || (echo "KITTI_LABELS=$(KITTI_LABELS) is not a label_02 folder" && false)
 	test -f $(KITTI_ODOMETRY)/poses.txt || (echo "KITTI_ODOMETRY=$(KITTI_ODOMETRY) has no poses.txt" && false)
-	$(MCSTN) synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1 --quiet
+	$(MCSTN) synth --out data/synthetic_train --scenes 16 --frames 150 --seed 1 $(ROAD_BELOW) --quiet
 	$(MCSTN) train --config configs/synthetic_car_base.yaml & \
 	$(MCSTN) train --config configs/synthetic_pedestrian_base.yaml & \
 	wait
 	$(MCSTN) synth --out data/realistic_train --trajectories $(KITTI_LABELS) --scenes 19 \
-		--frames 200 --seed 2 --sensor random --quiet & \
+		--frames 200 --seed 2 --sensor random $(ROAD_BELOW) --quiet & \
 	$(MCSTN) synth --out data/realistic_train --scenes 12 --first-scene 100 --frames 150 \
-		--seed 2 --sensor random --label-view all --quiet & \
+		--seed 2 --sensor random --label-view all $(ROAD_BELOW) --quiet & \
 	wait
 	$(MCSTN) train --config configs/synthetic_car.yaml & \
 	$(MCSTN) train --config configs/synthetic_pedestrian.yaml & \
 	wait
 	$(MCSTN) mine --scans $(KITTI_ODOMETRY)/scans --poses $(KITTI_ODOMETRY)/poses.txt \
-		--out data/mined_kitti00 --scan-files link --quiet
+		--out data/mined_kitti00 --scan-files link $(BOTTOM_GAP) --quiet
 	$(MCSTN) train --config configs/synthetic_car_normalised.yaml
 	$(MCSTN) train --config configs/synthetic_car_mined.yaml
 	$(PY) scripts/ship_weights.py runs/synthetic_car_mined/best.pt synthetic-car --config synthetic_car_mined

@@ -4,6 +4,10 @@ and the median error of each part. A part whose column rises far above the Succe
 what is lost. Run (an ``mcstn eval`` output folder, or one seed's ``frames.csv``):
 
     python scripts/error_parts.py eval/pandaset_net/seed_0 eval/choose/net_s0/mined
+
+``--by-length 3.8,4.2,4.6``: one row per band of the true boxes' length (metres) as well, with
+its number of frames (design §1.1: the height error of a size-normalised network grows with
+the box's length).
 """
 
 from __future__ import annotations
@@ -48,21 +52,50 @@ def parts_table(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     return out
 
 
+def length_bands(lengths: np.ndarray, edges: list[float]) -> list[tuple[str, np.ndarray]]:
+    """(label, mask) of every band of ``lengths`` (N,) metres between consecutive ``edges``
+    (increasing), the open ends included; empty bands left out."""
+    bounds = [-np.inf, *edges, np.inf]
+    bands = []
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        mask = (lengths >= lo) & (lengths < hi)
+        label = (
+            f"l < {hi:g}" if lo == -np.inf else f"l >= {lo:g}" if hi == np.inf else f"{lo:g}-{hi:g}"
+        )
+        if mask.any():
+            bands.append((label + " m", mask))
+    return bands
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", type=Path)
+    parser.add_argument("--by-length", default=None, help="band edges, metres: 3.8,4.2,4.6")
     args = parser.parse_args(argv)
+    edges = [float(e) for e in args.by_length.split(",")] if args.by_length else []
     header = None
     for folder in args.folders:
-        row = parts_table(*read_frames(folder))
-        if header is None:
-            header = list(row)
-            print("| frames | " + " | ".join(header) + " |")
-            print("|---|" + "---|" * len(header))
-        cells = " | ".join(
-            f"{row[k]:+.3f}" if k.endswith(" m") else f"{row[k]:.1f}" for k in header
-        )
-        print(f"| {folder} | {cells} |")
+        predicted, truth = read_frames(folder)
+        rows = [(str(folder), np.ones(len(truth), bool))]
+        if edges:
+            rows += [
+                (f"{folder} {label}", mask) for label, mask in length_bands(truth[:, 4], edges)
+            ]
+        for name, mask in rows:
+            row = {"n": float(mask.sum()), **parts_table(predicted[mask], truth[mask])}
+            if header is None:
+                header = list(row)
+                print("| frames | " + " | ".join(header) + " |")
+                print("|---|" + "---|" * len(header))
+            cells = " | ".join(
+                f"{row[k]:+.3f}"
+                if k.endswith(" m")
+                else f"{row[k]:.0f}"
+                if k == "n"
+                else f"{row[k]:.1f}"
+                for k in header
+            )
+            print(f"| {name} | {cells} |")
     return 0
 
 

@@ -8,8 +8,9 @@ while the points stay: a labelling convention whose boxes sit higher on the same
 network that reads the convention off the template answers with the same ``dz``; one that
 puts the box where its training labels sat answers ``dz - shift``. ``follows`` is the share
 of the shift its answer follows (1: the template's convention, 0: its own). ``road`` is the
-labels' own convention: the median height of the points beside each true box (a ring 1 m
-wide, 0.2 m clear of its footprint, within 0.5 m of its bottom) above the box's bottom. Run:
+labels' own convention (``mcstn.data.label_heights``): the median height of the points
+beside each true box (a ring 1 m wide, 0.2 m clear of its footprint, within 0.5 m of its
+bottom) above the box's bottom. Run:
 
     python scripts/template_height_probe.py synthetic-car runs/z45/best.pt \
         --tree ../shared/data/pandaset_kitti:0 --tree data/mined_kitti00_val:all
@@ -24,7 +25,7 @@ import numpy as np
 import torch
 
 from mcstn.data.kitti import KittiTracking
-from mcstn.geometry.boxes import points_to_box_frame
+from mcstn.data.label_heights import road_heights
 from mcstn.geometry.crops import crop_search_region, crop_template
 from mcstn.model.checkpoints import load_network
 from mcstn.tracking.network import predict_boxes
@@ -65,33 +66,6 @@ def step_errors(model, cfg, dataset, shifts=SHIFTS, steps: int = 4, max_jump: fl
     return {shift: np.asarray(values) for shift, values in errors.items()}
 
 
-def road_above_bottom(
-    points: np.ndarray, box: np.ndarray, ring: float = 1.0, clear: float = 0.2
-) -> float | None:
-    """Median height (m) of the points beside ``box`` (7,) above its bottom: those in a ring
-    ``ring`` metres wide, ``clear`` metres outside its footprint (its own side faces and
-    mirrors left out), within 0.5 m of its bottom; None with fewer than 10."""
-    local = points_to_box_frame(np.asarray(points)[:, :3], box)
-    half = np.array([box[4], box[3]]) / 2 + clear
-    reach = np.abs(local[:, :2])
-    inside = np.all(reach < half, axis=1)
-    near = np.all(reach < half + ring, axis=1) & ~inside
-    height = local[:, 2] + box[5] / 2
-    beside = near & (np.abs(height) < 0.5)
-    return float(np.median(height[beside])) if beside.sum() >= 10 else None
-
-
-def road_heights(dataset, steps: int = 4) -> np.ndarray:
-    """:func:`road_above_bottom` (m) at the true boxes of up to ``steps`` frames a tracklet."""
-    heights = []
-    for tracklet in dataset.tracklets:
-        for k in range(0, len(tracklet), max(1, len(tracklet) // steps)):
-            value = road_above_bottom(dataset.load_points(tracklet, k), tracklet.boxes[k])
-            if value is not None:
-                heights.append(value)
-    return np.asarray(heights)
-
-
 def follows(errors: dict[float, np.ndarray]) -> float:
     """The share of a lift the answers follow: 1 + the slope of the mean dz over the shifts
     (dz stays put: 1; dz falls by the shift: 0)."""
@@ -123,7 +97,7 @@ def main(argv=None) -> int:
             errors = step_errors(model, cfg, data)
             cells = " | ".join(f"{errors[s].mean():+.3f}" for s in SHIFTS)
             steps = len(errors[SHIFTS[0]])
-            road = f"{np.median(road_heights(data)):+.3f}"
+            road = f"{np.median(road_heights(data)[0]):+.3f}"
             print(f"| {source} | {tree} | {steps} | {cells} | {follows(errors):.2f} | {road} |")
     return 0
 

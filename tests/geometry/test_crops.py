@@ -13,6 +13,7 @@ from mcstn.geometry.crops import (
     sample_points,
     search_half_extent,
     size_factor,
+    size_scales,
     template_half_extent,
 )
 
@@ -158,6 +159,44 @@ def test_size_factor_known_answers():
     on = CropSettings(reference_length=3.9)
     assert size_factor(long_car, on) == pytest.approx(3.9 / 4.45)
     assert size_factor(CAR, on) == pytest.approx(1.0)
+
+
+def test_size_scales_leave_the_height_where_scale_height_is_off():
+    long_car = CAR.copy()
+    long_car[4] = 4.45
+    f = 3.9 / 4.45
+    np.testing.assert_allclose(size_scales(long_car, CropSettings(reference_length=3.9)), [f] * 3)
+    flat = CropSettings(reference_length=3.9, scale_height=False)
+    np.testing.assert_allclose(size_scales(long_car, flat), [f, f, 1.0])
+    np.testing.assert_array_equal(size_scales(long_car, CropSettings(scale_height=False)), 1.0)
+
+
+@pytest.mark.parametrize("length", [3.2, 4.45, 7.5])
+def test_height_kept_crops_are_the_crops_of_the_scene_scaled_across(length):
+    """``scale_height=False``: the crop of the scene scaled along the ground only (about the
+    box's centre), its heights the scan's metres."""
+    rng = np.random.default_rng(4)
+    box = CAR.copy()
+    box[4] = length
+    scan = _scan(rng, box, spread=10.0)
+    flat, off = CropSettings(reference_length=3.9, scale_height=False), CropSettings()
+    factor = 3.9 / length
+    scaled = scan[:, :3].astype(np.float64).copy()
+    scaled[:, :2] = box[:2] + factor * (scaled[:, :2] - box[:2])
+    big = box.copy()
+    big[3:5] *= factor
+    for crop in (crop_search_region, crop_template):
+        seen = crop(scan, box, flat)
+        plain = crop(scaled, big, off)
+        assert len(seen) == len(plain) > 50
+        np.testing.assert_allclose(seen, plain, atol=1e-4)
+    scales = np.array([factor, factor, 1.0])
+    np.testing.assert_allclose(
+        search_half_extent(box, flat), search_half_extent(big, off) / scales, rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        template_half_extent(box, flat), template_half_extent(big, off) / scales, rtol=1e-12
+    )
 
 
 @pytest.mark.parametrize("length", [3.2, 4.45, 7.5])

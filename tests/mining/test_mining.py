@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -24,10 +25,12 @@ from mcstn.mining import (
 )
 from mcstn.mining.clusters import connected_components, split_cluster
 from mcstn.mining.figure import mining_figure
-from mcstn.mining.fit import slice_bounds, top_height
+from mcstn.mining.fit import ShapeLimits, slice_bounds, top_height
 from mcstn.mining.score import yaw_error_deg
 from mcstn.mining.stillness import probe_points, range_image, seen_through
 from mcstn.mining.tree import write_tree
+
+from .conftest import SENSOR_HEIGHT
 
 
 def test_ground_heights_on_a_tilted_road():
@@ -107,6 +110,22 @@ def test_mines_the_parked_cars_and_nothing_else(sequence):
         assert abs(local[2]) < 0.12  # bottom at the road, top at the roof
     assert result.alignment > 0.9
     assert {o.cls for o in result.objects} == {"Car"}
+
+
+def test_boxes_start_at_the_road_or_bottom_gap_above_it(sequence):
+    """KITTI's convention by default (design §4.11): the hand-built cars stand on the road
+    (1.73 m below the sensor in scan 0's frame); ``ShapeLimits.bottom_gap`` lifts the bottom
+    and keeps the top."""
+    acc = accumulate(sequence.scans, sequence.poses)
+    boxes = {}
+    for gap in (0.0, 0.05):
+        limits = dataclasses.replace(ShapeLimits(), bottom_gap=gap)
+        result = mine(acc, MiningSettings(min_scans=5, limits=limits))
+        boxes[gap] = np.array([o.box for o in result.objects])
+    bottom = boxes[0.0][:, 2] - boxes[0.0][:, 5] / 2
+    np.testing.assert_allclose(bottom, -SENSOR_HEIGHT, atol=0.03)
+    np.testing.assert_allclose(boxes[0.05][:, 5], boxes[0.0][:, 5] - 0.05, atol=1e-6)
+    np.testing.assert_allclose(boxes[0.05][:, 2], boxes[0.0][:, 2] + 0.025, atol=1e-6)
 
 
 def test_range_bias_is_the_error_towards_the_sensor_path():
@@ -214,12 +233,35 @@ def test_cli_mine_then_data_stats(tmp_path, sequence, capsys):
     )
     assert rc == 1
     assert "4 poses for 15 scans" in capsys.readouterr().err
+    base = ["mine", "--scans", str(scan_dir), "--poses", str(tmp_path / "poses.txt")]
+    rc = main(
+        [
+            *base,
+            "--out",
+            str(tmp_path / "gap"),
+            "--min-scans",
+            "5",
+            "--bottom-gap",
+            "0.05",
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    capsys.readouterr()
+    lifted = KittiTracking(tmp_path / "gap", split="all", category="all").tracklets
+    kept = KittiTracking(out, split="all", category="all").tracklets
+    for a, b in zip(lifted, kept):  # the same objects, their bottoms 0.05 m higher
+        np.testing.assert_allclose(
+            a.boxes[:, 2] - a.boxes[:, 5] / 2 - 0.05, b.boxes[:, 2] - b.boxes[:, 5] / 2, atol=1e-3
+        )
+    assert main([*base, "--out", str(tmp_path / "bad"), "--bottom-gap", "0.5", "--quiet"]) == 1
+    assert "--bottom-gap must lie in [-0.3, 0.3] m" in capsys.readouterr().err
 
 
 def test_a_short_box_grows_away_from_the_end_the_sensor_saw():
     """The rear 2.5 m of a car seen from behind: the box keeps the rear face and grows to the
     3.8 m prior forwards; seen from beside, about the observed middle."""
-    from mcstn.mining.fit import ShapeLimits, fit_footprint
+    from mcstn.mining.fit import fit_footprint
 
     rng = np.random.default_rng(0)
     # the car's rear 2.5 m (x in [-1.9, 0.6]) and its two sides, 1.7 m wide, yaw 0

@@ -11,9 +11,19 @@ import numpy as np
 
 from mcstn.data.calibration import KittiCalibration
 from mcstn.data.labels import KittiLabel
-from mcstn.simulator import CLASSES, Scene, generate_scene, scene_from_boxes, scene_from_labels
+from mcstn.simulator import (
+    CLASSES,
+    Scene,
+    WorldSettings,
+    generate_scene,
+    scene_from_boxes,
+    scene_from_labels,
+)
 
-# recorded with the code of commit 29e0d18 (before the split of world.py)
+# recorded with the code of commit 29e0d18 (before the split of world.py), whose road lay
+# 2-10 cm below the label boxes: the pinned scenes keep that range (OLD_ROAD_BELOW), so the
+# digests still pin every random draw after the default became 0-4 cm (design §4.11)
+OLD_ROAD_BELOW = (0.02, 0.1)
 GENERATED_DIGEST = "2adc1feb78140a53db556eddbdd768aa870ba20494b40bf4c6ca764f5ef0af42"
 REPLAYED_DIGEST = "37ab0c968c704f53bb7061ed27fd6421ec0f7d1f64d14b64e762cc3fe39244a0"
 HAND_BUILT_DIGEST = "1624f30b732e67f05b1be6599e524ee44da4cb4c55b4da92e5567c6fe12e17cb"
@@ -72,7 +82,9 @@ def _labels() -> list[KittiLabel]:
 
 
 def test_generated_scene_matches_the_recorded_digest():
-    scene = generate_scene(np.random.default_rng([3, 0]), 20, CLASSES)
+    scene = generate_scene(
+        np.random.default_rng([3, 0]), 20, CLASSES, WorldSettings(road_below=OLD_ROAD_BELOW)
+    )
     assert len(scene.agents) > 10 and len(scene.static) > 100
     assert {a.cls for a in scene.agents} == set(CLASSES)
     assert scene_digest(scene) == GENERATED_DIGEST
@@ -80,7 +92,9 @@ def test_generated_scene_matches_the_recorded_digest():
 
 def test_replayed_scene_matches_the_recorded_digest():
     calib = KittiCalibration.default()
-    scene, kept = scene_from_labels(_labels(), calib, None, CLASSES, np.random.default_rng(4))
+    scene, kept = scene_from_labels(
+        _labels(), calib, None, CLASSES, np.random.default_rng(4), road_below=OLD_ROAD_BELOW
+    )
     assert len(kept) == 10 and [a.cls for a in scene.agents] == ["Car", "Pedestrian"]
     assert scene_digest(scene) == REPLAYED_DIGEST
 

@@ -12,6 +12,7 @@ from mcstn.data.labels import IMAGE_SIZE, read_labels
 from mcstn.data.scans import read_scan
 from mcstn.geometry.boxes import normalize_angle
 from mcstn.simulator import CLASSES, LidarSensor, WorldSettings, generate_scene, generate_world
+from mcstn.simulator.scene import ROAD_BELOW
 
 
 def _tree_digest(root) -> dict[str, str]:
@@ -99,8 +100,9 @@ def test_scan_statistics_full_resolution(tmp_path):
     assert abs(np.median(points[near, 2]) + 1.73) < 0.25
 
 
-def test_label_boxes_start_a_few_centimetres_above_the_rendered_ground():
-    """Like real labels: the boxes hold (almost) no road points."""
+def test_label_boxes_start_within_a_few_centimetres_of_the_rendered_ground():
+    """Like KITTI's labels (design §4.11): the road 0-4 cm below the boxes' bottoms, one
+    draw per scene."""
     scene = generate_scene(np.random.default_rng([6, 0]), 20, CLASSES)
     gaps = []
     for agent in scene.agents:
@@ -110,7 +112,9 @@ def test_label_boxes_start_a_few_centimetres_above_the_rendered_ground():
             gaps.append(bottom - float(scene.ground.height(box[:1], box[1:2])[0]))
     gaps = np.array(gaps)
     assert len(gaps) > 5
-    assert np.all((gaps >= 0.02 - 1e-6) & (gaps <= 0.1 + 1e-6)) and np.ptp(gaps) < 1e-6
+    lo, hi = ROAD_BELOW
+    assert (lo, hi) == (0.0, 0.04)
+    assert np.all((gaps >= lo - 1e-6) & (gaps <= hi + 1e-6)) and np.ptp(gaps) < 1e-6
 
 
 def _parked_footprints(scene) -> list[np.ndarray]:

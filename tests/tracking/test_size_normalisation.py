@@ -10,16 +10,20 @@ from mcstn.tracking import Tracker
 from .runs import configured, seeded_model
 
 
-def _track(model, cfg, dataset, tracklet, factor: float) -> np.ndarray:
-    """Boxes (T-1, 7) of ``tracklet`` in the scene scaled by ``factor`` about the sensor."""
+def _track(model, cfg, dataset, tracklet, factor: float, axes: int = 3) -> np.ndarray:
+    """Boxes (T-1, 7) of ``tracklet`` in the scene scaled by ``factor`` about the sensor, along
+    its first ``axes`` axes (3: all; 2: along the ground only)."""
 
     def scan(i):
         points = dataset.load_points(tracklet, i)
-        points[:, :3] *= factor
+        points[:, :axes] *= factor
         return points
 
     first = tracklet.boxes[0].copy()
-    first[:6] *= factor
+    first[:axes] *= factor
+    first[3:5] *= factor
+    if axes == 3:
+        first[5] *= factor
     tracker = Tracker(model, cfg)
     tracker.init(scan(0), first, seed=0)
     return np.stack([tracker.track(scan(i)).box for i in range(1, len(tracklet))])
@@ -39,6 +43,25 @@ def test_size_normalised_tracking_is_scale_equivariant(toy_dataset, tiny_config,
         np.testing.assert_allclose(doubled[:, 6], plain[:, 6], atol=1e-7)
     else:  # off (the paper): the margins and the cube are the scan's metres
         assert gap > 1e-3
+
+
+def test_height_kept_tracking_follows_a_scene_scaled_along_the_ground(toy_dataset, tiny_config):
+    """``model.scale_height=false``: a scene stretched along the ground only gives the boxes
+    stretched the same way, their heights and yaw as they were."""
+    cfg = configured(
+        tiny_config,
+        "model.reference_length=3.9",
+        "model.scale_height=false",
+        "tracker.network_only=true",
+    )
+    model = seeded_model(cfg)
+    tracklet = toy_dataset.tracklets[0]
+    plain = _track(model, cfg, toy_dataset, tracklet, 1.0, axes=2)
+    wide = _track(model, cfg, toy_dataset, tracklet, 2.0, axes=2)
+    np.testing.assert_allclose(wide[:, [0, 1, 3, 4]], 2 * plain[:, [0, 1, 3, 4]], atol=1e-5)
+    np.testing.assert_allclose(wide[:, [2, 5, 6]], plain[:, [2, 5, 6]], atol=1e-5)
+    isotropic = configured(cfg, "model.scale_height=true")
+    assert np.abs(_track(model, isotropic, toy_dataset, tracklet, 2.0, axes=2) - wide).max() > 1e-3
 
 
 def test_a_run_may_not_change_the_networks_reference_length(tiny_config):

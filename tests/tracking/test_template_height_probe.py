@@ -41,13 +41,3 @@ def test_follows_known_answers(probe):
     assert probe.follows(
         {s: np.array([0.1 - s / 2, 0.3 - s / 2]) for s in shifts}
     ) == pytest.approx(0.5)
-
-
-def test_road_above_bottom_reads_where_the_labels_put_the_road(probe, toy_dataset):
-    """The toy world's boxes (z -0.9, h 1.5: bottom -1.65) stand on no road of their own;
-    its ground lies at -1.73, 0.08 m below their bottom."""
-    heights = probe.road_heights(toy_dataset)
-    assert len(heights) > 5
-    np.testing.assert_allclose(heights, -0.08, atol=0.02)
-    box = np.array([0.0, 0.0, 0.75, 1.8, 4.0, 1.5, 0.0])  # bottom at 0, nothing around it
-    assert probe.road_above_bottom(np.zeros((3, 3)), box) is None

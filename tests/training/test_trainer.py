@@ -171,6 +171,7 @@ def test_init_weights_may_be_fine_tuned_to_size_normalisation(reference, make_co
         tmp_path / "ft",
         f"train.init_weights={ref_out / 'last.pt'}",
         "model.reference_length=3.9",
+        "model.scale_height=false",
     )
     messages: list[str] = []
     trainer = Trainer(cfg, log=messages.append)
@@ -178,3 +179,4 @@ def test_init_weights_may_be_fine_tuned_to_size_normalisation(reference, make_co
     for k, v in load_checkpoint(ref_out / "last.pt")["model"].items():
         assert torch.equal(start[k], v), k
     assert any("model.reference_length=0.0; this run uses 3.9" in m for m in messages)
+    assert any("model.scale_height=True; this run uses False" in m for m in messages)

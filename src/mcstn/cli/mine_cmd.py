@@ -53,6 +53,13 @@ def register(subparsers) -> None:
         "the previous scan's (default 0.8)",
     )
     p.add_argument(
+        "--bottom-gap",
+        type=float,
+        default=0.0,
+        help="metres a box starts above the ground under its points (default 0: KITTI's "
+        "labels start at the road; the shipped stage 3 mined with 0.05, design §4.11)",
+    )
+    p.add_argument(
         "--scan-files",
         choices=("bin", "link"),
         default="bin",
@@ -65,12 +72,15 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mcstn.errors import DataError
+    from mcstn.mining.fit import ShapeLimits
     from mcstn.mining.mine import MiningSettings
     from mcstn.mining.pipeline import mine_folder
     from mcstn.progress import StageBars
 
     if args.min_scans < 1 or args.min_points < 1 or args.max_range <= 0:
         raise DataError("--min-scans and --min-points must be >= 1, --max-range > 0")
+    if not -0.3 <= args.bottom_gap <= 0.3:
+        raise DataError(f"--bottom-gap must lie in [-0.3, 0.3] m, got {args.bottom_gap}")
     settings = replace(
         MiningSettings(),
         min_scans=args.min_scans,
@@ -78,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         min_objects=args.min_objects,
         max_range=args.max_range,
         min_alignment=args.min_alignment,
+        limits=replace(ShapeLimits(), bottom_gap=args.bottom_gap),
     )
     progress = StageBars("mine", enabled=not args.quiet)
     summary, _, result = mine_folder(

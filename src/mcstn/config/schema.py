@@ -69,6 +69,9 @@ class ModelConfig:
     # class this long, its crops scaled about the box centre by reference_length / the box's
     # length; its offsets are scaled back (not in the paper: 0, off)
     reference_length: float = 0.0
+    # size normalisation scales the height too (True: as stages 2b-3 trained) or only the
+    # length and width (False: heights stay the scan's metres, design §1.1)
+    scale_height: bool = True
     loss: LossConfig = field(default_factory=LossConfig)
 
     @property

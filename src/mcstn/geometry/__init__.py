@@ -28,6 +28,7 @@ from mcstn.geometry.crops import (
     sample_points,
     search_half_extent,
     size_factor,
+    size_scales,
     template_half_extent,
 )
 from mcstn.geometry.iou import bev_iou, iou3d
@@ -62,6 +63,7 @@ __all__ = [
     "sample_points",
     "search_half_extent",
     "size_factor",
+    "size_scales",
     "template_half_extent",
     "view_offsets",
     "view_points",

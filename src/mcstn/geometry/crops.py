@@ -27,6 +27,9 @@ class CropSettings:
     # metres; > 0: size normalisation (design §1.1): each crop is the crop of a scene scaled
     # about its box's centre by reference_length / the box's length (0: off, the paper)
     reference_length: float = 0.0
+    # size normalisation scales the height too (True, as stage 2b-3 trained) or leaves it in
+    # the scan's metres (False: design §1.1)
+    scale_height: bool = True
 
 
 def size_factor(box: np.ndarray, settings: CropSettings = CropSettings()) -> float:
@@ -37,9 +40,20 @@ def size_factor(box: np.ndarray, settings: CropSettings = CropSettings()) -> flo
     return float(settings.reference_length) / float(as_boxes(box)[4])
 
 
-def _seen(points: np.ndarray, factor: float) -> np.ndarray:
-    """Canonical-frame points (M, 3) as the network sees them (scaled by ``factor``)."""
-    return points if factor == 1.0 else (points * factor).astype(points.dtype)
+def size_scales(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:
+    """(3,) how much larger than in the scan ``box`` (7,) and its points are along its
+    canonical axes (length, width, up) in what the network sees (design §1.1):
+    :func:`size_factor` on all three, or on the two horizontal ones only where
+    ``settings.scale_height`` is False."""
+    factor = size_factor(box, settings)
+    return np.array([factor, factor, factor if settings.scale_height else 1.0])
+
+
+def _seen(points: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """Canonical-frame points (M, 3) as the network sees them (scaled by ``scales`` (3,))."""
+    if np.all(scales == 1.0):
+        return points
+    return (points * scales.astype(points.dtype)).astype(points.dtype)
 
 
 _WINDOW_MARGIN = 1e-3  # metres between a prefilter region and a window edge (>> rounding)
@@ -166,15 +180,11 @@ def search_half_extent(box: np.ndarray, settings: CropSettings = CropSettings())
     """Half-extents (3,) of the search region around ``box`` in its canonical frame (metres of
     the scan)."""
     box = as_boxes(box)
-    factor = size_factor(box, settings)  # the margins and the cube are the network's metres
-    half = np.array(
-        [
-            factor * box[4] * settings.scale / 2 + settings.search_margin_xy,
-            factor * box[3] * settings.scale / 2 + settings.search_margin_xy,
-            factor * box[5] * settings.scale / 2 + settings.search_margin_z,
-        ]
+    scales = size_scales(box, settings)  # the margins and the cube are the network's metres
+    half = scales * np.array([box[4], box[3], box[5]]) * settings.scale / 2 + np.array(
+        [settings.search_margin_xy, settings.search_margin_xy, settings.search_margin_z]
     )
-    return np.minimum(half, np.asarray(settings.cube)) / factor
+    return np.minimum(half, np.asarray(settings.cube)) / scales
 
 
 def template_half_extent(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:
@@ -182,7 +192,7 @@ def template_half_extent(box: np.ndarray, settings: CropSettings = CropSettings(
     of the scan)."""
     box = as_boxes(box)
     half = np.array([box[4], box[3], box[5]]) * settings.scale / 2
-    return np.minimum(half, np.asarray(settings.cube) / size_factor(box, settings))
+    return np.minimum(half, np.asarray(settings.cube) / size_scales(box, settings))
 
 
 def crop_search_region(
@@ -195,7 +205,7 @@ def crop_search_region(
     the network sees them (design §1.1)."""
     half = search_half_extent(reference_box, settings)
     local = crop_in_box_frame(points, reference_box, half, window)
-    return _seen(local, size_factor(reference_box, settings))
+    return _seen(local, size_scales(reference_box, settings))
 
 
 def crop_template(
@@ -207,7 +217,7 @@ def crop_template(
     """Template part (M, 3): points inside ``box`` ×scale, in ``box``'s canonical frame, as the
     network sees them (design §1.1)."""
     local = crop_in_box_frame(points, box, template_half_extent(box, settings), window)
-    return _seen(local, size_factor(box, settings))
+    return _seen(local, size_scales(box, settings))
 
 
 def tracking_window(

@@ -36,7 +36,7 @@ class ShapeLimits:
     min_fill: float = 0.25
     min_observed_width: float = 0.9
     face_margin: float = 0.05  # m, a label box's faces lie this far out of the points
-    bottom_gap: float = 0.05  # m, a label box starts this far above the road
+    bottom_gap: float = 0.0  # m, a label box starts this far above the road (design §4.11)
     body: tuple[float, float] = (0.8, 1.6)  # m above the ground: a vehicle's body ...
     min_body: float = 0.2  # ... fills at least this share of its bird's-eye cells
     low_body: float = 0.7  # m above the ground: a vehicle's doors and bumpers are below ...

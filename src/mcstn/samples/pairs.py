@@ -25,7 +25,7 @@ from mcstn.geometry.crops import (
     crop_search_region,
     crop_template,
     sample_points,
-    size_factor,
+    size_scales,
 )
 from mcstn.samples.augment import (
     augment_points,
@@ -103,13 +103,13 @@ def pair_target(
 ) -> tuple[np.ndarray, np.ndarray]:
     """What a pair teaches: the box ``gt`` (7,) in ``reference``'s canonical frame as
     (x, y, z m, yaw rad) and its size (w, l, h m), both float32 and in the network's metres
-    (x, y, z and the size scaled by the reference's size factor, design §1.1)."""
+    (x, y, z and the size scaled by the reference's size scales, design §1.1)."""
     local = boxes_to_box_frame(gt, reference)
     target = np.array([local[0], local[1], local[2], local[6]], dtype=np.float32)
     size = np.array([gt[3], gt[4], gt[5]], dtype=np.float32)
-    factor = size_factor(reference, crop)
-    target[:3] *= factor
-    size *= factor
+    scales = size_scales(reference, crop).astype(np.float32)  # along length, width, up
+    target[:3] *= scales
+    size *= scales[[1, 0, 2]]  # (w, l, h)
     return target, size
 
 

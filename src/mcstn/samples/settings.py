@@ -22,6 +22,7 @@ def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSet
         search_margin_z=tracker_cfg.search_margin_z,
         cube=tuple(model_cfg.cube),
         reference_length=model_cfg.reference_length,
+        scale_height=model_cfg.scale_height,
     )
 
 

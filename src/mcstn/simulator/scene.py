@@ -150,15 +150,15 @@ def agent_style(cls: str, rng: np.random.Generator) -> dict:
     }
 
 
-ROAD_BELOW = (0.02, 0.1)  # m, default range of the road's depth below the label boxes
+ROAD_BELOW = (0.0, 0.04)  # m, default range of the road's depth below the label boxes (§4.11)
 
 
 def below_labels(
     ground: Ground, rng: np.random.Generator, road_below: tuple[float, float] = ROAD_BELOW
 ) -> Ground:
     """The rendered ground, U(``road_below``) metres below the label boxes' bottoms (default
-    2-10 cm: like real labels, whose boxes start above the road surface, the boxes then hold
-    almost no ground points; the objects float by as much, which no ray can see). A negative
+    0-4 cm: KITTI's own labels start at the road, design §4.11; the objects float by as
+    much, which no ray can see). A negative
     lower bound lets the road rise above a box's bottom (labels drawn into the road), as
     annotation conventions differ between datasets."""
     lo, hi = float(road_below[0]), float(road_below[1])

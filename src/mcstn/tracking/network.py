@@ -61,11 +61,11 @@ def predict_boxes(
         head = {k: v.float() if v.is_floating_point() else v for k, v in predictions.items()}
         decode = decode_peak if forward_peak else decode_predictions
         references = np.stack([s.reference_box for s in inputs])
-        factors = np.array([s.size_factor for s in inputs])  # (B,) size normalisation, §1
-        sizes = torch.from_numpy(references[:, 3:6] * factors[:, None])  # (B, 3) w, l, h m
+        scales = np.array([s.size_scales for s in inputs])  # (B, 3) size normalisation, §1.1
+        sizes = torch.from_numpy(references[:, 3:6] * scales[:, [1, 0, 2]])  # (B, 3) w, l, h m
         offsets, scores = decode(head, model_cfg, generator, sizes)
     offsets = offsets.double().cpu().numpy()  # (B, 4) dx, dy, dz (m), dyaw (rad), search frame
-    offsets[:, :3] /= factors[:, None]  # metres as the network saw them -> the scan's
+    offsets[:, :3] /= scales  # metres as the network saw them -> the scan's
     return apply_offset(references, offsets), scores.float().cpu().numpy()
 
 

@@ -21,7 +21,7 @@ from mcstn.geometry import (
     crop_search_region,
     crop_template,
     sample_points,
-    size_factor,
+    size_scales,
 )
 from mcstn.geometry.crops import ScanWindow, tracking_window
 
@@ -163,7 +163,8 @@ class StepInputs:
     template_count: int
     no_points: bool  # search region had too few points (network saw all-zero points)
     window: ScanWindow | None = None  # scan rows around the reference box (for advance)
-    size_factor: float = 1.0  # how much larger the network sees the scene (§1.1); 1: off
+    # how much larger the network sees the scene along length, width, up (§1.1); 1: off
+    size_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
 
 def network_inputs(
@@ -186,7 +187,7 @@ def network_inputs(
         search_count=len(region),
         template_count=len(template_points),
         no_points=empty,
-        size_factor=size_factor(reference, settings),
+        size_scales=tuple(size_scales(reference, settings)),
     )
 
 

@@ -28,7 +28,7 @@ from mcstn.geometry import (
     crop_search_region,
     crop_template,
     points_from_box_frame,
-    size_factor,
+    size_scales,
 )
 
 MAX_SCAN_POINTS = 20_000  # scan points kept per frame (a bounded recording)
@@ -207,7 +207,7 @@ def log_tracklet(
 def _placed(local: np.ndarray, box: np.ndarray, settings: CropSettings) -> np.ndarray:
     """Canonical-frame points of ``box`` as the network sees them (design §1.1) back in the
     sensor frame."""
-    local = np.asarray(local)[:, :3] / size_factor(box, settings)
+    local = np.asarray(local)[:, :3] / size_scales(box, settings)
     return points_from_box_frame(local, box).astype(np.float32)
 
 
