@@ -15,7 +15,7 @@ EXPECTED = {
     "nuscenes_car", "nuscenes_pedestrian", "nuscenes_truck", "nuscenes_bicycle",
     "waymo_vehicle", "waymo_pedestrian", "synthetic_car", "synthetic_pedestrian",
     "synthetic_car_base", "synthetic_pedestrian_base", "synthetic_stage2",
-    "synthetic_car_mined", "synthetic_car_normalised",
+    "synthetic_car_mined", "synthetic_car_normalised", "synthetic_car_road",
 }  # fmt: skip
 
 
@@ -32,8 +32,11 @@ def test_config_loads(path):
     # stage 2 of the shipped weights fine-tunes stage 1 at a lower rate; all else: design §4
     # (synthetic_stage2: the recipe both classes' stage-2 files build on, without weights)
     # stage 2b (synthetic_car_normalised) continues stage 2 under size normalisation and
-    # stage 3 (synthetic_car_mined) fine-tunes it on real mined pairs, both at a lower one still
-    mined = path.stem == "synthetic_car_mined"
+    # stage 3 (synthetic_car_mined) fine-tunes it on real mined pairs, both at a lower one still;
+    # stage 3b (synthetic_car_road) fine-tunes stage 3 on labels from the road up, heights
+    # unscaled (design §1.1, §4.11)
+    road = path.stem == "synthetic_car_road"
+    mined = road or path.stem == "synthetic_car_mined"
     normalised = mined or path.stem == "synthetic_car_normalised"
     finetune = normalised or path.stem in (
         "synthetic_car", "synthetic_pedestrian", "synthetic_stage2"
@@ -43,6 +46,11 @@ def test_config_loads(path):
     assert bool(cfg.real_pairs.root) == mined
     assert cfg.train.validate_start == normalised  # the starting weights are epoch 0
     assert cfg.model.reference_length == (3.9 if normalised else 0.0)  # design §1.1
+    assert cfg.model.scale_height == (not road)
+    assert (
+        cfg.data.root.endswith("_road") == road
+        and str(cfg.real_pairs.root).endswith("_road") == road
+    )
     # the jump check (design §3.7) is the shipped car weights' only: chosen on their worlds
     assert cfg.tracker.refinement.jump_m == (0.5 if mined else 0.0)
     # point augmentation is for the simulator's worlds only: the paper's recipes stay as they are
