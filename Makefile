@@ -42,9 +42,7 @@ format: $(DEVSTAMP)
 # mixed into stage 2's world (configs/synthetic_car_mined.yaml), from stage 2b (stage 2 continued
 # with size normalisation, configs/synthetic_car_normalised.yaml). KITTI_ODOMETRY: that sequence.
 # These stages were trained on labels 2-10 cm above the road (mined: 5 cm), the simulator's and
-# the miner's defaults then: ROAD_BELOW and BOTTOM_GAP keep them (design §4.11). Stage 3b (Car,
-# configs/synthetic_car_road.yaml): stage 3 fine-tuned on the same worlds made again with
-# today's defaults (labels from the road up) and the heights unscaled (design §1.1).
+# the miner's defaults then: ROAD_BELOW and BOTTOM_GAP keep them (design §4.11).
 ROAD_BELOW := --road-below 0.02,0.1
 BOTTOM_GAP := --bottom-gap 0.05
 KITTI_LABELS ?= ../shared/data/kitti_tracking/label_02
@@ -70,15 +68,7 @@ weights: $(STAMP)
 		--out data/mined_kitti00 --scan-files link $(BOTTOM_GAP) --quiet
 	$(MCSTN) train --config configs/synthetic_car_normalised.yaml
 	$(MCSTN) train --config configs/synthetic_car_mined.yaml
-	$(MCSTN) synth --out data/realistic_train_road --trajectories $(KITTI_LABELS) --scenes 19 \
-		--frames 200 --seed 2 --sensor random --quiet & \
-	$(MCSTN) synth --out data/realistic_train_road --scenes 12 --first-scene 100 --frames 150 \
-		--seed 2 --sensor random --label-view all --quiet & \
-	wait
-	$(MCSTN) mine --scans $(KITTI_ODOMETRY)/scans --poses $(KITTI_ODOMETRY)/poses.txt \
-		--out data/mined_kitti00_road --scan-files link --quiet
-	$(MCSTN) train --config configs/synthetic_car_road.yaml
-	$(PY) scripts/ship_weights.py runs/synthetic_car_road/best.pt synthetic-car --config synthetic_car_road
+	$(PY) scripts/ship_weights.py runs/synthetic_car_mined/best.pt synthetic-car --config synthetic_car_mined
 	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian --config synthetic_pedestrian
 
 bench: $(STAMP)

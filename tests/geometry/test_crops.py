@@ -169,6 +169,8 @@ def test_size_scales_leave_the_height_where_scale_height_is_off():
     flat = CropSettings(reference_length=3.9, scale_height=False)
     np.testing.assert_allclose(size_scales(long_car, flat), [f, f, 1.0])
     np.testing.assert_array_equal(size_scales(long_car, CropSettings(scale_height=False)), 1.0)
+    tall = CropSettings(reference_length=3.9, reference_height=1.5)  # every box 1.5 m tall
+    np.testing.assert_allclose(size_scales(long_car, tall), [f, f, 1.5 / long_car[5]])
 
 
 @pytest.mark.parametrize("length", [3.2, 4.45, 7.5])

@@ -23,17 +23,14 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
     entry = pretrained_models()["synthetic-car"]
-    # stage 3b (labels from the road up) builds on stage 3's config and its tracker section
-    assert entry["config"] == "synthetic_car_road" and "tracker" not in entry
+    # stage 3 (real mined pairs) builds on stage 2's config and its tracker section
+    assert entry["config"] == "synthetic_car_mined" and "tracker" not in entry
     defaults = shipped_tracker_defaults(pretrained_path("synthetic-car"))
     # the size-normalised stage 3 turns stage 2's calibration off (docs/real-lidar.md)
     assert "tracker.calibration.enabled=false" in defaults
     assert "tracker.refinement.enabled=true" in defaults
     _, cfg = load_network("synthetic-car")
-    assert cfg.tracker == load_experiment("synthetic_car_road").tracker  # the whole section
-    # stage 3b: size normalisation along the ground only (design §1.1), as stage 3's tracker
-    assert cfg.model.reference_length == 3.9 and cfg.model.scale_height is False
-    assert cfg.tracker == load_experiment("synthetic_car_mined").tracker
+    assert cfg.tracker == load_experiment("synthetic_car_mined").tracker  # the whole section
     copy = shutil.copy(pretrained_path("synthetic-car"), tmp_path / "car.pt")
     assert shipped_tracker_defaults(copy) == []
     _, plain = load_network(copy)  # what the file itself stores: its training run's section
@@ -116,4 +113,4 @@ def test_shipping_weights_keeps_the_entry_that_names_the_defaults(
     monkeypatch.setattr(ship_weights, "WEIGHTS", weights)
     assert ship_weights.main([str(pretrained_path("synthetic-car")), "synthetic-car"]) == 0
     entry = json.loads((weights / "models.json").read_text())["synthetic-car"]
-    assert entry["config"] == "synthetic_car_road" and (weights / "synthetic-car.pt").is_file()
+    assert entry["config"] == "synthetic_car_mined" and (weights / "synthetic-car.pt").is_file()

@@ -64,6 +64,40 @@ def test_height_kept_tracking_follows_a_scene_scaled_along_the_ground(toy_datase
     assert np.abs(_track(model, isotropic, toy_dataset, tracklet, 2.0, axes=2) - wide).max() > 1e-3
 
 
+def test_height_normalised_tracking_follows_a_scene_stretched_upwards(toy_dataset, tiny_config):
+    """``model.reference_height``: every box seen that tall, so a scene stretched upwards (about
+    the sensor) gives the boxes stretched the same way, the rest as it was."""
+    cfg = configured(
+        tiny_config,
+        "model.reference_length=3.9",
+        "model.reference_height=1.5",
+        "tracker.network_only=true",
+    )
+    model = seeded_model(cfg)
+    tracklet = toy_dataset.tracklets[0]
+
+    def track(factor):
+        def scan(i):
+            points = toy_dataset.load_points(tracklet, i)
+            points[:, 2] *= factor
+            return points
+
+        first = tracklet.boxes[0].copy()
+        first[[2, 5]] *= factor
+        tracker = Tracker(model, cfg)
+        tracker.init(scan(0), first, seed=0)
+        return np.stack([tracker.track(scan(i)).box for i in range(1, len(tracklet))])
+
+    plain, tall = track(1.0), track(2.0)
+    np.testing.assert_allclose(tall[:, [2, 5]], 2 * plain[:, [2, 5]], atol=1e-5)
+    np.testing.assert_allclose(tall[:, [0, 1, 3, 4, 6]], plain[:, [0, 1, 3, 4, 6]], atol=1e-5)
+
+
+def test_reference_height_needs_reference_length(tiny_config):
+    with pytest.raises(ConfigError, match="reference_height"):
+        configured(tiny_config, "model.reference_height=1.5")
+
+
 def test_a_run_may_not_change_the_networks_reference_length(tiny_config):
     from mcstn.model.checkpoints import network_config_for_run
 

@@ -72,6 +72,9 @@ class ModelConfig:
     # size normalisation scales the height too (True: as stages 2b-3 trained) or only the
     # length and width (False: heights stay the scan's metres, design §1.1)
     scale_height: bool = True
+    # metres; > 0 (with reference_length): the height scaled to this instead, every box seen
+    # this tall (design §1.1)
+    reference_height: float = 0.0
     loss: LossConfig = field(default_factory=LossConfig)
 
     @property
@@ -101,6 +104,13 @@ class ModelConfig:
             )
         if self.search_points < 1 or self.template_points < 1:
             raise ConfigError("search_points and template_points must be >= 1")
+        if not 0 <= self.reference_height <= 2 * self.cube[2] or (
+            self.reference_height > 0 and self.reference_length <= 0
+        ):
+            raise ConfigError(
+                f"reference_height must be 0 (off) or a height in (0, {2 * self.cube[2]}] m "
+                f"with reference_length set, got {self.reference_height}"
+            )
         if not 0 <= self.reference_length <= 2 * self.cube[0]:
             raise ConfigError(
                 f"reference_length must be 0 (off) or a length in (0, {2 * self.cube[0]}] m, "

@@ -30,6 +30,9 @@ class CropSettings:
     # size normalisation scales the height too (True, as stage 2b-3 trained) or leaves it in
     # the scan's metres (False: design §1.1)
     scale_height: bool = True
+    # metres; > 0: the height is scaled by reference_height / the box's height instead, every
+    # box seen this tall (design §1.1)
+    reference_height: float = 0.0
 
 
 def size_factor(box: np.ndarray, settings: CropSettings = CropSettings()) -> float:
@@ -43,10 +46,15 @@ def size_factor(box: np.ndarray, settings: CropSettings = CropSettings()) -> flo
 def size_scales(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.ndarray:
     """(3,) how much larger than in the scan ``box`` (7,) and its points are along its
     canonical axes (length, width, up) in what the network sees (design §1.1):
-    :func:`size_factor` on all three, or on the two horizontal ones only where
-    ``settings.scale_height`` is False."""
+    :func:`size_factor` on all three, on the two horizontal ones only where
+    ``settings.scale_height`` is False, and up by ``reference_height`` / the box's height where
+    that is set."""
     factor = size_factor(box, settings)
-    return np.array([factor, factor, factor if settings.scale_height else 1.0])
+    if settings.reference_height > 0:
+        up = float(settings.reference_height) / float(as_boxes(box)[5])
+    else:
+        up = factor if settings.scale_height else 1.0
+    return np.array([factor, factor, up])
 
 
 def _seen(points: np.ndarray, scales: np.ndarray) -> np.ndarray:

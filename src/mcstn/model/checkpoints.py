@@ -38,10 +38,10 @@ NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
 TEST_TIME_MODEL_FIELDS = ("legacy_clamp", "search_points", "template_points")
 # model-config fields added after weights were first shipped; a checkpoint without one was
 # made with its default
-_ADDED = ("reference_length", "scale_height")
+_ADDED = ("reference_length", "scale_height", "reference_height")
 # model-config fields that set what the network sees, not the weights' shapes: fine-tuning may
 # start from weights made with another value (a run that only loads a network may not)
-INPUT_FIELDS = ("reference_length", "scale_height")
+INPUT_FIELDS = ("reference_length", "scale_height", "reference_height")
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
