@@ -26,7 +26,7 @@ import torch
 
 from mcstn.data.kitti import KittiTracking
 from mcstn.data.label_heights import road_heights
-from mcstn.geometry.crops import crop_search_region, crop_template
+from mcstn.geometry.crops import crop_search_region, crop_template, tracking_window
 from mcstn.model.checkpoints import load_network
 from mcstn.tracking.network import predict_boxes
 from mcstn.tracking.state import crop_settings, network_inputs
@@ -36,29 +36,33 @@ SHIFTS = (-0.2, 0.0, 0.2)  # metres, the boxes' lift
 
 def step_errors(model, cfg, dataset, shifts=SHIFTS, steps: int = 4, max_jump: float = 3.0):
     """{shift: (K,) dz m} over up to ``steps`` steps of every tracklet of ``dataset`` whose
-    search region holds at least 30 points (the same steps for every shift)."""
+    search region holds at least 30 points (the same steps for every shift). Each scan is read
+    through one :class:`~mcstn.geometry.crops.ScanWindow` (the same crops, design §1)."""
     settings = crop_settings(cfg.tracker, cfg.model)
     errors: dict[float, list[float]] = {float(s): [] for s in shifts}
     for tracklet in dataset.tracklets:
         first_points = dataset.load_points(tracklet, 0)
+        first_window = tracking_window(first_points, tracklet.boxes[0], settings)
         for k in range(1, len(tracklet), max(1, len(tracklet) // steps)):
             first, previous, truth = tracklet.boxes[0], tracklet.boxes[k - 1], tracklet.boxes[k]
             if np.linalg.norm(truth[:3] - previous[:3]) > max_jump:
                 continue  # a gap in the labels, not a step
             points = dataset.load_points(tracklet, k)
-            if len(crop_search_region(points, previous, settings)) < 30:
+            window = tracking_window(points, previous, settings)  # one pass over each scan
+            if len(crop_search_region(points, previous, settings, window)) < 30:
                 continue
             previous_points = dataset.load_points(tracklet, k - 1)
+            previous_window = tracking_window(previous_points, previous, settings)
             lift = np.zeros(7)
             for shift in errors:
                 lift[2] = shift
                 template = np.concatenate(
                     [
-                        crop_template(first_points, first + lift, settings),
-                        crop_template(previous_points, previous + lift, settings),
+                        crop_template(first_points, first + lift, settings, first_window),
+                        crop_template(previous_points, previous + lift, settings, previous_window),
                     ]
                 )
-                region = crop_search_region(points, previous + lift, settings)
+                region = crop_search_region(points, previous + lift, settings, window)
                 rng = np.random.default_rng(k)  # one draw of points per step, every shift
                 inputs = network_inputs(region, template, previous + lift, settings, cfg.model, rng)
                 box, _ = predict_boxes(model, cfg.model, [inputs], "cpu")
