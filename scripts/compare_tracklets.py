@@ -14,14 +14,13 @@ that lost most and gained most are printed, then the world's totals. Run:
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from mcstn.evaluation.metrics import success_precision
+from mcstn.evaluation.results import EvaluationResult
 
 
 @dataclass(frozen=True)
@@ -38,12 +37,11 @@ def read_runs(folder: Path, lost_score: float) -> dict[str, TrackletRun]:
     if not path.is_file():
         raise SystemExit(f"{path} is missing: give an mcstn eval output folder")
     runs = {}
-    for t in json.loads(path.read_text())["tracklets"]:
-        scores = np.asarray(t["scores"][1:], dtype=np.float64)
-        points = np.asarray(t["search_points"][1:], dtype=np.float64)
-        success, _ = success_precision(np.asarray(t["iou_exact"]), np.asarray(t["distances"]))
-        runs[t["tracklet_id"]] = TrackletRun(
-            success=float(success),
+    for t in EvaluationResult.from_json(path).tracklets:
+        scores = np.empty(0) if t.scores is None else t.scores[1:]
+        points = t.search_points[1:].astype(np.float64)
+        runs[t.tracklet_id] = TrackletRun(
+            success=t.success("exact"),
             low_share=float((scores < lost_score).mean()) if len(scores) else 0.0,
             median_score=float(np.median(scores)) if len(scores) else float("nan"),
             median_points=float(np.median(points)) if len(points) else 0.0,

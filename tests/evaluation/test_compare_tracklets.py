@@ -1,23 +1,29 @@
 """scripts/compare_tracklets.py: two eval folders of one world, tracklet by tracklet."""
 
-import json
-
 import numpy as np
 import pytest
 
 from mcstn.evaluation.metrics import success_precision
+from mcstn.evaluation.results import EvaluationResult, TrackletResult
 
 
 def write_run(folder, tracklets):
+    """An eval folder's result.json of tracklets (name, per-frame IoUs, per-frame scores)."""
     folder.mkdir(parents=True)
     rows = []
     for name, ious, scores in tracklets:
         n = len(ious)
         rows.append(
-            {"tracklet_id": name, "iou_exact": ious, "distances": [0.1] * n,
-             "scores": scores, "search_points": [0] + [50] * (n - 1)}
+            TrackletResult(
+                tracklet_id=name, category="Car", scene="0", track_id=name,
+                frame_indices=np.arange(n), pred_boxes=np.zeros((n, 7)),
+                gt_boxes=np.zeros((n, 7)), iou_exact=np.asarray(ious, dtype=np.float64),
+                iou_legacy=np.asarray(ious, dtype=np.float64), distances=np.full(n, 0.1),
+                search_points=np.array([0] + [50] * (n - 1)), no_points=np.zeros(n, bool),
+                missing_scan=np.zeros(n, bool), scores=np.asarray(scores, dtype=np.float64),
+            )
         )  # fmt: skip
-    (folder / "result.json").write_text(json.dumps({"tracklets": rows}))
+    EvaluationResult(tracklets=rows).to_json(folder / "result.json")
 
 
 def test_the_tracklets_that_moved_most_come_first_with_their_low_scores(
