@@ -67,6 +67,13 @@ def length_bands(lengths: np.ndarray, edges: list[float]) -> list[tuple[str, np.
     return bands
 
 
+def cell(key: str, value: float) -> str:
+    """A table cell: metres signed to the millimetre, the frame count whole, Success to 0.1."""
+    if key.endswith(" m"):
+        return f"{value:+.3f}"
+    return f"{value:.0f}" if key == "n" else f"{value:.1f}"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", type=Path)
@@ -87,14 +94,7 @@ def main(argv=None) -> int:
                 header = list(row)
                 print("| frames | " + " | ".join(header) + " |")
                 print("|---|" + "---|" * len(header))
-            cells = " | ".join(
-                f"{row[k]:+.3f}"
-                if k.endswith(" m")
-                else f"{row[k]:.0f}"
-                if k == "n"
-                else f"{row[k]:.1f}"
-                for k in header
-            )
+            cells = " | ".join(cell(k, row[k]) for k in header)
             print(f"| {name} | {cells} |")
     return 0
 

@@ -157,9 +157,8 @@ def below_labels(
     ground: Ground, rng: np.random.Generator, road_below: tuple[float, float] = ROAD_BELOW
 ) -> Ground:
     """The rendered ground, U(``road_below``) metres below the label boxes' bottoms (default
-    0-4 cm: KITTI's own labels start at the road, design §4.11; the objects float by as
-    much, which no ray can see). A negative
-    lower bound lets the road rise above a box's bottom (labels drawn into the road), as
-    annotation conventions differ between datasets."""
+    0-4 cm: KITTI's own labels start at the road, design §4.11; the objects float by as much,
+    which no ray can see). A negative lower bound lets the road rise above a box's bottom
+    (labels drawn into the road), as annotation conventions differ between datasets."""
     lo, hi = float(road_below[0]), float(road_below[1])
     return dataclasses.replace(ground, z0=ground.z0 - float(rng.uniform(lo, hi)))
