@@ -15,7 +15,11 @@ import json
 from pathlib import Path
 
 from mcstn.config import shipped_configs
-from mcstn.model.checkpoints import export_weights, load_checkpoint
+from mcstn.model.checkpoints import (
+    export_weights,
+    load_checkpoint,
+    trained_epoch_and_best,
+)
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "mcstn" / "weights"
 
@@ -32,7 +36,7 @@ def main(argv=None) -> int:
     out = export_weights(ckpt, WEIGHTS / f"{args.name}.pt", half=True)
     registry_path = WEIGHTS / "models.json"
     registry = json.loads(registry_path.read_text()) if registry_path.is_file() else {}
-    metrics = ckpt.get("metrics", {}) or {}
+    epoch, best = trained_epoch_and_best(ckpt)
     config = args.config or registry.get(args.name, {}).get("config")
     if config is not None and config not in shipped_configs():
         names = ", ".join(shipped_configs())
@@ -40,8 +44,8 @@ def main(argv=None) -> int:
     registry[args.name] = {
         "file": out.name,
         "category": ckpt["config"]["data"]["category"],
-        "epoch": int(ckpt.get("epoch", 0)),
-        "best_val": metrics.get("best"),
+        "epoch": epoch,
+        "best_val": best,
         "source": str(args.checkpoint),
         **({"config": config} if config else {}),
     }

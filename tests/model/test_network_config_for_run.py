@@ -62,3 +62,17 @@ def test_a_whole_model_section_compares_every_fixed_field():
     assert cfg.model.search_points == 48
     with pytest.raises(ConfigError, match=r"model\.num_heads"):
         network_config_for_run(NETWORK, load_experiment(None), ["model"], "n")
+
+
+def test_scale_height_is_a_test_time_field():
+    """Design §1.1: a run may look at weights trained with the height scaled with it unscaled
+    (or the other way); without ``--set`` it is the network's. ``reference_length`` stays
+    fixed."""
+    assert "scale_height" in TEST_TIME_MODEL_FIELDS
+    flat = ExperimentConfig(model=ModelConfig(reference_length=3.9, scale_height=False))
+    run = load_experiment(None, ["model.scale_height=true"])
+    assert network_config_for_run(flat, run, ["model.scale_height"], "n").model.scale_height
+    assert not network_config_for_run(flat, load_experiment(None), [], "n").model.scale_height
+    with pytest.raises(ConfigError, match=r"model\.reference_length"):
+        network_config_for_run(flat, load_experiment(None, ["model.reference_length=4"]),
+                               ["model.reference_length"], "n")  # fmt: skip

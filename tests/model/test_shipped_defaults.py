@@ -8,6 +8,8 @@ import json
 import shutil
 from pathlib import Path
 
+import torch
+
 from mcstn.config import load_experiment
 from mcstn.model.checkpoints import (
     config_from_checkpoint,
@@ -114,3 +116,27 @@ def test_shipping_weights_keeps_the_entry_that_names_the_defaults(
     assert ship_weights.main([str(pretrained_path("synthetic-car")), "synthetic-car"]) == 0
     entry = json.loads((weights / "models.json").read_text())["synthetic-car"]
     assert entry["config"] == "synthetic_car_mined" and (weights / "synthetic-car.pt").is_file()
+
+
+def test_shipping_a_weights_file_again_keeps_its_epoch_and_metric(
+    tmp_path, monkeypatch, repo_script
+):
+    """A shipped file shipped again: the same weights, and the epoch and validation metric of
+    the run it came from (a weights file keeps them in its meta, not where a checkpoint
+    does)."""
+    ship_weights = repo_script("ship_weights")
+    weights = tmp_path / "weights"
+    weights.mkdir()
+    monkeypatch.setattr(ship_weights, "WEIGHTS", weights)
+    source = pretrained_path("synthetic-car")
+    assert ship_weights.main([str(source), "synthetic-car"]) == 0
+    shipped, original = load_checkpoint(weights / "synthetic-car.pt"), load_checkpoint(source)
+    assert original["meta"]["epoch"] > 0 and original["meta"]["best"] is not None
+    assert shipped["meta"] == original["meta"] and shipped["config"] == original["config"]
+    for key, value in original["state_dict"].items():
+        assert torch.equal(shipped["state_dict"][key], value), key
+    entry = json.loads((weights / "models.json").read_text())["synthetic-car"]
+    assert (entry["epoch"], entry["best_val"]) == (
+        original["meta"]["epoch"],
+        original["meta"]["best"],
+    )

@@ -33,14 +33,16 @@ WEIGHTS_FORMAT = "mcstn-weights"
 VERSION = 1
 # model-config fields that do not change the weights (ignored when comparing configs)
 NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
-# model-config fields a run may change when it loads a trained network (design §3: test time);
+# model-config fields a run may change when it loads a trained network (design §3: test time;
+# scale_height: design §1.1, weights trained with the height scaled may be run without);
 # every other model field (the architecture, the training loss) is fixed by the network
-TEST_TIME_MODEL_FIELDS = ("legacy_clamp", "search_points", "template_points")
+TEST_TIME_MODEL_FIELDS = ("legacy_clamp", "search_points", "template_points", "scale_height")
 # model-config fields added after weights were first shipped; a checkpoint without one was
 # made with its default
 _ADDED = ("reference_length", "scale_height", "reference_height")
 # model-config fields that set what the network sees, not the weights' shapes: fine-tuning may
-# start from weights made with another value (a run that only loads a network may not)
+# start from weights made with another value (a run that only loads a network may not, but
+# for the test-time ones above)
 INPUT_FIELDS = ("reference_length", "scale_height", "reference_height")
 
 
@@ -159,7 +161,8 @@ def export_weights(
     ckpt: dict[str, Any] | str | Path, out_path: str | Path, half: bool = True
 ) -> Path:
     """Write a small inference-only file: model config + state dict (floats as fp16 when
-    ``half``), plus the epoch and best metric for reference. Returns ``out_path``."""
+    ``half``), plus the epoch and best metric for reference (a weights file exported again
+    keeps its own). Returns ``out_path``."""
     if not isinstance(ckpt, dict):
         ckpt = load_checkpoint(ckpt)
     state = model_state(ckpt)
@@ -168,7 +171,7 @@ def export_weights(
             k: v.half() if torch.is_tensor(v) and v.is_floating_point() else v
             for k, v in state.items()
         }
-    metrics = ckpt.get("metrics", {}) or {}
+    epoch, best = trained_epoch_and_best(ckpt)
     out = {
         "format": WEIGHTS_FORMAT,
         "version": VERSION,
@@ -177,13 +180,20 @@ def export_weights(
             k: v.detach().cpu().clone() if torch.is_tensor(v) else v for k, v in state.items()
         },
         "meta": {
-            "epoch": int(ckpt.get("epoch", 0)),
-            "best": metrics.get("best"),
+            "epoch": epoch,
+            "best": best,
             "category": (ckpt["config"].get("data") or {}).get("category"),
         },
     }
     atomic_torch_save(out, out_path)
     return Path(out_path)
+
+
+def trained_epoch_and_best(ckpt: dict[str, Any]) -> tuple[int, float | None]:
+    """(epoch, best validation metric) of a checkpoint, or of a weights file (its meta)."""
+    meta = ckpt.get("meta") or {}
+    metrics = ckpt.get("metrics") or {}
+    return int(ckpt.get("epoch", meta.get("epoch", 0))), metrics.get("best", meta.get("best"))
 
 
 def model_state(ckpt: dict[str, Any]) -> dict[str, Any]:
