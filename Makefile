@@ -68,7 +68,8 @@ weights: $(STAMP)
 		--out data/mined_kitti00 --scan-files link $(BOTTOM_GAP) --quiet
 	$(MCSTN) train --config configs/synthetic_car_normalised.yaml
 	$(MCSTN) train --config configs/synthetic_car_mined.yaml
-	$(PY) scripts/ship_weights.py runs/synthetic_car_mined/best.pt synthetic-car --config synthetic_car_mined
+	$(PY) scripts/ship_weights.py runs/synthetic_car_mined/best.pt synthetic-car --config synthetic_car_mined \
+		--set model.scale_height=false --set model.max_height=1.8
 	$(PY) scripts/ship_weights.py runs/synthetic_pedestrian/best.pt synthetic-pedestrian --config synthetic_pedestrian
 
 bench: $(STAMP)

@@ -173,6 +173,25 @@ def test_size_scales_leave_the_height_where_scale_height_is_off():
     np.testing.assert_allclose(size_scales(long_car, tall), [f, f, 1.5 / long_car[5]])
 
 
+def test_max_height_scales_only_boxes_taller_than_it():
+    """``max_height`` with the height unscaled: a van (5 m long, 2.2 m tall) is seen 1.8 m
+    tall, a car under it keeps its height; off (0), with the height scaled or without size
+    normalisation it changes nothing."""
+    van, car = CAR.copy(), CAR.copy()
+    van[3:6] = (1.9, 5.0, 2.2)
+    car[3:6] = (1.6, 4.45, 1.5)
+    capped = CropSettings(reference_length=3.9, scale_height=False, max_height=1.8)
+    np.testing.assert_allclose(size_scales(van, capped), [3.9 / 5.0, 3.9 / 5.0, 1.8 / 2.2])
+    np.testing.assert_allclose(size_scales(car, capped), [3.9 / 4.45, 3.9 / 4.45, 1.0])
+    flat = CropSettings(reference_length=3.9, scale_height=False)
+    np.testing.assert_array_equal(size_scales(van, flat)[2], 1.0)
+    iso = CropSettings(reference_length=3.9, max_height=1.8)
+    np.testing.assert_allclose(size_scales(van, iso), [3.9 / 5.0] * 3)
+    np.testing.assert_array_equal(
+        size_scales(van, CropSettings(max_height=1.8, scale_height=False)), 1.0
+    )
+
+
 @pytest.mark.parametrize("length", [3.2, 4.45, 7.5])
 def test_height_kept_crops_are_the_crops_of_the_scene_scaled_across(length):
     """``scale_height=False``: the crop of the scene scaled along the ground only (about the

@@ -68,10 +68,12 @@ def test_scale_height_is_a_test_time_field():
     """Design §1.1: a run may look at weights trained with the height scaled with it unscaled
     (or the other way); without ``--set`` it is the network's. ``reference_length`` stays
     fixed."""
-    assert "scale_height" in TEST_TIME_MODEL_FIELDS
+    assert {"scale_height", "max_height"} <= set(TEST_TIME_MODEL_FIELDS)
     flat = ExperimentConfig(model=ModelConfig(reference_length=3.9, scale_height=False))
     run = load_experiment(None, ["model.scale_height=true"])
     assert network_config_for_run(flat, run, ["model.scale_height"], "n").model.scale_height
+    run = load_experiment(None, ["model.max_height=1.8"])
+    assert network_config_for_run(flat, run, ["model.max_height"], "n").model.max_height == 1.8
     assert not network_config_for_run(flat, load_experiment(None), [], "n").model.scale_height
     with pytest.raises(ConfigError, match=r"model\.reference_length"):
         network_config_for_run(flat, load_experiment(None, ["model.reference_length=4"]),

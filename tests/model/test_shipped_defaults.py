@@ -8,16 +8,18 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
 import torch
 
 from mcstn.config import load_experiment
+from mcstn.errors import CheckpointError
 from mcstn.model.checkpoints import (
     config_from_checkpoint,
     load_checkpoint,
     load_network,
     pretrained_models,
     pretrained_path,
-    shipped_tracker_defaults,
+    shipped_defaults,
 )
 
 REPO = Path(__file__).resolve().parents[2]
@@ -27,14 +29,19 @@ def test_shipped_settings_apply_to_the_shipped_file_only(tmp_path):
     entry = pretrained_models()["synthetic-car"]
     # stage 3 (real mined pairs) builds on stage 2's config and its tracker section
     assert entry["config"] == "synthetic_car_mined" and "tracker" not in entry
-    defaults = shipped_tracker_defaults(pretrained_path("synthetic-car"))
+    defaults = shipped_defaults(pretrained_path("synthetic-car"))
     # the size-normalised stage 3 turns stage 2's calibration off (docs/real-lidar.md)
     assert "tracker.calibration.enabled=false" in defaults
     assert "tracker.refinement.enabled=true" in defaults
     _, cfg = load_network("synthetic-car")
     assert cfg.tracker == load_experiment("synthetic_car_mined").tracker  # the whole section
+    # design §1.1: trained with the height scaled, run with it unscaled up to 1.8 m
+    assert (cfg.model.scale_height, cfg.model.max_height) == (False, 1.8)
+    assert defaults[:2] == ["model.max_height=1.8", "model.scale_height=false"]
+    _, pedestrian = load_network("synthetic-pedestrian")
+    assert pedestrian.model.reference_length == 0 and pedestrian.model.max_height == 0
     copy = shutil.copy(pretrained_path("synthetic-car"), tmp_path / "car.pt")
-    assert shipped_tracker_defaults(copy) == []
+    assert shipped_defaults(copy) == []
     _, plain = load_network(copy)  # what the file itself stores: its training run's section
     stored = config_from_checkpoint(load_checkpoint(copy))
     assert plain.tracker == stored.tracker
@@ -140,3 +147,42 @@ def test_shipping_a_weights_file_again_keeps_its_epoch_and_metric(
         original["meta"]["epoch"],
         original["meta"]["best"],
     )
+
+
+def test_an_entrys_model_defaults_apply_when_its_weights_load(tmp_path, monkeypatch, repo_script):
+    """``ship_weights.py --set model.scale_height=false``: the entry's test-time model
+    defaults, applied by ``load_network`` as the tracker's are, the weights file unchanged, a
+    run's own ``--set`` over them; a field the network fixes is refused by both."""
+    from mcstn.model import checkpoints
+
+    ship_weights = repo_script("ship_weights")
+    weights = tmp_path / "weights"
+    weights.mkdir()
+    monkeypatch.setattr(ship_weights, "WEIGHTS", weights)
+    source = pretrained_path("synthetic-car")
+    argv = [str(source), "synthetic-car", "--config", "synthetic_car_mined"]
+    sets = ["--set", "model.scale_height=false", "--set", "model.max_height=1.8"]
+    assert ship_weights.main(argv + sets) == 0
+    registry = json.loads((weights / "models.json").read_text())
+    assert registry["synthetic-car"]["model"] == {"scale_height": False, "max_height": 1.8}
+    assert ship_weights.main(argv) == 0  # shipped again without --set: the entry's kept
+    assert json.loads((weights / "models.json").read_text()) == registry
+    with pytest.raises(SystemExit, match="reference_length"):
+        ship_weights.main(argv + ["--set", "model.reference_length=4"])
+
+    monkeypatch.setattr(checkpoints, "pretrained_models", lambda: registry)
+    monkeypatch.setattr(checkpoints, "pretrained_path", lambda name: weights / f"{name}.pt")
+    defaults = checkpoints.shipped_defaults(weights / "synthetic-car.pt")
+    assert defaults[:2] == ["model.max_height=1.8", "model.scale_height=false"]
+    _, cfg = checkpoints.load_network(weights / "synthetic-car.pt")
+    assert (cfg.model.scale_height, cfg.model.max_height) == (False, 1.8)
+    assert cfg.tracker == load_experiment("synthetic_car_mined").tracker
+    _, mine = checkpoints.load_network(
+        weights / "synthetic-car.pt", overrides=["model.scale_height=true"]
+    )
+    assert mine.model.scale_height is True and mine.model.max_height == 1.8
+    stored = load_checkpoint(weights / "synthetic-car.pt")
+    assert "scale_height" not in stored["config"]["model"]  # the file is the training run's
+    registry["synthetic-car"]["model"] = {"num_heads": 2}
+    with pytest.raises(CheckpointError, match="model.num_heads is not a test-time field"):
+        checkpoints.shipped_defaults(weights / "synthetic-car.pt")

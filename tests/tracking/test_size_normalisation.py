@@ -98,6 +98,11 @@ def test_reference_height_needs_reference_length(tiny_config):
         configured(tiny_config, "model.reference_height=1.5")
 
 
+def test_max_height_must_not_be_negative(tiny_config):
+    with pytest.raises(ConfigError, match="max_height"):
+        configured(tiny_config, "model.max_height=-1")
+
+
 def test_a_run_may_not_change_the_networks_reference_length(tiny_config):
     from mcstn.model.checkpoints import network_config_for_run
 

@@ -75,6 +75,9 @@ class ModelConfig:
     # metres; > 0 (with reference_length): the height scaled to this instead, every box seen
     # this tall (design §1.1)
     reference_height: float = 0.0
+    # metres; > 0 with scale_height False: a box taller than this is seen this tall, its
+    # height scaled by max_height / its height (a van kept within the cars' heights, design §1.1)
+    max_height: float = 0.0
     loss: LossConfig = field(default_factory=LossConfig)
 
     @property
@@ -104,6 +107,8 @@ class ModelConfig:
             )
         if self.search_points < 1 or self.template_points < 1:
             raise ConfigError("search_points and template_points must be >= 1")
+        if self.max_height < 0:
+            raise ConfigError(f"max_height must be 0 (off) or a height in m, got {self.max_height}")
         if not 0 <= self.reference_height <= 2 * self.cube[2] or (
             self.reference_height > 0 and self.reference_length <= 0
         ):

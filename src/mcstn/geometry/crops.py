@@ -33,6 +33,8 @@ class CropSettings:
     # metres; > 0: the height is scaled by reference_height / the box's height instead, every
     # box seen this tall (design §1.1)
     reference_height: float = 0.0
+    # metres; > 0 with scale_height False: a box taller than this is seen this tall (§1.1)
+    max_height: float = 0.0
 
 
 def size_factor(box: np.ndarray, settings: CropSettings = CropSettings()) -> float:
@@ -47,13 +49,19 @@ def size_scales(box: np.ndarray, settings: CropSettings = CropSettings()) -> np.
     """(3,) how much larger than in the scan ``box`` (7,) and its points are along its
     canonical axes (length, width, up) in what the network sees (design §1.1):
     :func:`size_factor` on all three, on the two horizontal ones only where
-    ``settings.scale_height`` is False, and up by ``reference_height`` / the box's height where
+    ``settings.scale_height`` is False (then up by ``max_height`` / the box's height for a box
+    taller than a set ``max_height``), and up by ``reference_height`` / the box's height where
     that is set."""
     factor = size_factor(box, settings)
+    height = float(as_boxes(box)[5])
     if settings.reference_height > 0:
-        up = float(settings.reference_height) / float(as_boxes(box)[5])
+        up = float(settings.reference_height) / height
+    elif settings.scale_height:
+        up = factor
+    elif settings.reference_length > 0 and 0 < settings.max_height < height:
+        up = float(settings.max_height) / height
     else:
-        up = factor if settings.scale_height else 1.0
+        up = 1.0
     return np.array([factor, factor, up])
 
 

@@ -36,14 +36,20 @@ NON_WEIGHT_FIELDS = ("loss", "legacy_clamp", "search_points", "template_points")
 # model-config fields a run may change when it loads a trained network (design §3: test time;
 # scale_height: design §1.1, weights trained with the height scaled may be run without);
 # every other model field (the architecture, the training loss) is fixed by the network
-TEST_TIME_MODEL_FIELDS = ("legacy_clamp", "search_points", "template_points", "scale_height")
+TEST_TIME_MODEL_FIELDS = (
+    "legacy_clamp",
+    "search_points",
+    "template_points",
+    "scale_height",
+    "max_height",
+)
 # model-config fields added after weights were first shipped; a checkpoint without one was
 # made with its default
-_ADDED = ("reference_length", "scale_height", "reference_height")
+_ADDED = ("reference_length", "scale_height", "reference_height", "max_height")
 # model-config fields that set what the network sees, not the weights' shapes: fine-tuning may
 # start from weights made with another value (a run that only loads a network may not, but
 # for the test-time ones above)
-INPUT_FIELDS = ("reference_length", "scale_height", "reference_height")
+INPUT_FIELDS = ("reference_length", "scale_height", "reference_height", "max_height")
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
@@ -266,20 +272,32 @@ def resolve_source(source: str | Path) -> Path:
     return path
 
 
-def shipped_tracker_defaults(path: str | Path) -> list[str]:
-    """The test-time tracker settings of a shipped weights file, as overrides
-    (``["tracker.dense_points=20", "tracker.calibration.enabled=true", ...]``): the whole
-    tracker section of the shipped config its ``models.json`` entry names (``"config":
-    "synthetic_car"``), the one source of the shipped defaults; none for any other file. They
-    were chosen after training (docs/real-lidar.md), so they live beside the weights instead
-    of inside them."""
+def shipped_defaults(path: str | Path) -> list[str]:
+    """The test-time settings of a shipped weights file, as overrides
+    (``["model.scale_height=false", "tracker.dense_points=20", ...]``): the test-time model
+    fields its ``models.json`` entry lists under ``"model"`` (:data:`TEST_TIME_MODEL_FIELDS`,
+    design §1.1) and the whole tracker section of the shipped config the entry names
+    (``"config": "synthetic_car"``), the one source of the shipped defaults; none for any
+    other file. They were chosen after training (docs/real-lidar.md), so they live beside the
+    weights instead of inside them."""
     from mcstn.config import load_experiment
 
     path = Path(path).resolve()
     for name, entry in pretrained_models().items():
-        if entry.get("config") and pretrained_path(name).resolve() == path:
+        if pretrained_path(name).resolve() != path:
+            continue
+        model = dict(entry.get("model") or {})
+        fixed = sorted(set(model) - set(TEST_TIME_MODEL_FIELDS))
+        if fixed:
+            raise CheckpointError(
+                f"models.json entry {name!r}: model.{', model.'.join(fixed)} is not a test-time "
+                f"field ({', '.join(TEST_TIME_MODEL_FIELDS)})"
+            )
+        rows = [f"model.{key}={json.dumps(value)}" for key, value in sorted(model.items())]
+        if entry.get("config"):
             tracker = to_dict(load_experiment(entry["config"]).tracker)
-            return [f"tracker.{key}={json.dumps(v)}" for key, v in _dotted(tracker)]
+            rows += [f"tracker.{key}={json.dumps(v)}" for key, v in _dotted(tracker)]
+        return rows
     return []
 
 
@@ -308,7 +326,7 @@ def load_network(
     cfg = config_from_checkpoint(ckpt, str(path))
     model = MCSTN(cfg.model)
     load_model_weights(model, ckpt, cfg)
-    overrides = [*shipped_tracker_defaults(path), *overrides]
+    overrides = [*shipped_defaults(path), *overrides]
     if overrides:
         run_cfg = from_dict(ExperimentConfig, merge_overrides(to_dict(cfg), list(overrides)))
         cfg = network_config_for_run(cfg, run_cfg, override_keys(overrides), str(source))

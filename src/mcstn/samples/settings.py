@@ -24,6 +24,7 @@ def crop_settings(tracker_cfg: TrackerConfig, model_cfg: ModelConfig) -> CropSet
         reference_length=model_cfg.reference_length,
         scale_height=model_cfg.scale_height,
         reference_height=model_cfg.reference_height,
+        max_height=model_cfg.max_height,
     )
 
 
