@@ -20,10 +20,12 @@ from pathlib import Path
 import yaml
 
 from mcstn.config import shipped_configs
+from mcstn.errors import ConfigError
 from mcstn.model.checkpoints import (
     TEST_TIME_MODEL_FIELDS,
     export_weights,
     load_checkpoint,
+    test_time_model_overrides,
     trained_epoch_and_best,
 )
 
@@ -31,17 +33,18 @@ WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "mcstn" / "weights"
 
 
 def parse_model_defaults(items: list[str]) -> dict:
-    """``["model.scale_height=false"]`` -> ``{"scale_height": False}``; test-time fields only."""
+    """``["model.scale_height=false"]`` -> ``{"scale_height": False}``; test-time fields only
+    (checked as the entry is read back, :func:`test_time_model_overrides`)."""
     defaults = {}
     for item in items:
         key, sep, value = item.partition("=")
-        field = key.removeprefix("model.")
-        if not sep or not key.startswith("model.") or field not in TEST_TIME_MODEL_FIELDS:
-            raise SystemExit(
-                f"--set {item}: expected model.FIELD=VALUE with FIELD a test-time field "
-                f"({', '.join(TEST_TIME_MODEL_FIELDS)})"
-            )
-        defaults[field] = yaml.safe_load(value)
+        if not sep or not key.startswith("model."):
+            raise SystemExit(f"--set {item}: expected model.FIELD=VALUE")
+        defaults[key.removeprefix("model.")] = yaml.safe_load(value)
+    try:
+        test_time_model_overrides(defaults)
+    except ConfigError as exc:
+        raise SystemExit(f"--set: {exc}") from None
     return defaults
 
 

@@ -47,8 +47,8 @@ TEST_TIME_MODEL_FIELDS = (
 # made with its default
 _ADDED = ("reference_length", "scale_height", "reference_height", "max_height")
 # model-config fields that set what the network sees, not the weights' shapes: fine-tuning may
-# start from weights made with another value (a run that only loads a network may not, but
-# for the test-time ones above)
+# start from weights made with another value; a run that only loads a network may change only
+# those of them that are also in TEST_TIME_MODEL_FIELDS
 INPUT_FIELDS = ("reference_length", "scale_height", "reference_height", "max_height")
 
 
@@ -286,19 +286,28 @@ def shipped_defaults(path: str | Path) -> list[str]:
     for name, entry in pretrained_models().items():
         if pretrained_path(name).resolve() != path:
             continue
-        model = dict(entry.get("model") or {})
-        fixed = sorted(set(model) - set(TEST_TIME_MODEL_FIELDS))
-        if fixed:
-            raise CheckpointError(
-                f"models.json entry {name!r}: model.{', model.'.join(fixed)} is not a test-time "
-                f"field ({', '.join(TEST_TIME_MODEL_FIELDS)})"
-            )
-        rows = [f"model.{key}={json.dumps(value)}" for key, value in sorted(model.items())]
+        try:
+            rows = test_time_model_overrides(entry.get("model") or {})
+        except ConfigError as exc:
+            raise CheckpointError(f"models.json entry {name!r}: {exc}") from None
         if entry.get("config"):
             tracker = to_dict(load_experiment(entry["config"]).tracker)
             rows += [f"tracker.{key}={json.dumps(v)}" for key, v in _dotted(tracker)]
         return rows
     return []
+
+
+def test_time_model_overrides(fields: dict[str, Any]) -> list[str]:
+    """``{"scale_height": False}`` -> ``["model.scale_height=false"]`` (sorted by name), the
+    form of a shipped entry's ``"model"`` defaults; raises :class:`ConfigError` for a field
+    that is not in :data:`TEST_TIME_MODEL_FIELDS`."""
+    fixed = sorted(set(fields) - set(TEST_TIME_MODEL_FIELDS))
+    if fixed:
+        raise ConfigError(
+            f"model.{', model.'.join(fixed)} is not a test-time field "
+            f"({', '.join(TEST_TIME_MODEL_FIELDS)})"
+        )
+    return [f"model.{key}={json.dumps(value)}" for key, value in sorted(fields.items())]
 
 
 def _dotted(tree: dict, prefix: str = "") -> list[tuple[str, Any]]:
